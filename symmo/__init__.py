@@ -1,0 +1,1 @@
+"""symmo: symbolic Gauss-Newton motion optimization."""

@@ -1,0 +1,180 @@
+r"""Block-banded symmetric storage and damped Cholesky solves.
+
+A motion-optimization Hessian couples configuration :math:`q_t` only with its
+neighbours inside a clique, so it is banded: with block size :math:`d` and
+:math:`k` blocks off the diagonal its lower half-bandwidth is
+:math:`b = (k + 1) d - 1`. We keep its lower triangle in LAPACK's lower band
+storage
+
+.. math::
+
+    \text{ab}[i - j, j] = H_{ij}, \qquad 0 \le i - j \le b,
+
+an array of shape ``(b + 1, n)``, and solve :math:`(H + \lambda I)\,\Delta = r`
+with LAPACK's banded Cholesky ``dpbsv`` in :math:`O(n b^2)`.
+
+The sparsity of a CasADi Hessian is static, known once the function is built, so
+:class:`BandedMatrix` precomputes where each structural nonzero lands in ``ab``:
+per iteration, assembly is a single fancy-indexed copy, with no Python loop over
+time steps and no new arrays.
+
+:func:`dense_damped_solve` is the slow, obviously correct reference path for tests.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import lapack
+
+
+class NotPositiveDefiniteError(np.linalg.LinAlgError):
+    """The damped matrix is not positive definite; the caller should raise the damping.
+
+    Attributes:
+        minor: order of the leading minor that is not positive (LAPACK's ``info``).
+        damping: the diagonal damping that was tried.
+    """
+
+    def __init__(self, minor: int, damping: float):
+        self.minor = minor
+        self.damping = damping
+        super().__init__(
+            f"Matrix + {damping:.3g} I is not positive definite (leading minor of order {minor} "
+            "is not positive); increase the damping and solve again."
+        )
+
+
+def lower_sparsity(sparsity: ca.Sparsity) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column indices of a CasADi sparsity's nonzeros, in CasADi's (column-major) order.
+
+    Args:
+        sparsity: a CasADi Sparsity of shape (n, n).
+
+    Returns:
+        (rows, cols), two int arrays of shape (nnz,).
+    """
+    rows = np.asarray(sparsity.row(), dtype=np.int64)
+    colind = np.asarray(sparsity.colind(), dtype=np.int64)
+    cols = np.repeat(np.arange(sparsity.size2(), dtype=np.int64), np.diff(colind))
+    return rows, cols
+
+
+class BandedMatrix:
+    r"""Lower band storage of a symmetric matrix with static lower-triangular sparsity.
+
+    Args:
+        sparsity: CasADi Sparsity of the lower triangle, shape (n, n); every nonzero
+            must satisfy :math:`0 \le i - j \le` ``bandwidth``.
+        bandwidth: lower half-bandwidth :math:`b`; defaults to the smallest that holds
+            the sparsity (``max(i - j)``).
+
+    Attributes:
+        n: matrix order.
+        bandwidth: lower half-bandwidth b.
+        ab: the assembled, undamped band storage, shape (b + 1, n).
+    """
+
+    def __init__(self, sparsity: ca.Sparsity, bandwidth: int | None = None):
+        if sparsity.size1() != sparsity.size2():
+            raise ValueError(f"Hessian sparsity must be square; got {sparsity.size1()}x{sparsity.size2()}")
+        self.n = int(sparsity.size1())
+        rows, cols = lower_sparsity(sparsity)
+        offsets = rows - cols
+        if offsets.size and offsets.min() < 0:
+            raise ValueError(
+                "Hessian sparsity has entries above the diagonal; pass the lower triangle (ca.tril(H))."
+            )
+        needed = int(offsets.max()) if offsets.size else 0
+        if bandwidth is None:
+            bandwidth = needed
+        if needed > bandwidth:
+            raise ValueError(
+                f"Hessian has an entry {needed} rows below the diagonal, outside the declared "
+                f"bandwidth {bandwidth}; declare block_bandwidth from the widest clique."
+            )
+        self.bandwidth = int(bandwidth)
+        self.rows, self.cols = rows, cols
+        # flat index into the C-ordered (b + 1, n) array ab: ab[i - j, j]
+        self.index = offsets * self.n + cols
+        self.ab = np.zeros((self.bandwidth + 1, self.n))
+        self._ab_flat = self.ab.reshape(-1)
+        self._work = np.zeros((self.bandwidth + 1, self.n), order="F")
+        self._rhs = np.zeros((self.n, 1), order="F")
+        (self._pbsv,) = lapack.get_lapack_funcs(("pbsv",), (self._work,))
+
+    @property
+    def nnz(self) -> int:
+        """Number of structural nonzeros of the lower triangle."""
+        return int(self.index.size)
+
+    def assemble(self, nonzeros: np.ndarray) -> np.ndarray:
+        """Scatter the lower triangle's nonzeros (CasADi order, shape (nnz,)) into ``ab``.
+
+        Entries outside the sparsity stay zero from construction, so no clearing is needed.
+
+        Returns:
+            ``ab``, shape (b + 1, n) (a view owned by this object).
+        """
+        self._ab_flat[self.index] = nonzeros
+        return self.ab
+
+    def to_dense(self) -> np.ndarray:
+        """The full symmetric matrix from ``ab``, shape (n, n) (for tests and debugging)."""
+        dense = np.zeros((self.n, self.n))
+        dense[self.rows, self.cols] = self._ab_flat[self.index]
+        return dense + np.tril(dense, -1).T
+
+    def solve(self, rhs: np.ndarray, damping: float = 0.0) -> np.ndarray:
+        r"""Solve :math:`(H + \lambda I)\,\Delta = r` by banded Cholesky.
+
+        Args:
+            rhs: right-hand side r, shape (n,).
+            damping: :math:`\lambda \ge 0` added to the diagonal.
+
+        Returns:
+            :math:`\Delta`, shape (n,).
+
+        Raises:
+            NotPositiveDefiniteError: when :math:`H + \lambda I` is not positive definite
+                (or holds NaN); raise the damping and call again.
+        """
+        work = self._work
+        work[...] = self.ab
+        work[0] += damping
+        self._rhs[:, 0] = rhs
+        _, x, info = self._pbsv(work, self._rhs, lower=1, overwrite_ab=1, overwrite_b=1)
+        if info > 0 or not np.isfinite(x).all():
+            raise NotPositiveDefiniteError(int(info), damping)
+        if info < 0:
+            raise ValueError(f"LAPACK dpbsv rejected argument {-info}")
+        return x[:, 0].copy()
+
+
+def band_from_dense(dense: np.ndarray, bandwidth: int) -> np.ndarray:
+    """LAPACK lower band storage of a dense symmetric matrix, shape (bandwidth + 1, n) (reference path)."""
+    n = dense.shape[0]
+    ab = np.zeros((bandwidth + 1, n))
+    for k in range(bandwidth + 1):
+        ab[k, : n - k] = np.diagonal(dense, -k)
+    return ab
+
+
+def dense_damped_solve(dense: np.ndarray, rhs: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    r"""Reference solve of :math:`(H + \lambda I)\,\Delta = r` with dense NumPy Cholesky.
+
+    Args:
+        dense: symmetric H, shape (n, n).
+        rhs: r, shape (n,).
+        damping: :math:`\lambda`.
+
+    Raises:
+        NotPositiveDefiniteError: when :math:`H + \lambda I` is not positive definite.
+    """
+    matrix = np.asarray(dense, dtype=float) + damping * np.eye(dense.shape[0])
+    try:
+        chol = np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        raise NotPositiveDefiniteError(-1, damping) from None
+    y = np.linalg.solve(chol, rhs)
+    return np.linalg.solve(chol.T, y)

@@ -1,0 +1,64 @@
+r"""The constraint base class: rows :math:`g_t(q_t^c) \le 0` or :math:`h_t(q_t^c) = 0` per clique.
+
+A concrete constraint gives, for each active step t, its rows as SX from the
+build context (task maps at any step, the configurations, dt), one label per
+row, and the scene items ``viz`` draws.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import casadi as ca
+
+from symmo import times as _times
+
+
+class Constraint:
+    """Base class for clique constraints.
+
+    Args:
+        sense: "ineq" (rows <= 0) or "eq" (rows == 0).
+        times: active steps (a TimeSet or its spec form).
+        label: a name used in row labels and tables.
+    """
+
+    family = "constraint"
+    window: tuple[int, int] = (0, 0)
+
+    def __init__(self, sense: Literal["ineq", "eq"], times, label: str):
+        self.sense = sense
+        self.times = _times.parse(times)
+        self.label = label
+
+    def rows(self, ctx, t: int) -> ca.SX:
+        """The constraint rows at step t, SX column; ``ctx.z(task_map, t)`` and ``ctx.q(t)`` give values."""
+        raise NotImplementedError
+
+    def row_names(self, t: int, n_rows: int) -> list[str]:
+        """One label per row at step t."""
+        return [f"{self.label}[{i}] t={t}" for i in range(n_rows)]
+
+    def scene(self) -> list[dict]:
+        """Items to draw (obstacles, targets, surfaces)."""
+        return []
+
+    def validate(self, problem) -> None:
+        """Extra checks against the whole problem (e.g. reachability); raise SpecError."""
+
+    def params(self) -> dict:
+        """Constraint-specific JSON-able parameters."""
+        return {}
+
+    def to_spec(self) -> dict:
+        """JSON-able description: enough to recompute the rows from the URDF."""
+        return {
+            "constraint": self.family,
+            "label": self.label,
+            "sense": self.sense,
+            "times": self.times.to_spec(),
+            **self.params(),
+        }
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.label!r}, {self.sense})"

@@ -1,0 +1,186 @@
+r"""NLP emission: one :class:`~symmo.problem.Problem` into one :class:`~symmo.nlp.TrajectoryNLP`.
+
+The whole trajectory is one SX graph. Each task map is evaluated once per time
+step (shared by every term and constraint that reads it). For every term the
+Gauss-Newton Hessian is formed here, once, for all term families:
+
+* squared-norm terms :math:`\frac12\|r\|^2`: :math:`J_r^T J_r` with the residual stacked over steps;
+* general terms :math:`f(y)`: :math:`J_y^T\, \mathrm{blkdiag}_t(\nabla^2 f(y_t))\, J_y`;
+* terms with their own clique oracle (Cholesky energy): their Hessian blocks, scattered.
+
+The exact Hessian is CasADi's AD of the same objective, so the two differ exactly
+by the :math:`\partial J / \partial q` terms the paper's theorem is about.
+"""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+
+from symmo.errors import SpecError
+from symmo.nlp import TrajectoryNLP
+
+
+class BuildContext:
+    """Symbolic trajectory access for terms and constraints during emission.
+
+    Args:
+        configurations: SX columns q_0 (the parameter) .. q_{T+1} (decision blocks).
+        dt: the time step.
+    """
+
+    def __init__(self, configurations: list[ca.SX], dt: float):
+        self._q = configurations
+        self.dt = dt
+        self._cache: dict = {}
+
+    def q(self, t: int) -> ca.SX:
+        """q_t; steps before 0 are q_0 (rest before the motion)."""
+        return self._q[max(t, 0)]
+
+    def z(self, task_map, t: int) -> ca.SX:
+        """phi(q_t), built once per (map, step)."""
+        t = max(t, 0)
+        key = (json.dumps(task_map.spec, sort_keys=True, default=str), t)
+        if key not in self._cache:
+            self._cache[key] = task_map.function(self._q[t])
+        return self._cache[key]
+
+
+def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
+    """Emit the whole-trajectory NLP of ``problem`` (already validated).
+
+    Args:
+        problem: a :class:`symmo.problem.Problem`.
+        function_options: options for every CasADi Function the NLP builds.
+    """
+    d, T, dt = problem.robot.nq, problem.T, problem.dt
+    n = (T + 1) * d
+    x = ca.SX.sym("x", n)
+    p = ca.SX.sym("q0", d)
+    configs = [p] + [x[t * d : (t + 1) * d] for t in range(T + 1)]
+    ctx = BuildContext(configs, dt)
+
+    f = ca.SX(0)  # terms differentiated by AD
+    f_custom = ca.SX(0)  # values of terms with their own oracle
+    hess_gn = ca.SX(n, n)
+    grad_custom = None
+    bandwidth = 0
+    for term in problem.terms:
+        first, last = term.window
+        bandwidth = max(bandwidth, last - first)
+        if term.weight == 0.0:
+            continue
+        steps = term.times.resolve(T)
+        _check_window(term.label, steps, last, T)
+        if getattr(term, "custom_oracle", False):
+            value, grad, hess = _oracle_pieces(term, steps, configs, d, n, dt)
+            f_custom += value
+            grad_custom = grad if grad_custom is None else grad_custom + grad
+            hess_gn += hess
+            continue
+        z_at = lambda i, term=term: ctx.z(term.task_map, i)  # noqa: E731
+        ys = [term.arguments(z_at, t, dt) for t in steps]
+        scale = term.scale(dt)
+        y_sym = ca.SX.sym("y", ys[0].numel())
+        r_sym = term.residual(y_sym)
+        if r_sym is not None:
+            r_fun = ca.Function("r", [y_sym], [r_sym])
+            r_all = float(np.sqrt(scale)) * ca.vertcat(*[r_fun(y) for y in ys])
+            f += 0.5 * ca.sumsqr(r_all)
+            jac = ca.jacobian(r_all, x)
+            hess_gn += ca.mtimes(jac.T, jac)
+        else:
+            c_sym = term.cost(y_sym)
+            c_fun = ca.Function("c", [y_sym], [c_sym, ca.hessian(c_sym, y_sym)[0]])
+            values, blocks = zip(*[c_fun(y) for y in ys], strict=True)
+            f += scale * ca.sum1(ca.vertcat(*values))
+            hy = ca.diagcat(*blocks)
+            if hy.nnz() and not _is_zero(hy):
+                jac = ca.jacobian(ca.vertcat(*ys), x)
+                hess_gn += scale * ca.mtimes(jac.T, ca.mtimes(hy, jac))
+
+    g_rows, h_rows, g_labels, h_labels = [], [], [], []
+    for con in problem.constraints:
+        first, last = con.window
+        bandwidth = max(bandwidth, last - first)
+        steps = con.times.resolve(T)
+        _check_window(con.label, steps, last, T)
+        for t in steps:
+            rows = ca.SX(con.rows(ctx, t))
+            names = con.row_names(t, rows.numel())
+            (g_rows if con.sense == "ineq" else h_rows).append(rows)
+            (g_labels if con.sense == "ineq" else h_labels).extend(names)
+            side = getattr(con, "side_rows", None)
+            if side is not None:
+                srows = ca.SX(side(ctx, t))
+                g_rows.append(srows)
+                g_labels.extend(f"{con.label} side[{i}] t={t}" for i in range(srows.numel()))
+
+    grad_override = None
+    if grad_custom is not None:
+        grad_override = ca.gradient(f, x) + grad_custom
+        f = f + f_custom
+
+    q_init = problem.initial_trajectory()
+    return TrajectoryNLP(
+        x=x,
+        p=p,
+        p_value=np.asarray(problem.q0, float).copy(),
+        f=f,
+        g=ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1),
+        h=ca.vertcat(*h_rows) if h_rows else ca.SX(0, 1),
+        hess_gn_expr=hess_gn,
+        x0=q_init.reshape(-1).copy(),
+        q0=np.asarray(problem.q0, float).copy(),
+        block_size=d,
+        n_blocks=T + 1,
+        block_bandwidth=max(bandwidth, 0),
+        g_labels=g_labels,
+        h_labels=h_labels,
+        function_options=dict(function_options or {}),
+        name=_safe_name(problem.name),
+        grad_override=grad_override,
+    )
+
+
+def _oracle_pieces(term, steps, configs, d, n, dt):
+    """Value, gradient and Hessian of a custom-oracle term, scattered into x-space."""
+    first, last = term.window
+    width = last - first + 1
+    q_syms = [ca.SX.sym(f"q{j}", d) for j in range(width)]
+    value, grad, hess = term.oracle(q_syms, dt)
+    fun = ca.Function("oracle", q_syms, [value, grad, hess])
+    total_v, total_g, total_h = ca.SX(0), ca.SX(n, 1), ca.SX(n, n)
+    for t in steps:
+        idx = [t + o for o in range(first, last + 1)]
+        v, gr, he = fun(*[configs[max(i, 0)] for i in idx])
+        sel = np.zeros((width * d, n))
+        for j, i in enumerate(idx):
+            if i >= 1:  # q_0 and the rest before it are fixed: no decision columns
+                sel[j * d : (j + 1) * d, (i - 1) * d : i * d] = np.eye(d)
+        s = ca.sparsify(ca.DM(sel))
+        total_v += v
+        total_g += ca.mtimes(s.T, gr)
+        total_h += ca.mtimes(s.T, ca.mtimes(he, s))
+    return total_v, total_g, total_h
+
+
+def _check_window(label: str, steps: list[int], last: int, T: int) -> None:
+    bad = [t for t in steps if t + last > T + 1]
+    if bad:
+        raise SpecError(
+            f'"{label}" at steps {bad} reaches past the free suffix q_{{T+1}} (T={T}); '
+            f"its clique ends {last} step(s) after t, so use steps <= {T + 1 - last}."
+        )
+
+
+def _is_zero(m: ca.SX) -> bool:
+    return all(m.nz[i].is_zero() for i in range(m.nnz()))
+
+
+def _safe_name(name: str) -> str:
+    out = "".join(c if c.isalnum() else "_" for c in name)
+    return out if out and out[0].isalpha() else "p_" + out

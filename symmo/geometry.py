@@ -1,0 +1,270 @@
+r"""Analytic workspace shapes and their signed distances :math:`d(p)` (negative inside).
+
+Obstacle constraints read :math:`\text{margin} - d(p) \le 0`; goal sets read
+:math:`d(p) \le 0`; preshape surfaces read :math:`d(p) = 0`. Every shape also gives
+its ``scene`` dict, the form ``viz`` draws and the problem spec stores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from symmo.errors import SpecError
+
+
+def _vec(value, n: int, what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise SpecError(f"{what} must be {n} finite numbers; got {np.asarray(value).tolist()!r}.")
+    return arr
+
+
+def _positive(value, what: str) -> float:
+    v = float(value)
+    if not np.isfinite(v) or v <= 0:
+        raise SpecError(f"{what} must be a finite number > 0; got {value!r}.")
+    return v
+
+
+def _unit(value, what: str) -> np.ndarray:
+    v = _vec(value, 3, what)
+    n = np.linalg.norm(v)
+    if n == 0:
+        raise SpecError(f"{what} must be a nonzero vector.")
+    return v / n
+
+
+def _smooth_norm(v: ca.SX) -> ca.SX:
+    # sqrt(|v|^2 + eps^2) - eps keeps the distance differentiable at v = 0.
+    eps = 1e-9
+    return ca.sqrt(ca.sumsqr(v) + eps**2) - eps
+
+
+class Shape:
+    """Base: ``distance(p)`` for p an SX (3, 1), ``scene(role)`` and ``to_spec()``."""
+
+    kind = "shape"
+
+    def distance(self, p: ca.SX) -> ca.SX:
+        """Signed distance from p to the shape's surface (negative inside)."""
+        raise NotImplementedError
+
+    def distance_numeric(self, p) -> float:
+        """Signed distance at a numeric point, shape (3,)."""
+        ps = ca.SX.sym("p", 3)
+        return float(ca.Function("d", [ps], [self.distance(ps)])(np.asarray(p, float)))
+
+    def scene(self, role: str) -> dict:
+        """The scene item viz draws (see viz's schema)."""
+        return {**self.to_spec(), "role": role}
+
+    def to_spec(self) -> dict:
+        """JSON-able parameters with ``kind``."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Sphere(Shape):
+    """A ball of ``radius`` about ``center``."""
+
+    center: np.ndarray
+    radius: float
+    kind = "sphere"
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _vec(self.center, 3, "sphere center"))
+        object.__setattr__(self, "radius", _positive(self.radius, "sphere radius"))
+
+    def distance(self, p):
+        """|p - c| - r."""
+        return _smooth_norm(p - self.center) - self.radius
+
+    def to_spec(self):
+        """Sphere spec."""
+        return {"kind": "sphere", "center": self.center.tolist(), "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class Capsule(Shape):
+    """Points within ``radius`` of the segment a-b."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+    kind = "capsule"
+
+    def __post_init__(self):
+        object.__setattr__(self, "a", _vec(self.a, 3, "capsule end a"))
+        object.__setattr__(self, "b", _vec(self.b, 3, "capsule end b"))
+        object.__setattr__(self, "radius", _positive(self.radius, "capsule radius"))
+        if np.allclose(self.a, self.b):
+            raise SpecError("capsule ends a and b must differ; use a Sphere for a point.")
+
+    def distance(self, p):
+        """Distance to the segment minus r (the clamp is smooth almost everywhere)."""
+        ab = self.b - self.a
+        s = ca.fmin(1, ca.fmax(0, ca.dot(p - self.a, ab) / float(ab @ ab)))
+        return _smooth_norm(p - (self.a + s * ab)) - self.radius
+
+    def to_spec(self):
+        """Capsule spec."""
+        return {"kind": "capsule", "a": self.a.tolist(), "b": self.b.tolist(), "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class Cylinder(Shape):
+    """A cylinder about ``center`` along ``axis``; ``length=None`` is infinite.
+
+    For a finite cylinder the distance is the larger of the radial and axial
+    distances (exact inside and at the faces, a smooth-enough bound outside the rims).
+    """
+
+    center: np.ndarray
+    axis: np.ndarray
+    radius: float
+    length: float | None = None
+    kind = "cylinder"
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _vec(self.center, 3, "cylinder center"))
+        object.__setattr__(self, "axis", _unit(self.axis, "cylinder axis"))
+        object.__setattr__(self, "radius", _positive(self.radius, "cylinder radius"))
+        if self.length is not None:
+            object.__setattr__(self, "length", _positive(self.length, "cylinder length"))
+
+    def distance(self, p):
+        """Radial distance minus r, or max with the axial distance for a finite cylinder."""
+        d = p - self.center
+        along = ca.dot(d, self.axis)
+        radial = _smooth_norm(d - along * self.axis) - self.radius
+        if self.length is None:
+            return radial
+        axial = ca.fabs(along) - self.length / 2
+        return ca.fmax(radial, axial)
+
+    def to_spec(self):
+        """Cylinder spec."""
+        return {
+            "kind": "cylinder",
+            "center": self.center.tolist(),
+            "axis": self.axis.tolist(),
+            "radius": self.radius,
+            "length": self.length,
+        }
+
+
+@dataclass(frozen=True)
+class Box(Shape):
+    """An oriented box: ``center``, ``half_extents`` and a rotation (box to world)."""
+
+    center: np.ndarray
+    half_extents: np.ndarray
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    kind = "box"
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _vec(self.center, 3, "box center"))
+        he = _vec(self.half_extents, 3, "box half_extents")
+        if np.any(he <= 0):
+            raise SpecError(f"box half_extents must be > 0; got {he.tolist()}.")
+        object.__setattr__(self, "half_extents", he)
+        r = np.asarray(self.rotation, float)
+        if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
+            raise SpecError("box rotation must be a 3x3 rotation matrix.")
+        object.__setattr__(self, "rotation", r)
+
+    def distance(self, p):
+        """Exact box signed distance (outside: norm of the excess; inside: the largest excess)."""
+        local = ca.mtimes(ca.DM(self.rotation.T), p - self.center)
+        q = ca.fabs(local) - self.half_extents
+        outside = _smooth_norm(ca.fmax(q, 0))
+        inside = ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0)
+        return outside + inside
+
+    def to_spec(self):
+        """Box spec."""
+        return {
+            "kind": "box",
+            "center": self.center.tolist(),
+            "half_extents": self.half_extents.tolist(),
+            "rotation": self.rotation.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class HalfSpace(Shape):
+    """A solid half-space obstacle below a plane.
+
+    The obstacle occupies :math:`\\{x : n^T x \\le d\\}` (e.g. a table top with n up),
+    so the signed distance is :math:`n^T p - d`.
+    """
+
+    normal: np.ndarray
+    offset: float
+    kind = "halfspace"
+
+    def __post_init__(self):
+        object.__setattr__(self, "normal", _unit(self.normal, "half-space normal"))
+        object.__setattr__(self, "offset", float(self.offset))
+
+    def distance(self, p):
+        """n^T p - d."""
+        return ca.dot(ca.DM(self.normal), p) - self.offset
+
+    def to_spec(self):
+        """Half-space spec."""
+        return {"kind": "halfspace", "normal": self.normal.tolist(), "offset": self.offset}
+
+
+@dataclass(frozen=True)
+class Ellipsoid(Shape):
+    r"""An ellipsoid; the distance is the scaled level set :math:`\bar r(\|A^{-1}R^T(p-c)\| - 1)`.
+
+    :math:`\bar r` is the smallest radius, so the value is exact for a sphere and a
+    smooth under-estimate elsewhere; the zero level set is the exact surface.
+    """
+
+    center: np.ndarray
+    radii: np.ndarray
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    kind = "ellipsoid"
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", _vec(self.center, 3, "ellipsoid center"))
+        radii = _vec(self.radii, 3, "ellipsoid radii")
+        if np.any(radii <= 0):
+            raise SpecError(f"ellipsoid radii must be > 0; got {radii.tolist()}.")
+        object.__setattr__(self, "radii", radii)
+        r = np.asarray(self.rotation, float)
+        if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
+            raise SpecError("ellipsoid rotation must be a 3x3 rotation matrix.")
+        object.__setattr__(self, "rotation", r)
+
+    def distance(self, p):
+        """Scaled level-set distance."""
+        local = ca.mtimes(ca.DM(self.rotation.T), p - self.center) / self.radii
+        return float(self.radii.min()) * (_smooth_norm(local) - 1.0)
+
+    def to_spec(self):
+        """Ellipsoid spec."""
+        return {
+            "kind": "ellipsoid",
+            "center": self.center.tolist(),
+            "radii": self.radii.tolist(),
+            "rotation": self.rotation.tolist(),
+        }
+
+
+SHAPES = {cls.kind: cls for cls in (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)}
+
+
+def shape_from_spec(spec: dict) -> Shape:
+    """Rebuild a shape from its spec dict."""
+    kind = spec.get("kind")
+    if kind not in SHAPES:
+        raise SpecError(f"unknown shape kind {kind!r}; known: {sorted(SHAPES)}")
+    args = {k: v for k, v in spec.items() if k not in ("kind", "role")}
+    return SHAPES[kind](**args)

@@ -1,0 +1,123 @@
+"""Atomic writes of output files: a file is either complete or absent.
+
+Every file symmo writes (result files, HTML pages, figures) goes through
+:func:`atomic_output`: the writer fills a temporary file in the destination
+folder, which is renamed onto the destination only once the writer returned
+without error. A crash or an exception half-way leaves the previous file (or no
+file) in place, never a truncated one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from symmo.errors import OutputPathError
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# mkstemp creates files readable by the owner only; outputs get the usual mode.
+_FILE_MODE = 0o666 & ~_current_umask()
+
+
+def check_output_path(path: str | os.PathLike) -> Path:
+    """Return ``path`` as an absolute :class:`Path` whose folder exists, or raise.
+
+    Args:
+        path: the file to be written.
+
+    Raises:
+        OutputPathError: if the folder is missing, is not a folder, or ``path``
+            names an existing folder.
+    """
+    target = Path(path).expanduser().absolute()
+    folder = target.parent
+    if not folder.exists():
+        raise OutputPathError(
+            f'Cannot write "{path}": the folder "{folder}" does not exist. '
+            f'Create it first (mkdir -p "{folder}") or choose an output path in an existing folder.'
+        )
+    if not folder.is_dir():
+        raise OutputPathError(f'Cannot write "{path}": "{folder}" is a file, not a folder.')
+    if target.is_dir():
+        raise OutputPathError(f'Cannot write "{path}": it is a folder; give a file name inside it instead.')
+    return target
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
+
+    The temporary file lives in the same folder as ``path`` so that the final
+    :func:`os.replace` is atomic (same file system). If the body raises, the
+    temporary file is deleted and ``path`` is left untouched.
+
+    Args:
+        path: the destination file.
+        suffix: the temporary file's suffix; defaults to ``path``'s own suffix,
+            so that writers that look at the extension (``numpy.savez``,
+            ``matplotlib.savefig``) see the right one.
+
+    Yields:
+        The temporary file's path (the file exists and is empty).
+
+    Raises:
+        OutputPathError: if the destination folder is missing or not writable.
+
+    Example:
+        >>> import tempfile, pathlib
+        >>> folder = pathlib.Path(tempfile.mkdtemp())
+        >>> with atomic_output(folder / "a.txt") as tmp:
+        ...     _ = tmp.write_text("done")
+        >>> (folder / "a.txt").read_text()
+        'done'
+    """
+    target = check_output_path(path)
+    suffix = target.suffix if suffix is None else suffix
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{suffix}", dir=target.parent)
+    except OSError as exc:
+        raise OutputPathError(
+            f'Cannot write "{path}": the folder "{target.parent}" is not writable ({exc.strerror}). '
+            "Choose another output folder or fix its permissions."
+        ) from None
+    os.close(fd)
+    tmp = Path(tmp_name)
+    os.chmod(tmp, _FILE_MODE)
+    try:
+        yield tmp
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically and return the absolute path.
+
+    Raises:
+        OutputPathError: if the destination folder is missing or not writable.
+    """
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding=encoding)
+    return check_output_path(path)
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically and return the absolute path.
+
+    Raises:
+        OutputPathError: if the destination folder is missing or not writable.
+    """
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
+    return check_output_path(path)

@@ -1,0 +1,174 @@
+r"""One result type for every solver, judging itself by the NLP's own residuals.
+
+Like qpsolvers' ``Solution``, a :class:`Result` does not trust the solver's word:
+given the NLP, the primal point :math:`x` and the multipliers, it recomputes
+
+* the objective :math:`f(x)`;
+* the worst violation :math:`\max(\max_i g_i^+, \max_j |h_j|)` and its label;
+* the stationarity :math:`\|\nabla f + J_g^T \lambda^+ + J_h^T \kappa\|_\infty /
+  \max(1, \|\nabla f\|_\infty)` with :math:`\lambda^+ = \max(\lambda, 0)`;
+* the complementarity :math:`\max_i |\min(\lambda_i^+, -g_i)|` (the natural
+  residual: zero exactly when :math:`\lambda_i \ge 0`, :math:`g_i \le 0` and one of
+  them vanishes, and insensitive to the multipliers' scale),
+
+and :attr:`Result.converged` compares them with :data:`TOLERANCES`. ``status`` stays
+the solver's own account of why it stopped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from symmo.nlp import TrajectoryNLP
+
+#: Tolerances a result is judged by (``converged`` and the defaults of ``is_optimal``).
+TOLERANCES = {
+    "violation": 1e-4,
+    "stationarity": 1e-3,
+    "complementarity": 1e-3,
+}
+
+#: The solvers' own outcomes (``Result.status``).
+STATUSES = ("converged", "max_iterations", "time_limit", "infeasible", "failed")
+
+
+@dataclass(eq=False)
+class Result:
+    r"""A solver's outcome on a :class:`~symmo.nlp.TrajectoryNLP`, with recomputed residuals.
+
+    Attributes:
+        nlp: the NLP that was solved (not serialized).
+        solver: registry name of the solver ("al-gn", "ipopt-exact", ...).
+        status: the solver's own outcome, one of :data:`STATUSES`.
+        x: primal solution, shape (n,).
+        lam_g: inequality multipliers, shape (m_g,), :math:`\lambda \ge 0` for ``g <= 0``.
+        lam_h: equality multipliers, shape (m_h,).
+        iterations: Newton iterations (AL: total over all inner solves; Ipopt: iter_count).
+        outer_iterations: multiplier updates (AL); 0 for Ipopt.
+        setup_s: wall time to build the solver's functions, seconds.
+        solve_s: wall time of the solve, seconds.
+        history: per-iterate lists ("objective", "violation", "step", ...).
+        timings: cumulative wall times in seconds ("evaluation", "assembly", ...).
+        message: free-form detail from the solver (Ipopt's return status, ...).
+        objective: recomputed :math:`f(x)`.
+        max_violation: recomputed worst constraint violation.
+        worst_constraint: label of the most violated row.
+        stationarity: recomputed relative Lagrangian-gradient norm (see module doc).
+        complementarity: recomputed natural complementarity residual.
+        q: the full trajectory :math:`q_0 .. q_{T+1}`, shape (n_blocks + 1, d).
+    """
+
+    nlp: TrajectoryNLP = field(repr=False)
+    solver: str
+    status: str
+    x: np.ndarray
+    lam_g: np.ndarray | None = None
+    lam_h: np.ndarray | None = None
+    iterations: int = 0
+    outer_iterations: int = 0
+    setup_s: float = 0.0
+    solve_s: float = 0.0
+    history: dict = field(default_factory=dict, repr=False)
+    timings: dict = field(default_factory=dict, repr=False)
+    message: str = ""
+    objective: float = field(init=False)
+    max_violation: float = field(init=False)
+    worst_constraint: str = field(init=False)
+    stationarity: float = field(init=False)
+    complementarity: float = field(init=False)
+    q: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        nlp = self.nlp
+        self.x = np.asarray(self.x, dtype=float).reshape(-1).copy()
+        self.lam_g = _vector(self.lam_g, nlp.m_g)
+        self.lam_h = _vector(self.lam_h, nlp.m_h)
+        self.q = nlp.full_trajectory(self.x)
+        self.objective = nlp.objective(self.x)
+        g, _ = nlp.constraints(self.x)
+        self.max_violation = nlp.max_violation(self.x)
+        self.worst_constraint = nlp.worst_constraint(self.x)
+        lam_plus = np.maximum(self.lam_g, 0.0)
+        grad_f = nlp.gradient(self.x)
+        grad_l = nlp.lagrangian_gradient(self.x, lam_plus, self.lam_h)
+        self.stationarity = _inf_norm(grad_l) / max(1.0, _inf_norm(grad_f))
+        self.complementarity = _inf_norm(np.minimum(lam_plus, -g)) if g.size else 0.0
+
+    def is_optimal(
+        self,
+        violation_tol: float = TOLERANCES["violation"],
+        stationarity_tol: float = TOLERANCES["stationarity"],
+        complementarity_tol: float = TOLERANCES["complementarity"],
+    ) -> bool:
+        """Whether the recomputed residuals are all within the given tolerances (NaN fails)."""
+        return bool(
+            self.max_violation <= violation_tol
+            and self.stationarity <= stationarity_tol
+            and self.complementarity <= complementarity_tol
+            and math.isfinite(self.objective)
+        )
+
+    @property
+    def converged(self) -> bool:
+        """Optimal by the recomputed residuals against :data:`TOLERANCES`, whatever ``status`` says."""
+        return self.is_optimal()
+
+    @property
+    def feasible(self) -> bool:
+        """Whether the recomputed violation is within ``TOLERANCES["violation"]``."""
+        return bool(self.max_violation <= TOLERANCES["violation"])
+
+    def to_dict(self, problem_name: str, include_trajectory: bool = True, include_history: bool = False) -> dict:
+        """JSON-able summary (NaN and inf become None).
+
+        Args:
+            problem_name: the problem's registry name, stored under "problem".
+            include_trajectory: add "q", the full trajectory as a list of lists.
+            include_history: add "history", the per-iterate lists.
+        """
+        out = {
+            "problem": problem_name,
+            "solver": self.solver,
+            "status": self.status,
+            "converged": self.converged,
+            "iterations": int(self.iterations),
+            "outer_iterations": int(self.outer_iterations),
+            "setup_s": _number(self.setup_s),
+            "solve_s": _number(self.solve_s),
+            "objective": _number(self.objective),
+            "max_violation": _number(self.max_violation),
+            "worst_constraint": self.worst_constraint,
+            "stationarity": _number(self.stationarity),
+            "complementarity": _number(self.complementarity),
+            "message": self.message,
+            "timings": {k: _number(v) for k, v in self.timings.items()},
+        }
+        if include_trajectory:
+            out["q"] = [[_number(v) for v in row] for row in self.q]
+        if include_history:
+            out["history"] = {k: [_number(v) for v in vals] for k, vals in self.history.items()}
+        return out
+
+
+def _vector(value, size: int) -> np.ndarray:
+    if value is None:
+        return np.zeros(size)
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size != size:
+        raise ValueError(f"multiplier vector must have {size} entries (one per constraint row); got {arr.size}")
+    return arr.copy()
+
+
+def _inf_norm(v: np.ndarray) -> float:
+    v = np.asarray(v, dtype=float)
+    if not v.size:
+        return 0.0
+    return float(np.max(np.abs(v)))
+
+
+def _number(v):
+    v = float(v)
+    return v if math.isfinite(v) else None

@@ -1,0 +1,84 @@
+"""Solvers of a :class:`~symmo.nlp.TrajectoryNLP`, from one registry table.
+
+Every solver object has ``setup(nlp)`` (build or fetch cached functions; its time is
+``Result.setup_s``), ``run(x0)`` and ``solve(nlp, x0)``, and returns a
+:class:`~symmo.result.Result`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from symmo.errors import SolverError, UnknownNameError
+from symmo.nlp import TrajectoryNLP
+from symmo.result import Result
+from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
+from symmo.solvers.ipopt import IpoptOptions, IpoptSolver
+
+#: Solver name -> (solver class, its default options).
+SOLVERS = {
+    "al-gn": (ALNewtonSolver, ALNewtonOptions(hessian="gauss_newton")),
+    "al-exact": (ALNewtonSolver, ALNewtonOptions(hessian="exact")),
+    "ipopt-exact": (IpoptSolver, IpoptOptions(hessian="exact")),
+    "ipopt-gn": (IpoptSolver, IpoptOptions(hessian="gauss_newton")),
+    "ipopt-lbfgs": (IpoptSolver, IpoptOptions(hessian="lbfgs")),
+}
+
+
+def solver_names() -> list[str]:
+    """Registered solver names, in table order."""
+    return list(SOLVERS)
+
+
+def make_solver(solver: str, options=None):
+    """A solver object by registry name.
+
+    Args:
+        solver: a name from :data:`SOLVERS`.
+        options: None (the registry's defaults), an options dataclass of the solver's
+            type, or a dict of fields overriding the registry's defaults
+            ({"max_total_iterations": 50}).
+
+    Raises:
+        UnknownNameError: for a name not in :data:`SOLVERS`.
+        SolverError: for options of the wrong type or unknown fields.
+    """
+    if solver not in SOLVERS:
+        raise UnknownNameError("solver", solver, SOLVERS)
+    cls, defaults = SOLVERS[solver]
+    if options is None:
+        options = defaults
+    elif isinstance(options, dict):
+        fields = {f.name for f in dataclasses.fields(defaults)}
+        unknown = sorted(set(options) - fields)
+        if unknown:
+            raise SolverError(
+                f"Unknown option(s) {unknown} for solver {solver!r}; allowed: {', '.join(sorted(fields))}"
+            )
+        options = dataclasses.replace(defaults, **options)
+    elif not isinstance(options, type(defaults)):
+        raise SolverError(
+            f"Solver {solver!r} takes {type(defaults).__name__} (or a dict of its fields); "
+            f"got {type(options).__name__}"
+        )
+    return cls(options, name=solver)
+
+
+def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None) -> Result:
+    """Solve ``nlp`` with the named solver from ``x0`` (n,) (default ``nlp.x0``).
+
+    See :func:`make_solver` for ``options``.
+    """
+    return make_solver(solver, options).solve(nlp, x0)
+
+
+__all__ = [
+    "SOLVERS",
+    "ALNewtonOptions",
+    "ALNewtonSolver",
+    "IpoptOptions",
+    "IpoptSolver",
+    "make_solver",
+    "solve",
+    "solver_names",
+]

@@ -1,0 +1,423 @@
+r"""Augmented-Lagrangian Newton, in the style of KOMO's AuLa (Toussaint).
+
+For :math:`\min f(x)` s.t. :math:`g(x) \le 0,\ h(x) = 0`, each outer iteration
+minimises the smooth Powell-Hestenes-Rockafellar augmented Lagrangian
+
+.. math::
+
+    L(x) = f(x) + \sum_i \Big[\mu \max\big(0, g_i + \tfrac{\lambda_i}{2\mu}\big)^2
+           - \tfrac{\lambda_i^2}{4\mu}\Big] + \sum_j \big[\kappa_j h_j + \mu h_j^2\big]
+         = f + \frac{\|\nu\|^2 - \|\lambda\|^2}{4\mu} + \kappa^T h + \mu \|h\|^2,
+    \qquad \nu = \max(0, \lambda + 2\mu g),
+
+with :math:`\nabla L = \nabla f + J_g^T \nu + J_h^T (\kappa + 2\mu h)`, then updates
+:math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \kappa + 2\mu h`. Row i is
+*active* when :math:`\lambda_i + 2\mu g_i > 0`. The Hessian of L is
+
+* ``"gauss_newton"``: :math:`H^{GN}_f + 2\mu J_a^T J_a + 2\mu J_h^T J_h` (PSD, no
+  constraint curvature);
+* ``"exact"``: :math:`\nabla^2 f + 2\mu J_a^T J_a + 2\mu J_h^T J_h + \sum_i \nu_i
+  \nabla^2 g_i + \sum_j (\kappa_j + 2\mu h_j) \nabla^2 h_j`, the exact Hessian of L
+  (possibly indefinite; Levenberg-Marquardt damping makes it PD).
+
+Inner solver: damped Newton :math:`(H + \delta I)\Delta = -\nabla L` by banded
+Cholesky (:mod:`symmo.banded`), backtracking Armijo line search on L, and
+:math:`\delta` raised when the factorisation fails or the line search does.
+
+**Penalty schedule.** :math:`\mu` is multiplied by ``mu_increase`` (capped at
+``mu_max``) only after an outer iteration whose violation did not fall below
+``violation_decrease`` times the previous one (the classic Conn-Gould-Toint rule):
+when the multipliers alone are making progress, the inner problems stay well
+conditioned.
+
+**Stopping.** The solve is ``"converged"`` only when the inner solve has converged
+(accepted step :math:`\|\alpha\Delta\|_\infty \le` ``step_tolerance`` or
+:math:`\|\nabla L\|_\infty \le` ``gradient_tolerance``) *and* the worst violation is at
+most ``violation_tolerance`` (KOMO's defaults never check feasibility). It reports
+``"infeasible"`` once :math:`\mu` is at ``mu_max`` and the violation has stalled (less
+than 1 % decrease) for ``stall_outer`` outer iterations, and ``"max_iterations"``,
+``"time_limit"`` or ``"failed"`` (no descent even with maximal damping) otherwise.
+
+The hot path is one CasADi function (x, p, lam, kappa, mu) -> (L, grad L,
+tril(H_L), f, g, h) evaluating the whole trajectory in one call, and a cheap
+(x, p, lam, kappa, mu) -> L for the line search, both called through CasADi's
+zero-copy ``Function.buffer()`` on preallocated arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from symmo.banded import BandedMatrix, NotPositiveDefiniteError
+from symmo.errors import SolverError
+from symmo.nlp import TrajectoryNLP
+from symmo.result import Result
+
+
+@dataclass(frozen=True)
+class ALNewtonOptions:
+    """Settings of the Augmented-Lagrangian Newton solver.
+
+    Attributes:
+        hessian: Hessian of the objective inside L: "gauss_newton" (PSD, no constraint
+            curvature) or "exact" (exact Hessian of L).
+        mu0: initial penalty weight.
+        mu_increase: factor applied to mu when the violation did not decrease enough.
+        mu_max: cap on mu.
+        violation_decrease: mu is raised unless violation <= this factor x previous violation.
+        max_outer: maximal number of outer (multiplier-update) iterations.
+        max_inner: maximal Newton iterations per inner solve.
+        max_total_iterations: maximal Newton iterations over the whole solve.
+        time_limit_s: wall-time limit of one solve, seconds (checked every Newton iteration).
+        step_tolerance: inner solve converged when the accepted step's inf-norm is below this.
+        violation_tolerance: converged only when max(g^+, |h|) is below this.
+        gradient_tolerance: inner solve converged when inf-norm of grad L is below this.
+        inner_tolerance_factor: eta; an inner solve also stops (after at least one Newton
+            step) once |grad L|_inf <= eta * (current max violation): while the constraints
+            are violated the multiplier estimates are only that accurate, so solving the
+            inner problem further is wasted work. 0 gives exact inner solves.
+        damping_init: initial Levenberg-Marquardt damping delta (H + delta I).
+        damping_increase: factor on delta after a failed factorisation or line search.
+        damping_decrease: factor on delta after an accepted full step.
+        damping_min: lower bound of delta.
+        damping_max: delta beyond which the inner solve gives up (status "failed").
+        armijo_c1: sufficient-decrease constant of the Armijo condition.
+        backtracking_factor: step-length shrink factor of the line search.
+        min_step: smallest step length tried before the line search fails.
+        stall_outer: outer iterations without progress at mu_max before "infeasible".
+    """
+
+    hessian: Literal["exact", "gauss_newton"] = "gauss_newton"
+    mu0: float = 10.0
+    mu_increase: float = 10.0
+    mu_max: float = 1e8
+    violation_decrease: float = 0.25
+    max_outer: int = 50
+    max_inner: int = 100
+    max_total_iterations: int = 1000
+    time_limit_s: float = 60.0
+    step_tolerance: float = 1e-8
+    violation_tolerance: float = 1e-5
+    gradient_tolerance: float = 1e-7
+    inner_tolerance_factor: float = 1.0
+    damping_init: float = 1e-6
+    damping_increase: float = 10.0
+    damping_decrease: float = 0.3
+    damping_min: float = 1e-10
+    damping_max: float = 1e12
+    armijo_c1: float = 1e-4
+    backtracking_factor: float = 0.5
+    min_step: float = 1e-10
+    stall_outer: int = 3
+
+    def __post_init__(self):
+        if self.hessian not in ("exact", "gauss_newton"):
+            raise SolverError(f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}")
+        positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise SolverError(f"ALNewtonOptions.{name} must be > 0; got {getattr(self, name)!r}")
+        if not self.mu_increase >= 1 or not self.damping_increase > 1:
+            raise SolverError("ALNewtonOptions.mu_increase must be >= 1 and damping_increase > 1")
+        if not 0 < self.damping_decrease <= 1 or not 0 < self.backtracking_factor < 1:
+            raise SolverError("ALNewtonOptions.damping_decrease must be in (0, 1], backtracking_factor in (0, 1)")
+        if not 0 < self.armijo_c1 < 1 or not 0 < self.violation_decrease <= 1:
+            raise SolverError("ALNewtonOptions.armijo_c1 must be in (0, 1), violation_decrease in (0, 1]")
+        for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
+            if not int(getattr(self, name)) >= 1:
+                raise SolverError(f"ALNewtonOptions.{name} must be >= 1; got {getattr(self, name)!r}")
+
+
+@dataclass
+class ALFunctions:
+    """The compiled-friendly CasADi functions of the augmented Lagrangian.
+
+    Attributes:
+        newton: (x, p, lam, kappa, mu) -> (L, grad L, tril H_L, f, g, h).
+        merit: (x, p, lam, kappa, mu) -> L.
+        hessian_sparsity: sparsity of tril H_L, shape (n, n).
+        bandwidth: lower half-bandwidth of H_L.
+    """
+
+    newton: ca.Function
+    merit: ca.Function
+    hessian_sparsity: ca.Sparsity
+    bandwidth: int
+
+
+def augmented_lagrangian_functions(nlp: TrajectoryNLP, hessian: Literal["exact", "gauss_newton"]) -> ALFunctions:
+    """Build (once per NLP and Hessian kind, cached on ``nlp``) the AL functions; see the module doc."""
+    cache = nlp.__dict__.setdefault("_symmo_solver_cache", {})
+    key = ("al-newton", hessian)
+    if key in cache:
+        return cache[key]
+    x, p, g, h = nlp.x, nlp.p, nlp.g, nlp.h
+    lam = ca.SX.sym("lam", nlp.m_g)
+    kappa = ca.SX.sym("kappa", nlp.m_h)
+    mu = ca.SX.sym("mu")
+    nu_g = ca.fmax(0, lam + 2 * mu * g)
+    nu_h = kappa + 2 * mu * h
+    merit = nlp.f + (ca.sumsqr(nu_g) - ca.sumsqr(lam)) / (4 * mu) + ca.dot(kappa, h) + mu * ca.sumsqr(h)
+    jg, jh = nlp.jac_g_expr, nlp.jac_h_expr
+    grad = nlp.grad_expr + ca.mtimes(jg.T, nu_g) + ca.mtimes(jh.T, nu_h)
+    active_weight = ca.if_else(lam + 2 * mu * g > 0, 2 * mu, 0)
+    hess = nlp.hess_expr(hessian) + ca.mtimes([jg.T, ca.diag(active_weight), jg]) + 2 * mu * ca.mtimes(jh.T, jh)
+    if hessian == "exact" and nlp.m_g + nlp.m_h:
+        w_g = ca.SX.sym("w_g", nlp.m_g)
+        w_h = ca.SX.sym("w_h", nlp.m_h)
+        curvature = ca.hessian(ca.dot(w_g, g) + ca.dot(w_h, h), x)[0]
+        hess = hess + ca.substitute(curvature, ca.vertcat(w_g, w_h), ca.vertcat(nu_g, nu_h))
+    tril = ca.sparsify(ca.tril(hess))
+    sparsity = tril.sparsity()
+    inputs, in_names = [x, p, lam, kappa, mu], ["x", "p", "lam", "kappa", "mu"]
+    newton = ca.Function(
+        f"{nlp.name}_al_newton_{hessian}",
+        inputs,
+        [merit, grad, tril, nlp.f, g, h],
+        in_names,
+        ["L", "grad_L", "tril_H_L", "f", "g", "h"],
+        nlp.function_options,
+    )
+    merit_fn = ca.Function(f"{nlp.name}_al_merit", inputs, [merit], in_names, ["L"], nlp.function_options)
+    banded = BandedMatrix(sparsity)
+    if banded.bandwidth > nlp.bandwidth:
+        raise SolverError(
+            f"The augmented Lagrangian's Hessian has half-bandwidth {banded.bandwidth}, wider than the "
+            f"NLP's declared bandwidth {nlp.bandwidth} (block_bandwidth={nlp.block_bandwidth}, "
+            f"block_size={nlp.block_size}); declare block_bandwidth from the widest clique of terms "
+            "and constraints."
+        )
+    cache[key] = ALFunctions(newton, merit_fn, sparsity, banded.bandwidth)
+    return cache[key]
+
+
+class ALNewtonSolver:
+    """Augmented-Lagrangian Newton solver (see the module doc).
+
+    Args:
+        options: the settings; defaults to ``ALNewtonOptions()``.
+        name: the name results carry ("al-gn", "al-exact", ...).
+    """
+
+    def __init__(self, options: ALNewtonOptions | None = None, name: str | None = None):
+        self.options = options if options is not None else ALNewtonOptions()
+        self.name = name or ("al-gn" if self.options.hessian == "gauss_newton" else "al-exact")
+        self.nlp: TrajectoryNLP | None = None
+        self.setup_s = 0.0
+
+    # --- setup ---------------------------------------------------------------------------
+    def setup(self, nlp: TrajectoryNLP) -> ALNewtonSolver:
+        """Build (or fetch from ``nlp``'s cache) the functions and bind preallocated buffers."""
+        start = time.perf_counter()
+        self.nlp = nlp
+        fns = augmented_lagrangian_functions(nlp, self.options.hessian)
+        self.banded = BandedMatrix(fns.hessian_sparsity, fns.bandwidth)
+        n, m_g, m_h = nlp.n, nlp.m_g, nlp.m_h
+        self._x = np.zeros(n)
+        self._x_trial = np.zeros(n)
+        self._p = np.asarray(nlp.p_value, dtype=float).reshape(-1).copy()
+        self._lam = np.zeros(m_g)
+        self._kappa = np.zeros(m_h)
+        self._mu = np.zeros(1)
+        self._L = np.zeros(1)
+        self._grad = np.zeros(n)
+        self._hess = np.zeros(fns.hessian_sparsity.nnz())
+        self._f = np.zeros(1)
+        self._g = np.zeros(m_g)
+        self._h = np.zeros(m_h)
+        self._L_trial = np.zeros(1)
+        self._newton_buf, self._newton_eval = _bind(
+            fns.newton,
+            [self._x, self._p, self._lam, self._kappa, self._mu],
+            [self._L, self._grad, self._hess, self._f, self._g, self._h],
+        )
+        self._merit_buf, self._merit_eval = _bind(
+            fns.merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
+        )
+        self.setup_s = time.perf_counter() - start
+        return self
+
+    # --- solve ---------------------------------------------------------------------------
+    def solve(self, nlp: TrajectoryNLP, x0=None) -> Result:
+        """``setup(nlp)`` then ``run(x0)``."""
+        return self.setup(nlp).run(x0)
+
+    def _violation(self) -> float:
+        v = 0.0
+        if self._g.size:
+            v = max(v, float(self._g.max()))
+        if self._h.size:
+            v = max(v, float(np.abs(self._h).max()))
+        return v
+
+    def run(self, x0=None) -> Result:
+        """Solve from ``x0`` (n,) (default ``nlp.x0``) and return a :class:`~symmo.result.Result`."""
+        if self.nlp is None:
+            raise SolverError("call setup(nlp) before run(x0)")
+        nlp, opt = self.nlp, self.options
+        start = time.perf_counter()
+        deadline = start + opt.time_limit_s
+        self._x[:] = nlp._x(nlp.x0 if x0 is None else x0)
+        self._lam[:] = 0.0
+        self._kappa[:] = 0.0
+        self._mu[0] = opt.mu0
+        self._state = {"damping": opt.damping_init, "total": 0, "last_step": math.inf}
+        self._timings = dict.fromkeys(("evaluation", "assembly", "factorisation", "line_search"), 0.0)
+        self._counts = dict.fromkeys(("evaluations", "factorisations", "merit_evaluations"), 0)
+        self._history = {k: [] for k in ("objective", "violation", "step", "merit", "damping", "step_length", "mu")}
+        status, message = "max_iterations", f"max_outer={opt.max_outer} outer iterations reached"
+        prev_violation = math.inf
+        stall = 0
+        outer = 0
+        while outer < opt.max_outer:
+            outer += 1
+            inner = self._inner(deadline)
+            violation = self._violation()
+            # nu = max(0, lam + 2 mu g): grad L at the old multipliers is the Lagrangian gradient at nu
+            mu = self._mu[0]
+            np.maximum(self._lam + 2 * mu * self._g, 0.0, out=self._lam)
+            self._kappa += 2 * mu * self._h
+            if inner == "converged" and violation <= opt.violation_tolerance:
+                status, message = "converged", f"violation {violation:.2e} and inner solve converged"
+                break
+            if inner in ("time_limit", "max_iterations", "failed"):
+                status, message = inner, self._inner_message
+                break
+            if mu >= opt.mu_max and violation > opt.violation_tolerance and violation >= 0.99 * prev_violation:
+                stall += 1
+                if stall >= opt.stall_outer:
+                    status = "infeasible"
+                    message = (
+                        f"violation stalled at {violation:.3e} for {stall} outer iterations with mu at "
+                        f"mu_max={opt.mu_max:g}: the constraints look locally infeasible"
+                    )
+                    break
+            else:
+                stall = 0
+            if violation > opt.violation_decrease * prev_violation:
+                self._mu[0] = min(mu * opt.mu_increase, opt.mu_max)
+            prev_violation = violation
+        solve_s = time.perf_counter() - start
+        timings = dict(self._timings)
+        timings.update(self._counts)
+        timings["total"] = solve_s
+        return Result(
+            nlp=nlp,
+            solver=self.name,
+            status=status,
+            x=self._x.copy(),
+            lam_g=self._lam.copy(),
+            lam_h=self._kappa.copy(),
+            iterations=self._state["total"],
+            outer_iterations=outer,
+            setup_s=self.setup_s,
+            solve_s=solve_s,
+            history=self._history,
+            timings=timings,
+            message=message,
+        )
+
+    def _inner(self, deadline: float) -> str:
+        """Damped Newton on L at fixed (lam, kappa, mu); leaves f, g, h evaluated at the final x.
+
+        Returns:
+            "converged", "max_inner", "max_iterations", "time_limit" or "failed".
+        """
+        opt, st, timings, counts, hist = self.options, self._state, self._timings, self._counts, self._history
+        x, x_trial, grad, banded = self._x, self._x_trial, self._grad, self.banded
+        perf = time.perf_counter
+        last_step, step_length = math.inf, 0.0
+        inner_iterations = 0
+        while True:
+            t0 = perf()
+            self._newton_eval()
+            t1 = perf()
+            banded.assemble(self._hess)
+            t2 = perf()
+            timings["evaluation"] += t1 - t0
+            timings["assembly"] += t2 - t1
+            counts["evaluations"] += 1
+            merit = float(self._L[0])
+            hist["objective"].append(float(self._f[0]))
+            violation = self._violation()
+            hist["violation"].append(violation)
+            hist["step"].append(last_step if math.isfinite(last_step) else 0.0)
+            hist["merit"].append(merit)
+            hist["damping"].append(st["damping"])
+            hist["step_length"].append(step_length)
+            hist["mu"].append(float(self._mu[0]))
+            if not math.isfinite(merit):
+                self._inner_message = "augmented Lagrangian is not finite at the current iterate"
+                return "failed"
+            grad_norm = float(np.max(np.abs(grad))) if grad.size else 0.0
+            if grad_norm <= opt.gradient_tolerance or last_step <= opt.step_tolerance:
+                return "converged"
+            if inner_iterations and grad_norm <= opt.inner_tolerance_factor * violation:
+                return "converged"
+            if inner_iterations >= opt.max_inner:
+                return "max_inner"
+            if st["total"] >= opt.max_total_iterations:
+                self._inner_message = f"max_total_iterations={opt.max_total_iterations} Newton iterations reached"
+                return "max_iterations"
+            if perf() > deadline:
+                self._inner_message = f"time_limit_s={opt.time_limit_s:g} s reached"
+                return "time_limit"
+            inner_iterations += 1
+            st["total"] += 1
+            # damped Newton step with backtracking; raise damping until descent is found
+            while True:
+                damping = st["damping"]
+                if damping > opt.damping_max:
+                    self._inner_message = (
+                        f"no descent direction for L even with damping {opt.damping_max:g} "
+                        f"(|grad L|_inf = {grad_norm:.3e})"
+                    )
+                    return "failed"
+                t0 = perf()
+                try:
+                    counts["factorisations"] += 1
+                    dx = banded.solve(-grad, damping)
+                except NotPositiveDefiniteError:
+                    timings["factorisation"] += perf() - t0
+                    st["damping"] = damping * opt.damping_increase
+                    continue
+                t1 = perf()
+                timings["factorisation"] += t1 - t0
+                slope = float(np.dot(grad, dx))
+                alpha = 1.0
+                accepted = False
+                if slope < 0:
+                    while alpha >= opt.min_step:
+                        np.multiply(dx, alpha, out=x_trial)
+                        x_trial += x
+                        self._merit_eval()
+                        counts["merit_evaluations"] += 1
+                        if self._L_trial[0] <= merit + opt.armijo_c1 * alpha * slope:
+                            accepted = True
+                            break
+                        alpha *= opt.backtracking_factor
+                timings["line_search"] += perf() - t1
+                if accepted:
+                    break
+                st["damping"] = damping * opt.damping_increase
+            x[:] = x_trial
+            step_length = alpha
+            last_step = alpha * float(np.max(np.abs(dx)))
+            if alpha == 1.0:
+                st["damping"] = max(damping * opt.damping_decrease, opt.damping_min)
+
+
+def _bind(fn: ca.Function, args: list[np.ndarray], results: list[np.ndarray]):
+    """Bind preallocated arrays to a CasADi function's zero-copy buffer; returns (buffer, eval)."""
+    buf, evaluate = fn.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(results):
+        buf.set_res(i, memoryview(r))
+    return buf, evaluate

@@ -1,0 +1,175 @@
+r"""Ipopt (through ``casadi.nlpsol``) on the same :class:`~symmo.nlp.TrajectoryNLP`.
+
+The NLP is passed as :math:`\{x, p, f, c = [g; h]\}` with bounds
+:math:`c \in [(-\infty, \ldots, 0, \ldots), (0, \ldots, 0, \ldots)]`. Three curvature
+models, chosen by :attr:`IpoptOptions.hessian`:
+
+* ``"exact"``: CasADi's exact Hessian of the Lagrangian (the default of nlpsol);
+* ``"gauss_newton"``: ``hess_lag`` = :meth:`TrajectoryNLP.lagrangian_hessian_function`
+  ("gauss_newton"): the objective's curvature is Gauss-Newton, the constraints' exact;
+* ``"lbfgs"``: Ipopt's ``hessian_approximation = limited-memory``.
+
+CasADi's Lagrangian is :math:`f + \lambda^T c`, so with ``g <= 0`` upper-bounded its
+inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.result.Result`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from symmo.errors import SolverError
+from symmo.nlp import TrajectoryNLP
+from symmo.result import Result
+
+#: Ipopt's return status -> symmo's status.
+IPOPT_STATUS = {
+    "Solve_Succeeded": "converged",
+    "Solved_To_Acceptable_Level": "converged",
+    "Maximum_Iterations_Exceeded": "max_iterations",
+    "Maximum_CpuTime_Exceeded": "time_limit",
+    "Maximum_WallTime_Exceeded": "time_limit",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Restoration_Failed": "failed",
+}
+
+
+@dataclass(frozen=True)
+class IpoptOptions:
+    """Settings of the Ipopt solver.
+
+    Attributes:
+        hessian: "exact", "gauss_newton" (GN objective curvature, exact constraint
+            curvature, via ``hess_lag``) or "lbfgs" (limited-memory quasi-Newton).
+        tol: Ipopt's overall (scaled) convergence tolerance ``tol``.
+        constr_viol_tol: Ipopt's absolute constraint-violation tolerance.
+        max_iter: Ipopt's iteration limit.
+        max_wall_time: Ipopt's wall-time limit, seconds.
+        print_level: Ipopt's verbosity (0 is silent).
+        extra: further ``ipopt.*`` options, without the prefix ({"mu_strategy": "adaptive"}).
+    """
+
+    hessian: Literal["exact", "gauss_newton", "lbfgs"] = "exact"
+    tol: float = 1e-8
+    constr_viol_tol: float = 1e-6
+    max_iter: int = 1000
+    max_wall_time: float = 60.0
+    print_level: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.hessian not in ("exact", "gauss_newton", "lbfgs"):
+            raise SolverError(
+                f"IpoptOptions.hessian must be 'exact', 'gauss_newton' or 'lbfgs'; got {self.hessian!r}"
+            )
+        for name in ("tol", "constr_viol_tol", "max_wall_time"):
+            if not getattr(self, name) > 0:
+                raise SolverError(f"IpoptOptions.{name} must be > 0; got {getattr(self, name)!r}")
+        if not int(self.max_iter) >= 0:
+            raise SolverError(f"IpoptOptions.max_iter must be >= 0; got {self.max_iter!r}")
+
+    def nlpsol_options(self) -> dict:
+        """The ``casadi.nlpsol`` options dictionary (without ``hess_lag``)."""
+        opts = {
+            "print_time": False,
+            "ipopt.sb": "yes",
+            "ipopt.tol": float(self.tol),
+            "ipopt.constr_viol_tol": float(self.constr_viol_tol),
+            "ipopt.max_iter": int(self.max_iter),
+            "ipopt.max_wall_time": float(self.max_wall_time),
+            "ipopt.print_level": int(self.print_level),
+        }
+        if self.hessian == "lbfgs":
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        opts.update({f"ipopt.{k}": v for k, v in self.extra.items()})
+        return opts
+
+    def cache_key(self) -> tuple:
+        """Hashable key of everything that changes the built solver."""
+        return ("ipopt", tuple(sorted((k, repr(v)) for k, v in self.nlpsol_options().items())), self.hessian)
+
+
+class IpoptSolver:
+    """Ipopt on a :class:`~symmo.nlp.TrajectoryNLP`.
+
+    Args:
+        options: the settings; defaults to ``IpoptOptions()``.
+        name: the name results carry ("ipopt-exact", ...).
+    """
+
+    def __init__(self, options: IpoptOptions | None = None, name: str | None = None):
+        self.options = options if options is not None else IpoptOptions()
+        self.name = name or f"ipopt-{self.options.hessian.replace('_', '-')}"
+        self.nlp: TrajectoryNLP | None = None
+        self.setup_s = 0.0
+
+    def setup(self, nlp: TrajectoryNLP) -> IpoptSolver:
+        """Build (or fetch from ``nlp``'s cache) the nlpsol instance."""
+        start = time.perf_counter()
+        self.nlp = nlp
+        cache = nlp.__dict__.setdefault("_symmo_solver_cache", {})
+        key = self.options.cache_key()
+        if key not in cache:
+            opts = dict(nlp.function_options)
+            opts.update(self.options.nlpsol_options())
+            if self.options.hessian == "gauss_newton":
+                opts["hess_lag"] = nlp.lagrangian_hessian_function("gauss_newton")
+            problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": ca.vertcat(nlp.g, nlp.h)}
+            cache[key] = ca.nlpsol(f"{nlp.name}_{self.name}".replace("-", "_"), "ipopt", problem, opts)
+        self._solver = cache[key]
+        self._lbg = np.concatenate([np.full(nlp.m_g, -np.inf), np.zeros(nlp.m_h)])
+        self._ubg = np.zeros(nlp.m_g + nlp.m_h)
+        self.setup_s = time.perf_counter() - start
+        return self
+
+    def solve(self, nlp: TrajectoryNLP, x0=None) -> Result:
+        """``setup(nlp)`` then ``run(x0)``."""
+        return self.setup(nlp).run(x0)
+
+    def run(self, x0=None) -> Result:
+        """Solve from ``x0`` (n,) (default ``nlp.x0``) and return a :class:`~symmo.result.Result`."""
+        if self.nlp is None:
+            raise SolverError("call setup(nlp) before run(x0)")
+        nlp = self.nlp
+        x_start = nlp._x(nlp.x0 if x0 is None else x0)
+        start = time.perf_counter()
+        try:
+            sol = self._solver(x0=x_start, p=nlp.p_value, lbg=self._lbg, ubg=self._ubg)
+            stats = self._solver.stats()
+        except RuntimeError as exc:  # casadi raises when Ipopt errors out (e.g. NaN at x0)
+            solve_s = time.perf_counter() - start
+            return Result(nlp, self.name, "failed", x_start, setup_s=self.setup_s, solve_s=solve_s, message=str(exc))
+        solve_s = time.perf_counter() - start
+        lam = np.asarray(sol["lam_g"]).reshape(-1)
+        return_status = str(stats.get("return_status", ""))
+        its = stats.get("iterations", {})
+        history = {
+            "objective": list(its.get("obj", [])),
+            "violation": list(its.get("inf_pr", [])),
+            "step": list(its.get("d_norm", [])),
+            "dual_infeasibility": list(its.get("inf_du", [])),
+            "barrier": list(its.get("mu", [])),
+        }
+        timings = {
+            "evaluation": float(sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))),
+            "total": solve_s,
+        }
+        return Result(
+            nlp=nlp,
+            solver=self.name,
+            status=IPOPT_STATUS.get(return_status, "failed"),
+            x=np.asarray(sol["x"]).reshape(-1),
+            lam_g=lam[: nlp.m_g],
+            lam_h=lam[nlp.m_g :],
+            iterations=int(stats.get("iter_count", 0)),
+            outer_iterations=0,
+            setup_s=self.setup_s,
+            solve_s=solve_s,
+            history=history,
+            timings=timings,
+            message=return_status,
+        )

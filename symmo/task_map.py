@@ -1,0 +1,230 @@
+r"""Task maps :math:`z = \phi(q)`: configuration space into a task space.
+
+A :class:`TaskMap` is a CasADi SX column expression of one configuration symbol
+``q`` (the robot's, shape ``(nq, 1)``). Maps compose symbolically: stacking,
+scaling, offsets, component selection, weighted averages of several maps, and any
+user CasADi expression of ``q``. Every map carries a JSON-able ``spec`` describing
+how to recompute it from the URDF alone (see ``docs/spec-schema.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from symmo.errors import SpecError, check_finite_vector
+
+
+class TaskMap:
+    r"""A differentiable map :math:`\phi: \mathbb{R}^{n_q} \to \mathbb{R}^m`.
+
+    Args:
+        q: the configuration symbol, SX of shape (nq, 1).
+        expr: the map's value, an SX expression of ``q`` (reshaped to a column).
+        spec: JSON-able description, e.g. ``{"map": "frame_position", "frame": "palm"}``.
+        name: short human name used in tables and CasADi function names.
+    """
+
+    def __init__(self, q: ca.SX, expr: ca.SX, spec: dict, name: str | None = None):
+        if not isinstance(q, ca.SX) or not q.is_column() or not q.is_symbolic():
+            raise SpecError("A TaskMap's q must be a purely symbolic SX column vector.")
+        expr = ca.SX(expr)
+        self.q = q
+        self.expr = ca.reshape(expr, expr.numel(), 1)
+        self.spec = dict(spec)
+        self.spec.setdefault("dim", int(self.expr.numel()))
+        self.name = name or str(spec.get("map", "map"))
+
+    # --- numerics -----------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Task-space dimension m."""
+        return int(self.expr.numel())
+
+    @property
+    def nq(self) -> int:
+        """Configuration dimension."""
+        return int(self.q.numel())
+
+    @cached_property
+    def function(self) -> ca.Function:
+        """``casadi.Function`` q -> z, shape (nq,) -> (m, 1)."""
+        return ca.Function(_safe(self.name), [self.q], [self.expr], ["q"], ["z"])
+
+    @cached_property
+    def jacobian_function(self) -> ca.Function:
+        """``casadi.Function`` q -> dz/dq, shape (m, nq)."""
+        jac = ca.jacobian(self.expr, self.q)
+        return ca.Function(_safe(self.name) + "_jac", [self.q], [jac], ["q"], ["J"])
+
+    def __call__(self, q) -> np.ndarray:
+        """Evaluate z = phi(q) at a numeric configuration of shape (nq,)."""
+        qv = check_finite_vector(q, self.nq, "configuration q")
+        return np.asarray(self.function(qv)).reshape(-1)
+
+    def jacobian(self, q) -> np.ndarray:
+        """Evaluate the Jacobian dz/dq, shape (m, nq), at a numeric configuration."""
+        qv = check_finite_vector(q, self.nq, "configuration q")
+        return np.asarray(self.jacobian_function(qv))
+
+    def at(self, q_sym: ca.SX) -> ca.SX:
+        """The map's expression at another symbol (or expression) ``q_sym``."""
+        return self.function(q_sym)
+
+    # --- composition ----------------------------------------------------------------
+    def _check_same_q(self, other: TaskMap) -> None:
+        if not ca.is_equal(self.q, other.q):
+            raise SpecError(
+                f'Task maps "{self.name}" and "{other.name}" are built on different '
+                "configuration symbols (different robots); build both from one Robot."
+            )
+
+    def __add__(self, other) -> TaskMap:
+        if isinstance(other, TaskMap):
+            self._check_same_q(other)
+            _check_dims(self, other, "add")
+            return TaskMap(
+                self.q,
+                self.expr + other.expr,
+                {"map": "sum", "of": [self.spec, other.spec]},
+                f"{self.name}+{other.name}",
+            )
+        off = _as_offset(other, self.dim, self.name)
+        return TaskMap(
+            self.q,
+            self.expr + off,
+            {"map": "offset", "offset": off.tolist(), "of": self.spec},
+            self.name,
+        )
+
+    __radd__ = __add__
+
+    def __sub__(self, other) -> TaskMap:
+        if isinstance(other, TaskMap):
+            return self + (-1.0) * other
+        return self + (-_as_offset(other, self.dim, self.name))
+
+    def __neg__(self) -> TaskMap:
+        return (-1.0) * self
+
+    def __mul__(self, factor) -> TaskMap:
+        arr = np.asarray(factor, dtype=float)
+        if arr.ndim == 0:
+            scale = float(arr)
+            if not np.isfinite(scale):
+                raise SpecError(f'Scale factor for task map "{self.name}" must be finite; got {factor!r}.')
+            return TaskMap(self.q, scale * self.expr, {"map": "scale", "factor": scale, "of": self.spec}, self.name)
+        vec = _as_offset(arr, self.dim, self.name)
+        return TaskMap(
+            self.q, vec * self.expr, {"map": "scale", "factor": vec.tolist(), "of": self.spec}, self.name
+        )
+
+    __rmul__ = __mul__
+
+    def __getitem__(self, index) -> TaskMap:
+        idx = np.arange(self.dim)[index]
+        idx = np.atleast_1d(idx).astype(int).tolist()
+        return TaskMap(
+            self.q,
+            ca.vertcat(*[self.expr[i] for i in idx]),
+            {"map": "select", "indices": idx, "of": self.spec},
+            f"{self.name}{idx}",
+        )
+
+    def __repr__(self) -> str:
+        return f"TaskMap({self.name!r}, dim={self.dim}, nq={self.nq})"
+
+
+def stack(maps: Sequence[TaskMap], name: str | None = None) -> TaskMap:
+    r"""Stack maps: :math:`z = [\phi_1(q); \ldots; \phi_n(q)]`."""
+    maps = list(maps)
+    if not maps:
+        raise SpecError("stack() needs at least one task map; got none.")
+    for m in maps[1:]:
+        maps[0]._check_same_q(m)
+    return TaskMap(
+        maps[0].q,
+        ca.vertcat(*[m.expr for m in maps]),
+        {"map": "stack", "of": [m.spec for m in maps]},
+        name or "stack(" + ",".join(m.name for m in maps) + ")",
+    )
+
+
+def weighted_average(maps: Sequence[TaskMap], weights: Sequence[float], name: str | None = None) -> TaskMap:
+    r"""Weighted average :math:`z = \sum_i w_i \phi_i(q) / \sum_i w_i` of equal-size maps.
+
+    The paper's grasp end effector is the weighted average of the fingertips and the palm.
+    """
+    maps = list(maps)
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    if not maps or w.size != len(maps):
+        raise SpecError(
+            f"weighted_average needs one weight per map; got {len(maps)} maps and {w.size} weights."
+        )
+    if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise SpecError(f"weighted_average weights must be finite, nonnegative and not all zero; got {w.tolist()}.")
+    for m in maps[1:]:
+        maps[0]._check_same_q(m)
+        _check_dims(maps[0], m, "average")
+    wn = w / w.sum()
+    expr = sum((float(wi) * m.expr for wi, m in zip(wn, maps, strict=True)), ca.SX.zeros(maps[0].dim))
+    return TaskMap(
+        maps[0].q,
+        expr,
+        {"map": "weighted_average", "weights": wn.tolist(), "of": [m.spec for m in maps]},
+        name or "average",
+    )
+
+
+def identity(q: ca.SX) -> TaskMap:
+    """The identity map z = q: the configuration space as a task space."""
+    return TaskMap(q, q, {"map": "identity"}, "q")
+
+
+def custom(q: ca.SX, fn: Callable[[ca.SX], ca.SX], name: str = "custom") -> TaskMap:
+    """A task map from any CasADi expression of q.
+
+    Args:
+        q: the robot's configuration symbol, shape (nq, 1).
+        fn: builds the map's SX expression from ``q``.
+        name: a name for tables and the spec.
+
+    The spec stores the CasADi-serialised function (``casadi.Function.deserialize``
+    recomputes it without symmo) and the expression as text.
+    """
+    try:
+        expr = ca.SX(fn(q))
+    except Exception as exc:  # user code: say where it failed
+        raise SpecError(f'Custom task map "{name}" failed to build from q: {exc}') from exc
+    f = ca.Function(_safe(name), [q], [ca.reshape(expr, expr.numel(), 1)])
+    return TaskMap(
+        q, expr, {"map": "custom", "name": name, "casadi": f.serialize(), "expression": str(expr)}, name
+    )
+
+
+def _safe(name: str) -> str:
+    out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+    return out if out and out[0].isalpha() else "f_" + out
+
+
+def _as_offset(value, dim: int, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size == 1:
+        arr = np.full(dim, float(arr[0]))
+    if arr.size != dim or not np.all(np.isfinite(arr)):
+        raise SpecError(
+            f'Offset/scale for task map "{name}" (dim {dim}) must be a finite scalar or '
+            f"a vector of {dim} numbers; got {np.asarray(value).tolist()}."
+        )
+    return arr
+
+
+def _check_dims(a: TaskMap, b: TaskMap, what: str) -> None:
+    if a.dim != b.dim:
+        raise SpecError(
+            f'Cannot {what} task maps "{a.name}" (dim {a.dim}) and "{b.name}" (dim {b.dim}): '
+            "dimensions must match."
+        )

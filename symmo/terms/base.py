@@ -1,0 +1,135 @@
+r"""The objective-term base class.
+
+A term is the paper's
+
+.. math::
+
+    \mathcal{F}(\xi) = \sum_{t \in S} w\, f\big(D^{(k_1)} z_t^c, \ldots, D^{(k_l)} z_t^c\big)\, \Delta t,
+
+over a task map :math:`z = \phi(q)` and the active steps S. A concrete term only
+says what its arguments are (task map and orders, done here) and gives either its
+scalar :math:`f(y)` (:meth:`Term.cost`) or, for squared norms
+:math:`f = \frac12 \|r(y)\|^2`, its residual (:meth:`Term.residual`). Gradients,
+the exact Hessian and the Gauss-Newton Hessian
+:math:`J_y^T \nabla^2 f(y) J_y` (:math:`J_r^T J_r` for residual terms) are built
+once, in :mod:`symmo.emit`, for every term alike.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import casadi as ca
+
+from symmo import times as _times
+from symmo.errors import SpecError
+from symmo.finite_difference import MAX_ORDER, clique_window, difference
+from symmo.task_map import TaskMap
+
+
+class Term:
+    """Base class: a weighted, time-integrated function of task-space derivatives.
+
+    Args:
+        task_map: the map z = phi(q) the term reads.
+        orders: derivative orders (k_1, ..., k_l), each in 0..3; the term's argument
+            y is the stack of D^(k_i) z, shape (l * m,).
+        weight: w >= 0, finite.
+        times: where the term is active (a TimeSet or its spec form).
+        integrate: multiply by dt (True for derivative terms; False for potentials
+            at single steps).
+        label: a name for tables.
+    """
+
+    family = "term"
+
+    def __init__(
+        self,
+        task_map: TaskMap,
+        orders: Sequence[int],
+        weight: float = 1.0,
+        times=_times.ALL,
+        integrate: bool = True,
+        label: str | None = None,
+    ):
+        if not isinstance(task_map, TaskMap):
+            raise SpecError(f"{type(self).__name__} needs a TaskMap; got {type(task_map).__name__}.")
+        orders = tuple(orders)
+        if not orders or any(not isinstance(k, int) or k < 0 or k > MAX_ORDER for k in orders):
+            raise SpecError(
+                f"{type(self).__name__}: derivative orders must be integers in 0..{MAX_ORDER}; got {orders}."
+            )
+        weight = _check_weight(weight, type(self).__name__)
+        self.task_map = task_map
+        self.orders = orders
+        self.weight = weight
+        self.times = _times.parse(times)
+        self.integrate = bool(integrate)
+        self.label = label or self.family
+
+    # --- what concrete terms give ------------------------------------------------------
+    def residual(self, y: ca.SX) -> ca.SX | None:
+        """Residual r(y) so that f = 1/2 ||r||^2; None for a general term."""
+        return None
+
+    def cost(self, y: ca.SX) -> ca.SX:
+        """The scalar f(y); defaults to 1/2 ||r(y)||^2."""
+        r = self.residual(y)
+        if r is None:
+            raise NotImplementedError(f"{type(self).__name__} must define cost() or residual()")
+        return 0.5 * ca.sumsqr(r)
+
+    def params(self) -> dict:
+        """Term-specific parameters for the spec (JSON-able)."""
+        return {}
+
+    # --- shared machinery --------------------------------------------------------------------
+    @property
+    def window(self) -> tuple[int, int]:
+        """(first, last) clique offsets relative to t."""
+        return clique_window(self.orders)
+
+    @property
+    def order(self) -> int:
+        """The clique order: the largest derivative order."""
+        return max(self.orders)
+
+    def arguments(self, z_at, t: int, dt: float) -> ca.SX:
+        """y_t = [D^(k_1) z_t; ...; D^(k_l) z_t] as SX, from z_at(index) -> z."""
+        return ca.vertcat(*[difference(z_at, t, k, dt) for k in self.orders])
+
+    def scale(self, dt: float) -> float:
+        """w dt (integrated) or w."""
+        return self.weight * (dt if self.integrate else 1.0)
+
+    def to_spec(self) -> dict:
+        """JSON-able description: enough to recompute the term from the URDF."""
+        return {
+            "term": self.family,
+            "label": self.label,
+            "map": self.task_map.spec,
+            "orders": list(self.orders),
+            "weight": self.weight,
+            "times": self.times.to_spec(),
+            "integrate": self.integrate,
+            "form": "squared_norm" if self._has_residual() else "general",
+            **self.params(),
+        }
+
+    def _has_residual(self) -> bool:
+        y = ca.SX.sym("y", self.task_map.dim * len(self.orders))
+        return self.residual(y) is not None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.label!r}, map={self.task_map.name!r}, orders={self.orders})"
+
+
+def _check_weight(weight, who: str) -> float:
+    try:
+        w = float(weight)
+    except (TypeError, ValueError):
+        raise SpecError(f"{who}: weight must be a number; got {weight!r}.") from None
+    if not math.isfinite(w) or w < 0:
+        raise SpecError(f"{who}: weight must be finite and >= 0; got {weight!r}.")
+    return w

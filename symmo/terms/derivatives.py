@@ -1,0 +1,96 @@
+r"""Squared norms of finite-differenced task-space derivatives.
+
+.. math::
+
+    f(D^{(k_1)} z, \ldots) = \tfrac12 \sum_i w_i \|D^{(k_i)} z - \bar z_i\|^2,
+
+configuration-space velocity and acceleration (identity map), task-space velocity
+and acceleration (frame positions, workspace geometry maps, the inertial map), and
+jerk. The corollary of the paper's theorem: the Hessians of these terms converge to
+the Gauss-Newton Hessian at rate :math:`O(\Delta t^{2k})`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from symmo import times as _times
+from symmo.errors import SpecError
+from symmo.task_map import TaskMap
+from symmo.terms.base import Term
+
+
+class SquaredDerivative(Term):
+    """Half the (weighted) squared norm of task-space derivatives, integrated over time.
+
+    Args:
+        task_map: z = phi(q), dimension m.
+        orders: derivative orders, e.g. (1,) for velocity, (1, 2) for the paper's
+            :math:`\\alpha_1 \\|\\dot q\\|^2 + \\alpha_2 \\|\\ddot q\\|^2`.
+        weight: overall weight w.
+        order_weights: one relative weight per order (default all 1).
+        target: optional target value of the derivative, shape (m,) (default 0).
+        times: active steps (default all).
+        integrate: multiply by dt (default True).
+        label: table name.
+    """
+
+    family = "squared_derivative"
+
+    def __init__(
+        self,
+        task_map: TaskMap,
+        orders: Sequence[int] = (1,),
+        weight: float = 1.0,
+        order_weights: Sequence[float] | None = None,
+        target=None,
+        times=_times.ALL,
+        integrate: bool = True,
+        label: str | None = None,
+    ):
+        if isinstance(orders, int):
+            orders = (orders,)
+        super().__init__(task_map, orders, weight, times, integrate, label)
+        ow = np.ones(len(self.orders)) if order_weights is None else np.asarray(order_weights, float)
+        if ow.shape != (len(self.orders),) or not np.all(np.isfinite(ow)) or np.any(ow < 0):
+            raise SpecError(
+                f"{self.label}: order_weights must be {len(self.orders)} finite numbers >= 0; got {order_weights!r}."
+            )
+        self.order_weights = ow
+        m = task_map.dim
+        tgt = np.zeros(m) if target is None else np.asarray(target, float).reshape(-1)
+        if tgt.shape != (m,) or not np.all(np.isfinite(tgt)):
+            raise SpecError(f"{self.label}: target must be {m} finite numbers; got {target!r}.")
+        self.target = tgt
+
+    def residual(self, y: ca.SX) -> ca.SX:
+        """r = [sqrt(w_i) (D^(k_i) z - target)]_i."""
+        m = self.task_map.dim
+        parts = [
+            float(np.sqrt(w)) * (y[i * m : (i + 1) * m] - self.target) for i, w in enumerate(self.order_weights)
+        ]
+        return ca.vertcat(*parts)
+
+    def params(self) -> dict:
+        """Order weights and target."""
+        return {"order_weights": self.order_weights.tolist(), "target": self.target.tolist()}
+
+
+def velocity(task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None) -> SquaredDerivative:
+    r""":math:`\frac{w}{2} \|\dot z\|^2 \Delta t` with :math:`\dot z_t = (z_t - z_{t-1}) / \Delta t`."""
+    return SquaredDerivative(task_map, (1,), weight, times=times, label=label or f"vel({task_map.name})")
+
+
+def acceleration(
+    task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
+) -> SquaredDerivative:
+    r""":math:`\frac{w}{2} \|\ddot z\|^2 \Delta t`, centred second difference."""
+    return SquaredDerivative(task_map, (2,), weight, times=times, label=label or f"acc({task_map.name})")
+
+
+def jerk(task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None) -> SquaredDerivative:
+    r""":math:`\frac{w}{2} \|\dddot z\|^2 \Delta t`, third difference."""
+    return SquaredDerivative(task_map, (3,), weight, times=times, label=label or f"jerk({task_map.name})")

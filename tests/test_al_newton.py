@@ -1,0 +1,160 @@
+"""Augmented-Lagrangian Newton: its functions against references, and its solves against Ipopt."""
+
+import casadi as ca
+import numpy as np
+import pytest
+from toy_nlp import chain_nlp, infeasible_chain_nlp
+
+from symmo.errors import SolverError
+from symmo.solvers import make_solver, solve
+from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver, augmented_lagrangian_functions
+
+TOL = {
+    "derivative": 1e-6,  # AL gradient / Hessian vs references
+    "objective_rel": 1e-3,  # objectives of different solvers
+    "violation": 1e-4,  # feasibility of a converged solve
+    "extra_gn_iterations": 3,  # al-gn may take at most this many more Newton iterations than al-exact
+}
+
+
+def al_inputs(nlp, seed):
+    rng = np.random.default_rng(seed)
+    x = nlp.x0 + 0.1 * rng.standard_normal(nlp.n)
+    lam = np.abs(rng.standard_normal(nlp.m_g))
+    kappa = rng.standard_normal(nlp.m_h)
+    return x, lam, kappa, 7.0
+
+
+def reference_al(nlp, x, lam, kappa, mu):
+    """Textbook PHR augmented Lagrangian in NumPy."""
+    g, h = nlp.constraints(x)
+    pen = mu * np.maximum(0.0, g + lam / (2 * mu)) ** 2 - lam**2 / (4 * mu)
+    return nlp.objective(x) + pen.sum() + kappa @ h + mu * h @ h
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_merit_gradient_and_exact_hessian_match_references(seed):
+    nlp = chain_nlp(T=6, upper=1.05)
+    fns = augmented_lagrangian_functions(nlp, "exact")
+    x, lam, kappa, mu = al_inputs(nlp, seed)
+    L, grad, tril, *_ = fns.newton(x, nlp.p_value, lam, kappa, mu)
+    assert float(L) == pytest.approx(reference_al(nlp, x, lam, kappa, mu), abs=1e-12)
+    assert float(fns.merit(x, nlp.p_value, lam, kappa, mu)) == pytest.approx(float(L), abs=1e-14)
+    # central differences of the merit for the gradient, of the gradient for the Hessian
+    eps = 1e-6
+    grad_fd = np.array(
+        [
+            (reference_al(nlp, x + eps * e, lam, kappa, mu) - reference_al(nlp, x - eps * e, lam, kappa, mu))
+            / (2 * eps)
+            for e in np.eye(nlp.n)
+        ]
+    )
+    np.testing.assert_allclose(np.asarray(grad).ravel(), grad_fd, atol=TOL["derivative"])
+    grad_fn = lambda z: np.asarray(fns.newton(z, nlp.p_value, lam, kappa, mu)[1]).ravel()  # noqa: E731
+    hess_fd = np.array([(grad_fn(x + eps * e) - grad_fn(x - eps * e)) / (2 * eps) for e in np.eye(nlp.n)])
+    hess = np.asarray(ca.DM(tril).full())
+    hess = hess + np.tril(hess, -1).T
+    np.testing.assert_allclose(hess, 0.5 * (hess_fd + hess_fd.T), atol=1e-5)
+
+
+def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
+    nlp = chain_nlp(T=6, upper=1.05)
+    fns = augmented_lagrangian_functions(nlp, "gauss_newton")
+    x, lam, kappa, mu = al_inputs(nlp, 3)
+    tril = ca.DM(fns.newton(x, nlp.p_value, lam, kappa, mu)[2]).full()
+    hess = tril + np.tril(tril, -1).T
+    g, _ = nlp.constraints(x)
+    jg, jh = (j.toarray() for j in nlp.constraint_jacobians(x))
+    active = (lam + 2 * mu * g > 0).astype(float)
+    assert 0 < active.sum() < active.size  # both branches of the activity are exercised
+    ref = nlp.hessian(x, "gauss_newton").toarray() + 2 * mu * (jg.T * active) @ jg + 2 * mu * jh.T @ jh
+    np.testing.assert_allclose(hess, ref, atol=1e-10)
+    assert np.linalg.eigvalsh(hess).min() > -1e-9
+
+
+def test_functions_are_cached_on_the_nlp():
+    nlp = chain_nlp(T=5)
+    first = make_solver("al-gn").setup(nlp)
+    again = make_solver("al-gn").setup(nlp)
+    assert augmented_lagrangian_functions(nlp, "gauss_newton") is augmented_lagrangian_functions(
+        nlp, "gauss_newton"
+    )
+    assert again.setup_s < max(first.setup_s, 1e-3)
+
+
+PROBLEMS = {
+    "obstacle": dict(T=10),
+    "obstacle-3d": dict(T=10, d=3, obstacles=((np.array([0.5, 0.45, 0.5]), 0.25),)),
+    "obstacle-and-bounds": dict(T=10, upper=1.05),
+    "fine-obstacle": dict(T=30, phi_freq=1.0),
+}
+
+
+@pytest.mark.parametrize("problem", PROBLEMS)
+def test_al_solvers_agree_with_ipopt(problem):
+    nlp = chain_nlp(**PROBLEMS[problem])
+    ref = solve(nlp, "ipopt-exact")
+    assert ref.converged
+    for name in ("al-gn", "al-exact"):
+        res = solve(nlp, name)
+        assert res.status == "converged", (name, res.message)
+        assert res.converged, (name, res.max_violation, res.stationarity, res.complementarity)
+        assert res.max_violation <= TOL["violation"]
+        assert res.objective == pytest.approx(ref.objective, rel=TOL["objective_rel"])
+        assert res.iterations == len(res.history["step"]) - res.outer_iterations
+        assert res.outer_iterations >= 2  # constraints are active: multipliers had to be learnt
+
+
+@pytest.mark.parametrize("problem", [dict(T=20, phi_freq=1.0, obstacles=()), dict(T=30, phi_freq=1.0)])
+def test_gauss_newton_needs_few_more_iterations_than_exact(problem):
+    nlp = chain_nlp(**problem)
+    x = nlp.x0
+    gap = np.abs(nlp.hessian(x, "exact").toarray() - nlp.hessian(x, "gauss_newton").toarray()).max()
+    assert gap > 0.1  # the objective's GN and exact Hessians really differ
+    gn, exact = solve(nlp, "al-gn"), solve(nlp, "al-exact")
+    assert gn.converged and exact.converged
+    assert gn.iterations <= exact.iterations + TOL["extra_gn_iterations"]
+
+
+def test_infeasible_problem_reports_infeasible_within_limits():
+    nlp = infeasible_chain_nlp()
+    options = ALNewtonOptions(max_total_iterations=200, time_limit_s=5.0)
+    res = ALNewtonSolver(options).solve(nlp)
+    assert res.status == "infeasible"
+    assert not res.converged
+    assert res.max_violation == pytest.approx(0.09, rel=1e-3)  # r^2: the goal is the obstacle's centre
+    assert "obstacle" in res.worst_constraint or "goal" in res.worst_constraint
+    assert res.iterations <= 200 and res.solve_s < 5.0
+    assert res.history["violation"][-1] == pytest.approx(res.max_violation, rel=1e-9)
+
+
+def test_iteration_and_time_limits_stop_the_solve():
+    nlp = chain_nlp(T=10)
+    res = solve(nlp, "al-gn", {"max_total_iterations": 3})
+    assert res.status == "max_iterations" and res.iterations == 3 and not res.converged
+    res = solve(nlp, "al-exact", {"time_limit_s": 1e-9})
+    assert res.status == "time_limit" and res.iterations == 0
+    res = solve(nlp, "al-gn", {"max_outer": 1})
+    assert res.status == "max_iterations" and res.outer_iterations == 1
+
+
+def test_timings_and_history_are_recorded():
+    nlp = chain_nlp(T=10)
+    res = solve(nlp, "al-gn")
+    for key in ("evaluation", "assembly", "factorisation", "line_search"):
+        assert 0 < res.timings[key] < res.solve_s
+    assert res.timings["factorisations"] >= res.iterations
+    hist = res.history
+    assert len({len(v) for v in hist.values()}) == 1
+    assert hist["violation"][-1] == pytest.approx(res.max_violation, rel=1e-9, abs=1e-15)
+    assert hist["objective"][-1] == pytest.approx(res.objective, rel=1e-12)
+    assert hist["mu"] == sorted(hist["mu"])  # mu never decreases
+
+
+def test_bad_options_are_rejected_with_a_message():
+    with pytest.raises(SolverError, match="hessian must be"):
+        ALNewtonOptions(hessian="newton")
+    with pytest.raises(SolverError, match="mu0 must be > 0"):
+        ALNewtonOptions(mu0=0.0)
+    with pytest.raises(SolverError, match="Unknown option"):
+        make_solver("al-gn", {"mu_zero": 1.0})
