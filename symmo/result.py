@@ -121,7 +121,9 @@ class Result:
         """Whether the recomputed violation is within ``TOLERANCES["violation"]``."""
         return bool(self.max_violation <= TOLERANCES["violation"])
 
-    def to_dict(self, problem_name: str, include_trajectory: bool = True, include_history: bool = False) -> dict:
+    def to_dict(
+        self, problem_name: str, include_trajectory: bool = True, include_history: bool = False
+    ) -> dict:
         """JSON-able summary (NaN and inf become None).
 
         Args:
@@ -158,7 +160,9 @@ def _vector(value, size: int) -> np.ndarray:
         return np.zeros(size)
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.size != size:
-        raise ValueError(f"multiplier vector must have {size} entries (one per constraint row); got {arr.size}")
+        raise ValueError(
+            f"multiplier vector must have {size} entries (one per constraint row); got {arr.size}"
+        )
     return arr.copy()
 
 

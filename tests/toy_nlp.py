@@ -26,7 +26,7 @@ def chain_nlp(
     T: int = 10,
     d: int = 2,
     goal=None,
-    obstacles=((np.array([0.5, 0.45]), 0.25),),
+    obstacles=(((0.5, 0.45), 0.25),),
     upper: float | None = None,
     w_acc: float = 1.0,
     w_vel: float = 0.3,
@@ -103,4 +103,6 @@ def chain_nlp(
 
 def infeasible_chain_nlp(T: int = 8) -> TrajectoryNLP:
     """A chain whose goal point lies strictly inside an obstacle that applies at the final time."""
-    return chain_nlp(T=T, goal=np.array([1.0, 1.0]), obstacles=((np.array([1.0, 1.0]), 0.3),), name="infeasible")
+    return chain_nlp(
+        T=T, goal=np.array([1.0, 1.0]), obstacles=((np.array([1.0, 1.0]), 0.3),), name="infeasible"
+    )

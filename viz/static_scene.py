@@ -5,7 +5,7 @@
 server for the scene. To write a static page we need none of this: the
 :class:`StaticSceneWindow` below plays the server's part in-process. It keeps
 the same scene tree (``meshcat.servers.tree``) and emits the same embedded
-commands (``meshcat.servers.zmqserver.create_command``) as meshcat's own
+commands (as ``meshcat.servers.zmqserver.create_command``) as meshcat's own
 ``get_scene``, so the page is what meshcat would have produced, with
 
 * no subprocess, no port and no socket to close, and nothing left running;
@@ -16,13 +16,30 @@ commands (``meshcat.servers.zmqserver.create_command``) as meshcat's own
 
 from __future__ import annotations
 
+import base64
 import html
 from pathlib import Path
 
 import meshcat
 import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
-from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+
+#: The viewer bundle that meshcat's server inlines in its static pages.
+VIEWER_SCRIPT = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+
+
+def create_command(data: bytes) -> str:
+    """Return the JavaScript replaying one msgpack'd command (as ``meshcat.servers.zmqserver``).
+
+    Copied rather than imported: importing the server module pulls tornado and
+    a deprecated pyzmq event loop just for these three lines.
+    """
+    encoded = base64.b64encode(data).decode("utf-8")
+    return f"""
+fetch("data:application/octet-binary;base64,{encoded}")
+    .then(res => res.arrayBuffer())
+    .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));
+"""
 
 _PAGE = """<!DOCTYPE html>
 <html>
@@ -95,7 +112,7 @@ class StaticSceneWindow:
             if node.transform is not None:
                 commands.append(create_command(node.transform))
         commands.extend(create_command(animation) for animation in self.animations)
-        library = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
+        library = VIEWER_SCRIPT.read_text(encoding="utf-8")
         return _PAGE.format(title=html.escape(self.title), library=library, commands="".join(commands))
 
     def close(self) -> None:

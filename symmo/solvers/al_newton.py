@@ -118,7 +118,9 @@ class ALNewtonOptions:
 
     def __post_init__(self):
         if self.hessian not in ("exact", "gauss_newton"):
-            raise SolverError(f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}")
+            raise SolverError(
+                f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}"
+            )
         positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
         for name in positive:
             if not getattr(self, name) > 0:
@@ -126,7 +128,9 @@ class ALNewtonOptions:
         if not self.mu_increase >= 1 or not self.damping_increase > 1:
             raise SolverError("ALNewtonOptions.mu_increase must be >= 1 and damping_increase > 1")
         if not 0 < self.damping_decrease <= 1 or not 0 < self.backtracking_factor < 1:
-            raise SolverError("ALNewtonOptions.damping_decrease must be in (0, 1], backtracking_factor in (0, 1)")
+            raise SolverError(
+                "ALNewtonOptions.damping_decrease must be in (0, 1], backtracking_factor in (0, 1)"
+            )
         if not 0 < self.armijo_c1 < 1 or not 0 < self.violation_decrease <= 1:
             raise SolverError("ALNewtonOptions.armijo_c1 must be in (0, 1), violation_decrease in (0, 1]")
         for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
@@ -151,7 +155,9 @@ class ALFunctions:
     bandwidth: int
 
 
-def augmented_lagrangian_functions(nlp: TrajectoryNLP, hessian: Literal["exact", "gauss_newton"]) -> ALFunctions:
+def augmented_lagrangian_functions(
+    nlp: TrajectoryNLP, hessian: Literal["exact", "gauss_newton"]
+) -> ALFunctions:
     """Build (once per NLP and Hessian kind, cached on ``nlp``) the AL functions; see the module doc."""
     cache = nlp.__dict__.setdefault("_symmo_solver_cache", {})
     key = ("al-newton", hessian)
@@ -167,7 +173,9 @@ def augmented_lagrangian_functions(nlp: TrajectoryNLP, hessian: Literal["exact",
     jg, jh = nlp.jac_g_expr, nlp.jac_h_expr
     grad = nlp.grad_expr + ca.mtimes(jg.T, nu_g) + ca.mtimes(jh.T, nu_h)
     active_weight = ca.if_else(lam + 2 * mu * g > 0, 2 * mu, 0)
-    hess = nlp.hess_expr(hessian) + ca.mtimes([jg.T, ca.diag(active_weight), jg]) + 2 * mu * ca.mtimes(jh.T, jh)
+    hess = (
+        nlp.hess_expr(hessian) + ca.mtimes([jg.T, ca.diag(active_weight), jg]) + 2 * mu * ca.mtimes(jh.T, jh)
+    )
     if hessian == "exact" and nlp.m_g + nlp.m_h:
         w_g = ca.SX.sym("w_g", nlp.m_g)
         w_h = ca.SX.sym("w_h", nlp.m_h)
@@ -270,7 +278,9 @@ class ALNewtonSolver:
         self._state = {"damping": opt.damping_init, "total": 0, "last_step": math.inf}
         self._timings = dict.fromkeys(("evaluation", "assembly", "factorisation", "line_search"), 0.0)
         self._counts = dict.fromkeys(("evaluations", "factorisations", "merit_evaluations"), 0)
-        self._history = {k: [] for k in ("objective", "violation", "step", "merit", "damping", "step_length", "mu")}
+        self._history = {
+            k: [] for k in ("objective", "violation", "step", "merit", "damping", "step_length", "mu")
+        }
         status, message = "max_iterations", f"max_outer={opt.max_outer} outer iterations reached"
         prev_violation = math.inf
         stall = 0
@@ -289,7 +299,11 @@ class ALNewtonSolver:
             if inner in ("time_limit", "max_iterations", "failed"):
                 status, message = inner, self._inner_message
                 break
-            if mu >= opt.mu_max and violation > opt.violation_tolerance and violation >= 0.99 * prev_violation:
+            if (
+                mu >= opt.mu_max
+                and violation > opt.violation_tolerance
+                and violation >= 0.99 * prev_violation
+            ):
                 stall += 1
                 if stall >= opt.stall_outer:
                     status = "infeasible"
@@ -363,7 +377,9 @@ class ALNewtonSolver:
             if inner_iterations >= opt.max_inner:
                 return "max_inner"
             if st["total"] >= opt.max_total_iterations:
-                self._inner_message = f"max_total_iterations={opt.max_total_iterations} Newton iterations reached"
+                self._inner_message = (
+                    f"max_total_iterations={opt.max_total_iterations} Newton iterations reached"
+                )
                 return "max_iterations"
             if perf() > deadline:
                 self._inner_message = f"time_limit_s={opt.time_limit_s:g} s reached"

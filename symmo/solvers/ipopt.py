@@ -142,7 +142,9 @@ class IpoptSolver:
             stats = self._solver.stats()
         except RuntimeError as exc:  # casadi raises when Ipopt errors out (e.g. NaN at x0)
             solve_s = time.perf_counter() - start
-            return Result(nlp, self.name, "failed", x_start, setup_s=self.setup_s, solve_s=solve_s, message=str(exc))
+            return Result(
+                nlp, self.name, "failed", x_start, setup_s=self.setup_s, solve_s=solve_s, message=str(exc)
+            )
         solve_s = time.perf_counter() - start
         lam = np.asarray(sol["lam_g"]).reshape(-1)
         return_status = str(stats.get("return_status", ""))

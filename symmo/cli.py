@@ -1,0 +1,246 @@
+"""The ``symmo`` command line: list, info, solve, compare, render, experiment, bench.
+
+Bad input (an unknown problem or solver, a bad spec, a missing file) is printed as
+one line on stderr, without a traceback, and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from symmo.errors import OutputPathError, SymmoError
+
+EXIT_BAD_INPUT = 2
+
+
+def _problem(name: str):
+    from problems import build_problem
+
+    return build_problem(name)
+
+
+def _save_result(path, problem, result) -> None:
+    from symmo.result_file import save_result_file
+
+    save_result_file(
+        path,
+        q=result.q,
+        dt=problem.dt,
+        urdf=problem.robot.urdf_text,
+        spec=problem.to_dict(),
+        history=result.history,
+        meta={k: v for k, v in result.to_dict(problem.name, include_trajectory=False).items()},
+    )
+
+
+def cmd_list(args) -> int:
+    """Print the problems (``--json``: a JSON array of {name, description})."""
+    from problems import describe
+
+    rows = describe()
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        width = max(len(r["name"]) for r in rows)
+        for r in rows:
+            print(f"{r['name'].ljust(width)}  {r['description']}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    """Print a robot's frames, masses and limits."""
+    from symmo.robot import load_robot
+
+    summary = load_robot(args.robot).summary()
+    print(json.dumps(summary, indent=None if args.json else 2, default=str))
+    return 0
+
+
+def cmd_solve(args) -> int:
+    """Solve one problem with one solver."""
+    from symmo.solvers import make_solver
+
+    problem = _problem(args.problem)
+    solver = make_solver(args.solver)
+    if args.output:
+        from symmo.output import check_output_path
+
+        check_output_path(args.output)
+    result = solver.solve(problem.build(), None)
+    if args.output:
+        _save_result(args.output, problem, result)
+    summary = result.to_dict(problem.name, include_trajectory=False)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key in ("problem", "solver", "status", "converged", "iterations", "setup_s", "solve_s"):
+            print(f"{key:>14}: {summary[key]}")
+        for key in ("objective", "max_violation", "stationarity", "worst_constraint"):
+            print(f"{key:>14}: {summary[key]}")
+        if args.output:
+            print(f"{'result file':>14}: {args.output}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """Run several solvers on one built problem; print a table or JSON lines; write plot/HTML."""
+    from symmo.compare import compare, format_table, parse_solvers
+    from symmo.output import check_output_path, write_text_atomic
+
+    solvers = parse_solvers(args.solvers)
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    plot = args.plot or (out / "convergence.png" if out else None)
+    html = args.html or (out / "html" if out else None)
+    table_path = args.table or (out / "compare.txt" if out else None)
+    for path in (plot, table_path):
+        if path is not None:
+            check_output_path(path)
+    if html is not None:
+        html = Path(html)
+        if out is not None:
+            html.mkdir(parents=True, exist_ok=True)
+        elif not html.is_dir():
+            raise OutputPathError(f"--html folder {str(html)!r} does not exist; create it first (mkdir -p {html}).")
+
+    problem = _problem(args.problem)
+    nlp = problem.build()
+    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr)
+    table = format_table(rows, problem.name)
+    if args.json:
+        for row in rows:
+            print(json.dumps(row.to_dict(problem.name)))
+    else:
+        print(table, end="")
+    if table_path is not None:
+        write_text_atomic(table_path, table)
+    if plot is not None:
+        from viz.plots import plot_convergence
+
+        plot_convergence({r.solver: r.result.history for r in rows}, plot)
+    if html is not None:
+        _write_html(html, problem, rows, overlay=args.overlay)
+    return 0
+
+
+def _write_html(folder: Path, problem, rows, overlay: bool) -> None:
+    import tempfile
+
+    from symmo.result_file import load_result_file
+    from viz import render_html
+
+    with tempfile.TemporaryDirectory() as tmp:
+        files = []
+        for row in rows:
+            path = Path(tmp) / f"{row.solver}.npz"
+            _save_result(path, problem, row.result)
+            files.append(load_result_file(path))
+        for row, rf in zip(rows, files, strict=True):
+            render_html(rf, folder / f"{row.solver}.html", robot=problem.robot)
+        if overlay:
+            render_html(files, folder / "overlay.html", robot=problem.robot, overlay=True)
+
+
+def cmd_render(args) -> int:
+    """Render a result file to a self-contained HTML page."""
+    from viz import render_result_file
+
+    frames = [f for f in args.trail_frames.split(",") if f] if args.trail_frames else None
+    path = render_result_file(args.result, args.output, trail_frames=frames)
+    print(path)
+    return 0
+
+
+def cmd_experiment(args) -> int:
+    """Reproduce one of the paper's experiments (or all, with a report)."""
+    from symmo.experiments import run_experiment
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = run_experiment(args.name, out, quick=args.quick, progress=sys.stderr)
+    print(json.dumps(figures, indent=None if args.json else 2, default=str))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    """Benchmark the solvers (see symmo.bench)."""
+    from symmo.bench import main as bench_main
+
+    return bench_main(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    from problems import DEFAULT_PROBLEM
+
+    parser = argparse.ArgumentParser(prog="symmo", description="Gauss-Newton motion optimization with CasADi.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("list", help="list the problems")
+    p.add_argument("--json", action="store_true", help="a JSON array of {name, description}")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("info", help="a robot's frames, masses and limits")
+    p.add_argument("robot", nargs="?", default="apollo", help="embedded name or URDF path (default apollo)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("solve", help="solve a problem with one solver")
+    p.add_argument("problem")
+    p.add_argument("--solver", default="al-gn")
+    p.add_argument("-o", "--output", help="write the result file (.npz)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("compare", help="compare solvers on one built problem")
+    p.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM, help=f"default {DEFAULT_PROBLEM}")
+    p.add_argument("--solvers", help="comma-separated (default: all)")
+    p.add_argument("--repeat", type=int, default=1, help="solves per solver; the median time is reported")
+    p.add_argument("--json", action="store_true", help="one JSON object per solver (JSON lines)")
+    p.add_argument("--plot", help="write the convergence plot (PNG)")
+    p.add_argument("--html", help="folder for one meshcat page per solver")
+    p.add_argument("--overlay", action="store_true", help="also draw every solver's trail in one page")
+    p.add_argument("--table", help="write the table (text)")
+    p.add_argument("--out", help="folder for table, plot and HTML (compare.txt, convergence.png, html/)")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("render", help="render a result file to HTML")
+    p.add_argument("result")
+    p.add_argument("-o", "--output", required=True, help="the .html file")
+    p.add_argument("--trail-frames", help="comma-separated frames (default: the problem's)")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("experiment", help="reproduce the paper's experiments")
+    p.add_argument("name", help="hessian-convergence, kinetic-energy, system, or all")
+    p.add_argument("--out", default="out/experiments", help="folder for plots and the report")
+    p.add_argument("--json", action="store_true", help="compact JSON")
+    p.add_argument("--quick", action="store_true", help="a reduced grid")
+    p.set_defaults(func=cmd_experiment)
+
+    p = sub.add_parser("bench", help="benchmark solvers (median times, ratios to ipopt-exact)")
+    p.add_argument("--json", action="store_true", help="one JSON object per row")
+    p.add_argument("--repeat", type=int, default=10)
+    p.add_argument("--problems", help="comma-separated (default: reach, reach_obstacles, grasp_cylinder)")
+    p.add_argument("--solvers", help="comma-separated (default: all)")
+    p.add_argument("--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point: run a subcommand; SymmoError -> one line on stderr, exit 2."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except SymmoError as exc:
+        print(f"symmo: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

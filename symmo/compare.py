@@ -1,0 +1,108 @@
+"""The solver comparison: every solver on the same built NLP, as a loop.
+
+A problem is built once; each solver then solves that one
+:class:`~symmo.nlp.TrajectoryNLP` ``repeat`` times from the same initial
+trajectory. The reported row holds the median solve time over the repeats and
+the setup time of the first (cold) call, and judges itself by the NLP's own
+residuals (:class:`~symmo.result.Result`).
+"""
+
+from __future__ import annotations
+
+import statistics
+from dataclasses import dataclass
+
+from symmo.errors import SpecError, UnknownNameError
+from symmo.result import Result
+from symmo.solvers import make_solver, solver_names
+
+#: Solvers ``symmo compare`` runs when none are named.
+DEFAULT_SOLVERS = ("al-gn", "al-exact", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs")
+
+
+@dataclass
+class Comparison:
+    """One solver's row: its (last) result, cold setup time and repeat timings."""
+
+    solver: str
+    result: Result
+    setup_s: float
+    solve_times: list[float]
+
+    @property
+    def median_solve_s(self) -> float:
+        """Median wall time of the repeated solves."""
+        return statistics.median(self.solve_times)
+
+    def to_dict(self, problem_name: str) -> dict:
+        """The result's JSON summary with the comparison's timings."""
+        out = self.result.to_dict(problem_name, include_trajectory=False)
+        out.update(
+            setup_s=self.setup_s,
+            solve_s=self.median_solve_s,
+            repeats=len(self.solve_times),
+            min_solve_s=min(self.solve_times),
+            max_solve_s=max(self.solve_times),
+        )
+        return out
+
+
+def parse_solvers(text: str | None) -> list[str]:
+    """Solver names from "a,b,c" (None: the defaults); unknown names raise UnknownNameError."""
+    names = list(DEFAULT_SOLVERS) if not text else [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise SpecError("--solvers is empty; give a comma-separated list, e.g. al-gn,ipopt-exact.")
+    known = solver_names()
+    for name in names:
+        if name not in known:
+            raise UnknownNameError("solver", name, known)
+    return names
+
+
+def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
+    """Solve ``nlp`` with each solver ``repeat`` times.
+
+    Args:
+        nlp: the built problem.
+        solvers: solver names.
+        repeat: solves per solver (>= 1); the first one's setup is the cold setup.
+        progress: a text stream for progress lines (default: none).
+    """
+    if int(repeat) < 1:
+        raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
+    rows = []
+    for name in solvers:
+        if progress is not None:
+            print(f"[compare] {name} ...", file=progress, flush=True)
+        solver = make_solver(name)
+        times, setup, result = [], None, None
+        for _ in range(int(repeat)):
+            result = solver.solve(nlp, nlp.x0)
+            setup = result.setup_s if setup is None else setup
+            times.append(result.solve_s)
+        rows.append(Comparison(name, result, setup, times))
+    return rows
+
+
+def format_table(rows: list[Comparison], problem_name: str) -> str:
+    """An aligned text table: solver, status, iterations, setup s, solve s, objective, max violation."""
+    header = ["solver", "status", "converged", "iterations", "setup s", "solve s", "objective", "max violation"]
+    body = [
+        [
+            r.solver,
+            r.result.status,
+            "yes" if r.result.converged else "no",
+            str(r.result.iterations),
+            f"{r.setup_s:.3f}",
+            f"{r.median_solve_s:.4f}",
+            f"{r.result.objective:.6g}",
+            f"{r.result.max_violation:.2e}",
+        ]
+        for r in rows
+    ]
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
+    lines = [f"problem: {problem_name}", "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body]
+    return "\n".join(lines) + "\n"
+
