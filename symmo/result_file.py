@@ -105,7 +105,9 @@ def _check_trajectory(q: Any, dt: Any) -> tuple[np.ndarray, float]:
     try:
         q = np.asarray(q, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"q must be a (T+2, nq) array of numbers; got {type(q).__name__} ({exc}).")
+        raise ConfigurationError(
+            f"q must be a (T+2, nq) array of numbers; got {type(q).__name__} ({exc})."
+        ) from None
     if q.ndim != 2 or q.shape[0] < 2 or q.shape[1] < 1:
         raise ConfigurationError(
             f"q must be a (T+2, nq) array with at least 2 rows (q_0 and q_1); got shape {q.shape}."
@@ -176,7 +178,9 @@ def save_result_file(
 def _read_scalar_text(archive, key: str, source: str) -> str:
     value = archive[key]
     if value.shape != () or value.dtype.kind != "U":
-        raise ResultFileError(f'{source}: key "{key}" must hold a text scalar; got {value.dtype} {value.shape}.')
+        raise ResultFileError(
+            f'{source}: key "{key}" must hold a text scalar; got {value.dtype} {value.shape}.'
+        )
     return str(value)
 
 

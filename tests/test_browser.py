@@ -63,6 +63,7 @@ class DevTools:
     def __init__(self, binary, user_data_dir):
         to_chrome_r, self._to_chrome = os.pipe()
         self._from_chrome, from_chrome_w = os.pipe()
+
         def child_fds():
             # Chromium reads commands on fd 3 and writes replies on fd 4. Copy both ends
             # out of the way first, so that neither dup2 clobbers the other.
@@ -131,7 +132,12 @@ def load_and_screenshot(binary, page: Path, tmp_path, settle_s=1.5, timeout_s=30
         for domain in ("Page", "Runtime", "Log", "Network"):
             tools.call(f"{domain}.enable", session)
         tools.call(
-            "Emulation.setDeviceMetricsOverride", session, width=WIDTH, height=HEIGHT, deviceScaleFactor=1, mobile=False
+            "Emulation.setDeviceMetricsOverride",
+            session,
+            width=WIDTH,
+            height=HEIGHT,
+            deviceScaleFactor=1,
+            mobile=False,
         )
         tools.call("Page.navigate", session, url=page.as_uri())
         deadline = time.monotonic() + timeout_s
@@ -147,10 +153,16 @@ def load_and_screenshot(binary, page: Path, tmp_path, settle_s=1.5, timeout_s=30
     image = np.asarray(Image.open(io.BytesIO(base64.b64decode(shot))).convert("RGB")).astype(int)
     events = [e for e in tools.events if e.get("sessionId")]
     errors = [e["params"]["exceptionDetails"] for e in events if e["method"] == "Runtime.exceptionThrown"]
-    errors += [e["params"] for e in events if e["method"] == "Runtime.consoleAPICalled"
-               and e["params"]["type"] in ("error", "assert")]
-    errors += [e["params"]["entry"] for e in events if e["method"] == "Log.entryAdded"
-               and e["params"]["entry"]["level"] == "error"]
+    errors += [
+        e["params"]
+        for e in events
+        if e["method"] == "Runtime.consoleAPICalled" and e["params"]["type"] in ("error", "assert")
+    ]
+    errors += [
+        e["params"]["entry"]
+        for e in events
+        if e["method"] == "Log.entryAdded" and e["params"]["entry"]["level"] == "error"
+    ]
     requests = [e["params"]["request"]["url"] for e in events if e["method"] == "Network.requestWillBeSent"]
     return image, errors, requests
 

@@ -27,8 +27,14 @@ SCENE = [
     {"kind": "box", "role": "target", "center": [0.3, -0.3, 0.3], "half_extents": [0.05, 0.05, 0.05]},
     {"kind": "halfspace", "role": "obstacle", "normal": [0, 0, -1], "offset": 0.0},
     {"kind": "capsule", "role": "preshape", "a": [-0.3, 0, 0.5], "b": [-0.3, 0.3, 0.8], "radius": 0.05},
-    {"kind": "cylinder", "role": "object", "center": [0, 0.5, 0.3], "axis": [1, 0, 0], "radius": 0.03,
-     "length": None},
+    {
+        "kind": "cylinder",
+        "role": "object",
+        "center": [0, 0.5, 0.3],
+        "axis": [1, 0, 0],
+        "radius": 0.03,
+        "length": None,
+    },
     {"kind": "ellipsoid", "role": "obstacle", "center": [0, -0.5, 0.5], "radii": [0.1, 0.05, 0.2]},
     {"kind": "point", "role": "target", "position": [0.5, 0.0, 0.9]},
 ]
@@ -58,7 +64,9 @@ def page_commands(page):
 
 
 def objects_at(commands, prefix):
-    return {c["path"]: c["object"] for c in commands if c["type"] == "set_object" and c["path"].startswith(prefix)}
+    return {
+        c["path"]: c["object"] for c in commands if c["type"] == "set_object" and c["path"].startswith(prefix)
+    }
 
 
 def test_page_is_self_contained(tmp_path, arm):
@@ -90,8 +98,12 @@ def test_robot_shapes_animation_and_trail_numbers(tmp_path, arm):
     shapes = objects_at(commands, "/meshcat/robot/")
     assert sorted(shapes) == [f"/meshcat/robot/{n}_0/shape" for n in ("base", "fore", "hand", "upper")]
     kinds = {path.split("/")[3]: obj["geometries"][0]["type"] for path, obj in shapes.items()}
-    assert kinds == {"base_0": "BoxGeometry", "fore_0": "CylinderGeometry", "hand_0": "SphereGeometry",
-                     "upper_0": "CylinderGeometry"}
+    assert kinds == {
+        "base_0": "BoxGeometry",
+        "fore_0": "CylinderGeometry",
+        "hand_0": "SphereGeometry",
+        "upper_0": "CylinderGeometry",
+    }
     upper = next(obj for path, obj in shapes.items() if "upper" in path)["geometries"][0]
     assert (upper["height"], upper["radiusTop"]) == pytest.approx((0.5, 0.05))
 
@@ -120,15 +132,32 @@ def test_every_scene_item_is_drawn(tmp_path, arm):
 
 
 def test_scene_object_geometry_numbers():
-    _, _, cylinder = scene_object({"kind": "cylinder", "role": "object", "center": [1, 2, 3], "axis": [0, 3, 4],
-                                   "radius": 0.1, "length": math.inf})
+    _, _, cylinder = scene_object(
+        {
+            "kind": "cylinder",
+            "role": "object",
+            "center": [1, 2, 3],
+            "axis": [0, 3, 4],
+            "radius": 0.1,
+            "length": math.inf,
+        }
+    )
     np.testing.assert_allclose(cylinder[:3, :3] @ [0, 1, 0], [0, 0.6, 0.8])
     np.testing.assert_allclose(cylinder[:3, 3], [1, 2, 3])
-    geometry, _, _ = scene_object({"kind": "cylinder", "role": "object", "center": [0, 0, 0], "axis": [1, 0, 0],
-                                   "radius": 0.1, "length": None})
+    geometry, _, _ = scene_object(
+        {
+            "kind": "cylinder",
+            "role": "object",
+            "center": [0, 0, 0],
+            "axis": [1, 0, 0],
+            "radius": 0.1,
+            "length": None,
+        }
+    )
     assert geometry.height == INFINITE_LENGTH
-    _, material, halfspace = scene_object({"kind": "halfspace", "role": "obstacle", "normal": [0, 0, 2],
-                                           "offset": 1.0})
+    _, material, halfspace = scene_object(
+        {"kind": "halfspace", "role": "obstacle", "normal": [0, 0, 2], "offset": 1.0}
+    )
     # free side: 2 z <= 1, i.e. z <= 0.5; the slab lies just above the plane z = 0.5
     np.testing.assert_allclose(halfspace[:3, 3], [0, 0, 0.5 + HALFSPACE_THICKNESS / 2])
     np.testing.assert_allclose(halfspace[:3, :3] @ [0, 0, 1], [0, 0, 1])
@@ -165,8 +194,16 @@ def test_capsule_mesh_vertices_are_at_radius_from_segment():
         ({"kind": "sphere", "role": "obstacle", "center": [0, 0, 0]}, r"lacks \['radius'\]"),
         ({"kind": "sphere", "role": "obstacle", "center": [0, 0], "radius": 1}, "3 finite numbers"),
         ({"kind": "sphere", "role": "obstacle", "center": [0, 0, 0], "radius": -1}, "positive"),
-        ({"kind": "box", "role": "obstacle", "center": [0, 0, 0], "half_extents": [1, 1, 1],
-          "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]]}, "rotation matrix"),
+        (
+            {
+                "kind": "box",
+                "role": "obstacle",
+                "center": [0, 0, 0],
+                "half_extents": [1, 1, 1],
+                "rotation": [[2, 0, 0], [0, 1, 0], [0, 0, 1]],
+            },
+            "rotation matrix",
+        ),
     ],
 )
 def test_bad_scene_items(item, match):

@@ -27,8 +27,19 @@ def save_example(path, q=None, **overrides):
         q=sin_trajectory(3) if q is None else q,
         dt=DT,
         urdf=URDF,
-        spec={"scene": [{"kind": "cylinder", "role": "obstacle", "center": [0, 0, 0], "axis": [0, 0, 1],
-                         "radius": 0.1, "length": math.inf}], "T": T},
+        spec={
+            "scene": [
+                {
+                    "kind": "cylinder",
+                    "role": "obstacle",
+                    "center": [0, 0, 0],
+                    "axis": [0, 0, 1],
+                    "radius": 0.1,
+                    "length": math.inf,
+                }
+            ],
+            "T": T,
+        },
         history={"objective": [3.0, 2.0, 1.5], "violation": [1e-1, 1e-4, 0.0], "step": [1.0, 0.1]},
         meta={"solver": "al_newton", "status": "converged", "iterations": np.int64(3)},
     )
@@ -109,7 +120,13 @@ def test_corrupt_spec_json(tmp_path):
 
 def test_pickled_object_arrays_are_refused(tmp_path):
     path = tmp_path / "r.npz"
-    np.savez(path, q=np.zeros((3, 3)), dt=np.array(0.1), urdf=np.array([URDF, 1], dtype=object), spec=np.array("{}"))
+    np.savez(
+        path,
+        q=np.zeros((3, 3)),
+        dt=np.array(0.1),
+        urdf=np.array([URDF, 1], dtype=object),
+        spec=np.array("{}"),
+    )
     with pytest.raises(ResultFileError):
         load_result_file(path)
 
@@ -149,7 +166,9 @@ def test_save_is_a_valid_zip_even_when_overwriting(tmp_path):
 
 def test_check_robot_accepts_same_urdf_with_other_formatting(tmp_path):
     result = load_result_file(save_example(tmp_path / "r.npz"))
-    reformatted = URDF.replace("<robot name", "<!-- a comment -->\n<robot   name").replace("  <link", "\t<link")
+    reformatted = URDF.replace("<robot name", "<!-- a comment -->\n<robot   name").replace(
+        "  <link", "\t<link"
+    )
     check_robot(result, Robot.from_urdf_string(reformatted))
 
 

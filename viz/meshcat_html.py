@@ -44,7 +44,10 @@ def default_trail_frames(spec: dict, frame_names: Sequence[str]) -> list[str]:
     if present:
         return present
     fallback = frame_names[-1]
-    warnings.warn(f"Trail frames {wanted} are not frames of this robot; drawing the trail of {fallback!r}.")
+    warnings.warn(
+        f"Trail frames {wanted} are not frames of this robot; drawing the trail of {fallback!r}.",
+        stacklevel=3,
+    )
     return [fallback]
 
 
@@ -53,7 +56,9 @@ def _draw_trail(vis, path: str, points: np.ndarray, color: int) -> None:
     vertices = np.ascontiguousarray(points.T, dtype=np.float32)
     line = mg.Line(mg.PointsGeometry(vertices), mg.LineBasicMaterial(color=color, linewidth=2))
     vis[f"{path}/line"].set_object(line)
-    colors = np.repeat(np.array([[(color >> 16) & 255], [(color >> 8) & 255], [color & 255]]) / 255.0, len(points), 1)
+    colors = np.repeat(
+        np.array([[(color >> 16) & 255], [(color >> 8) & 255], [color & 255]]) / 255.0, len(points), 1
+    )
     dots = mg.PointsGeometry(vertices, color=colors.astype(np.float32))
     vis[f"{path}/dots"].set_object(dots, mg.PointsMaterial(size=TRAIL_DOT_SIZE))
 
@@ -63,15 +68,17 @@ def _frame_camera(vis, points: np.ndarray) -> None:
 
     meshcat's orbit controls always look at the world origin (this viewer has no
     command to move their target), so the drawing (``/meshcat``), the grid and
-    the axes are shifted together by minus the box centre instead; the camera
+    the axes are shifted together by minus the box centre instead (the grid is hidden); the camera
     then backs off along :data:`_VIEW_DIRECTION` until the bounding sphere fits.
     """
     low, high = points.min(axis=0), points.max(axis=0)
     center = 0.5 * (low + high)
     radius = max(float(np.linalg.norm(points - center, axis=1).max()), 0.2)
-    shift = homogeneous(None, -center)
-    for path in ("/meshcat", "/Grid", "/Axes"):
-        vis[path].set_transform(shift)
+    vis["/meshcat"].set_transform(homogeneous(None, -center))
+    vis["/Axes"].set_transform(homogeneous(None, -center))
+    # meshcat's grid object carries its own turn, which a set_transform would overwrite;
+    # rather than a grid floating at the wrong height, hide it (the Controls can show it).
+    vis["/Grid"].set_property("visible", False)
     offset = (1.1 * radius / np.sin(np.radians(_CAMERA_FOV) / 2)) * _VIEW_DIRECTION
     # The camera lives in meshcat's y-up "rotated" frame: (x, y, z)_world -> (x, z, -y).
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
@@ -143,7 +150,7 @@ def scene_html(
     all_points = []
     for k, result in enumerate(results):
         trails = visuals.frame_positions(result.q, frames)
-        for j, (name, points) in enumerate(zip(frames, trails)):
+        for j, (name, points) in enumerate(zip(frames, trails, strict=True)):
             color = TRAIL_COLORS[(k + j) % len(TRAIL_COLORS)]
             label = f"result_{k}_{name}" if overlay else name
             _draw_trail(vis, f"trails/{label}", points, color)

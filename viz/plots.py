@@ -36,9 +36,9 @@ def save_figure(fig: Figure, path: str | os.PathLike, *, dpi: int = 120, close: 
     Raises:
         OutputPathError: if the folder is missing.
     """
-    target = check_output_path(path)
-    fmt = target.suffix.lstrip(".").lower() or "png"
     try:
+        target = check_output_path(path)
+        fmt = target.suffix.lstrip(".").lower() or "png"
         with atomic_output(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
     finally:
@@ -70,22 +70,24 @@ def convergence_figure(results_histories: Mapping[str, Mapping[str, Sequence[flo
     """
     if not results_histories:
         raise ConfigurationError("plot_convergence needs at least one solver history; got none.")
-    fig, (ax_obj, ax_vio) = plt.subplots(1, 2, figsize=(10, 4))
-    all_objectives = []
+    series = []  # (label, key, values), checked before any figure exists
     for label, history in results_histories.items():
-        for key, ax in (("objective", ax_obj), ("violation", ax_vio)):
+        for key in ("objective", "violation"):
             if key not in history:
                 continue
             values = np.asarray(history[key], dtype=float)
             if values.ndim != 1:
                 raise ConfigurationError(
-                    f'history["{key}"] of {label} must be 1-D (one value per iteration); got shape {values.shape}.'
+                    f'history["{key}"] of {label} must be 1-D (one value per iteration); '
+                    f"got shape {values.shape}."
                 )
-            if key == "violation":
-                values = np.maximum(values, VIOLATION_FLOOR)
-            else:
-                all_objectives.append(values)
-            ax.plot(np.arange(len(values)), values, marker=".", label=label)
+            series.append((label, key, np.maximum(values, VIOLATION_FLOOR) if key == "violation" else values))
+    fig, (ax_obj, ax_vio) = plt.subplots(1, 2, figsize=(10, 4))
+    for label, key, values in series:
+        (ax_obj if key == "objective" else ax_vio).plot(
+            np.arange(len(values)), values, marker=".", label=label
+        )
+    all_objectives = [values for _, key, values in series if key == "objective"]
     if all_objectives and all((v[np.isfinite(v)] > 0).all() for v in all_objectives):
         ax_obj.set_yscale("log")
     ax_vio.set_yscale("log")

@@ -63,7 +63,7 @@ def resolve_visual_meshes(urdf: str, package_dirs: Sequence[str] = ()) -> str:
                 continue
             path = _resolve_mesh(mesh.get("filename", ""), package_dirs)
             if path is None or path.suffix.lower() not in _MESH_LOADERS:
-                dropped.append(f'{link.get("name")}: {mesh.get("filename")}')
+                dropped.append(f"{link.get('name')}: {mesh.get('filename')}")
                 link.remove(visual)
             else:
                 mesh.set("filename", str(path))
@@ -124,7 +124,9 @@ class RobotVisuals:
                 continue
             self.shapes.append((index, obj.name.replace("/", "_"), shape[0], shape[1], obj.meshColor))
         if skipped:
-            warnings.warn(f"Not drawing visuals of unsupported geometry type: {', '.join(skipped)}", stacklevel=2)
+            warnings.warn(
+                f"Not drawing visuals of unsupported geometry type: {', '.join(skipped)}", stacklevel=2
+            )
 
     def _update(self, q: np.ndarray) -> None:
         q_pin = np.asarray(self.robot.pinocchio_configuration(q), dtype=float).reshape(-1)

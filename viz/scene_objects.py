@@ -102,7 +102,7 @@ def scene_object(item: dict, index: int = 0) -> tuple[mg.Geometry, mg.Material, 
     if not isinstance(item, dict):
         raise SpecError(f"scene[{index}] must be a dict with a kind and a role; got {item!r}.")
     kind, role = item.get("kind"), item.get("role")
-    where = f'scene[{index}] ({kind or "no kind"})'
+    where = f"scene[{index}] ({kind or 'no kind'})"
     if kind not in _FIELDS:
         raise SpecError(f"{where}: unknown kind {kind!r}; known kinds: {', '.join(sorted(_FIELDS))}.")
     if role not in ROLE_COLORS:
@@ -116,7 +116,11 @@ def scene_object(item: dict, index: int = 0) -> tuple[mg.Geometry, mg.Material, 
     material = rgba_to_material(rgba, wireframe=wireframe)
 
     if kind == "sphere":
-        return mg.Sphere(_positive(item, "radius", where)), material, homogeneous(None, _vector(item, "center", where))
+        return (
+            mg.Sphere(_positive(item, "radius", where)),
+            material,
+            homogeneous(None, _vector(item, "center", where)),
+        )
     if kind == "point":
         return mg.Sphere(POINT_RADIUS), material, homogeneous(None, _vector(item, "position", where))
     if kind == "cylinder":
@@ -145,13 +149,19 @@ def scene_object(item: dict, index: int = 0) -> tuple[mg.Geometry, mg.Material, 
         radii = _vector(item, "radii", where)
         if (radii <= 0).any():
             raise SpecError(f'{where}: "radii" must be positive; got {item["radii"]!r}.')
-        return mg.Ellipsoid(radii), material, homogeneous(_rotation(item, where), _vector(item, "center", where))
+        return (
+            mg.Ellipsoid(radii),
+            material,
+            homogeneous(_rotation(item, where), _vector(item, "center", where)),
+        )
     # halfspace n . x <= d: the slab lies on the forbidden side, touching the plane.
     normal = _vector(item, "normal", where)
     norm = float(np.linalg.norm(normal))
     offset = item["offset"]
     if norm < 1e-12 or not isinstance(offset, (int, float)) or not math.isfinite(offset):
-        raise SpecError(f"{where}: needs a nonzero normal and a finite offset; got {normal.tolist()}, {offset!r}.")
+        raise SpecError(
+            f"{where}: needs a nonzero normal and a finite offset; got {normal.tolist()}, {offset!r}."
+        )
     unit = normal / norm
     on_plane = unit * (float(offset) / norm)
     center = on_plane + unit * (HALFSPACE_THICKNESS / 2)

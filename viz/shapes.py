@@ -45,7 +45,9 @@ def rotation_z_to(axis) -> np.ndarray:
     return rotation_y_to(axis) @ Y_TO_Z.T
 
 
-def capsule_mesh(radius: float, length: float, segments: int = 24, rings: int = 8) -> mg.TriangularMeshGeometry:
+def capsule_mesh(
+    radius: float, length: float, segments: int = 24, rings: int = 8
+) -> mg.TriangularMeshGeometry:
     """Return a triangle mesh of a capsule along local z, centred at the origin.
 
     The capsule is the set of points within ``radius`` of the segment from

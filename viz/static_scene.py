@@ -41,6 +41,7 @@ fetch("data:application/octet-binary;base64,{encoded}")
     .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));
 """
 
+
 _PAGE = """<!DOCTYPE html>
 <html>
   <head><meta charset="utf-8"><title>{title}</title></head>

@@ -30,10 +30,19 @@ Cholesky (:mod:`symmo.banded`), backtracking Armijo line search on L, and
 when the multipliers alone are making progress, the inner problems stay well
 conditioned.
 
-**Stopping.** The solve is ``"converged"`` only when the inner solve has converged
-(accepted step :math:`\|\alpha\Delta\|_\infty \le` ``step_tolerance`` or
-:math:`\|\nabla L\|_\infty \le` ``gradient_tolerance``) *and* the worst violation is at
-most ``violation_tolerance`` (KOMO's defaults never check feasibility). It reports
+**Inexact inner solves.** An inner solve stops when the accepted step
+:math:`\|\alpha\Delta\|_\infty \le` ``step_tolerance``, when
+:math:`\|\nabla L\|_\infty \le` ``gradient_tolerance``, or (after at least one Newton
+step) when :math:`\|\nabla L\|_\infty \le \eta\, v` with v the current worst violation
+and :math:`\eta` = ``inner_tolerance_factor``: while the constraints are violated by v the
+multiplier estimates are no better than that, so polishing the inner problem is wasted.
+
+**Stopping.** The solve is ``"converged"`` only when an inner solve has stopped by one
+of those rules *and* the worst violation is at most ``violation_tolerance`` (KOMO's
+defaults never check feasibility); then :math:`\|\nabla_x \mathcal{L}\|_\infty \le
+\max(\text{gradient\_tolerance}, \eta\,\text{violation\_tolerance})` with the updated
+multipliers, since :math:`\nabla L` at the old multipliers is the Lagrangian gradient at
+the new ones. It reports
 ``"infeasible"`` once :math:`\mu` is at ``mu_max`` and the violation has stalled (less
 than 1 % decrease) for ``stall_outer`` outer iterations, and ``"max_iterations"``,
 ``"time_limit"`` or ``"failed"`` (no descent even with maximal damping) otherwise.
