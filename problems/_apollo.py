@@ -37,6 +37,9 @@ MARGINS = {
 
 FINGERTIPS = ["finger_1_tip", "finger_2_tip", "finger_3_tip"]
 
+#: The bodies of the paper's inertial model: upper arm and forearm (9 kg cylinders) and the hand.
+ENERGY_BODIES = ["link_3", "link_5", "palm"]
+
 
 def robot():
     """The embedded Apollo-like arm."""
@@ -51,7 +54,9 @@ def motion_terms(rb, q_default=None, workspace_map=None, energy_weight=0.05):
         q_default: posture target (default Q_START).
         workspace_map: the geometry map for the task-space velocity term, applied
             to the palm position (default: identity of the workspace).
-        energy_weight: weight of the kinetic-energy term (inertial map).
+        energy_weight: weight of the kinetic-energy term: the Rigid Body Inertial Map of
+            the paper's three-body model (ENERGY_BODIES), which keeps its Gauss-Newton
+            Hessian a fifth of the cost of the full fifteen-body map.
     """
     q_default = Q_START if q_default is None else q_default
     palm = rb.position("palm")
@@ -61,5 +66,5 @@ def motion_terms(rb, q_default=None, workspace_map=None, energy_weight=0.05):
         velocity(ee_map, 1.0, label="task_velocity"),
         JointLimitProximity(rb, margin=0.1, weight=10.0),
         posture(rb, q_default, 0.01),
-        KineticEnergy(rb, energy_weight),
+        KineticEnergy(rb, energy_weight, bodies=ENERGY_BODIES),
     ]

@@ -42,11 +42,106 @@ class BuildContext:
 
     def z(self, task_map, t: int) -> ca.SX:
         """phi(q_t), built once per (map, step)."""
+        return self._value_and_jacobian(task_map, t)[0]
+
+    def jacobian(self, task_map, t: int) -> ca.SX:
+        """d phi / dq at q_t, SX (m, d), from the same inlined graph as ``z``."""
+        return self._value_and_jacobian(task_map, t)[1]
+
+    def _value_and_jacobian(self, task_map, t: int):
         t = max(t, 0)
-        key = (json.dumps(task_map.spec, sort_keys=True, default=str), t)
+        key = (map_key(task_map), t)
         if key not in self._cache:
-            self._cache[key] = task_map.function(self._q[t])
+            self._cache[key] = _value_jacobian_function(task_map)(self._q[t])
         return self._cache[key]
+
+
+def map_key(task_map) -> str:
+    """Maps with equal specs are the same map: one key for caches."""
+    return json.dumps(task_map.spec, sort_keys=True, default=str)
+
+
+def _value_jacobian_function(task_map) -> ca.Function:
+    # One function for z and J, so the inlined graph shares their kinematics.
+    fn = task_map.__dict__.get("_symmo_value_jacobian")
+    if fn is None:
+        fn = ca.Function("zJ", [task_map.q], [task_map.expr, ca.jacobian(task_map.expr, task_map.q)])
+        task_map.__dict__["_symmo_value_jacobian"] = fn
+    return fn
+
+
+class GramAccumulator:
+    r"""The Gauss-Newton Hessian of residuals linear in task-space values, block by block.
+
+    A squared-norm term whose residual is linear in its clique's task values,
+    :math:`r_t = \sum_o B_o z_{t+o} + b`, has Gauss-Newton blocks
+    :math:`H_{uv} = \sum J_u^T (B_a^T B_b) J_v`. The constant weights
+    :math:`W_{uv} = \sum B_a^T B_b` are summed first (over terms and steps, per map),
+    then each block costs one product :math:`J_u^T W_{uv} J_v` — half the work of
+    :math:`J_r^T J_r` on the stacked residual, which forms every Gram twice.
+    """
+
+    def __init__(self, ctx: BuildContext, d: int, n: int):
+        self.ctx, self.d, self.n = ctx, d, n
+        self.weights: dict = {}
+        self.maps: dict = {}
+
+    def add(self, task_map, steps, first: int, coefficients: dict[int, np.ndarray]) -> None:
+        """Add a term: offset o -> B_o (m_r, m) for the steps it is active on."""
+        key = map_key(task_map)
+        self.maps[key] = task_map
+        offsets = sorted(coefficients)
+        for t in steps:
+            for oa in offsets:
+                u = t + oa
+                if u < 1:  # fixed configuration: no decision block
+                    continue
+                for ob in offsets:
+                    v = t + ob
+                    if v < u:
+                        continue
+                    w = coefficients[oa].T @ coefficients[ob]
+                    if u == v:
+                        w = 0.5 * (w + w.T)
+                    slot = (key, u, v)
+                    self.weights[slot] = self.weights.get(slot, 0.0) + w
+
+    def blocks(self) -> dict:
+        """(u, v) -> SX (d, d) with u <= v (decision blocks 1-based)."""
+        out: dict = {}
+        for (key, u, v), w in self.weights.items():
+            if not np.any(w):
+                continue
+            tm = self.maps[key]
+            ju, jv = self.ctx.jacobian(tm, u), self.ctx.jacobian(tm, v)
+            if np.allclose(w, w[0, 0] * np.eye(w.shape[0])):
+                blk = float(w[0, 0]) * ca.mtimes(ju.T, jv)
+            elif np.allclose(w, np.diag(np.diag(w))):
+                blk = ca.mtimes(ju.T, ca.mtimes(ca.diag(ca.DM(np.diag(w))), jv))
+            else:
+                blk = ca.mtimes(ju.T, ca.mtimes(ca.DM(w), jv))
+            out[(u, v)] = out[(u, v)] + blk if (u, v) in out else blk
+        return out
+
+    def matrix(self) -> ca.SX:
+        """The symmetric (n, n) SX matrix of the accumulated blocks."""
+        d = self.d
+        rows, cols, vals = [], [], []
+        for (u, v), blk in self.blocks().items():
+            blk = ca.densify(blk)
+            r0, c0 = (u - 1) * d, (v - 1) * d
+            for i in range(d):
+                for j in range(d):
+                    rows.append(r0 + i)
+                    cols.append(c0 + j)
+                    vals.append(blk[i, j])
+                    if u != v:
+                        rows.append(c0 + j)
+                        cols.append(r0 + i)
+                        vals.append(blk[i, j])
+        if not rows:
+            return ca.SX(self.n, self.n)
+        return ca.SX.triplet(rows, cols, ca.vertcat(*vals), self.n, self.n)
 
 
 def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
@@ -66,6 +161,8 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
     f = ca.SX(0)  # terms differentiated by AD
     f_custom = ca.SX(0)  # values of terms with their own oracle
     hess_gn = ca.SX(n, n)
+    grams = GramAccumulator(ctx, d, n)
+    residuals = []
     grad_custom = None
     bandwidth = 0
     for term in problem.terms:
@@ -90,8 +187,13 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
             r_fun = ca.Function("r", [y_sym], [r_sym])
             r_all = float(np.sqrt(scale)) * ca.vertcat(*[r_fun(y) for y in ys])
             f += 0.5 * ca.sumsqr(r_all)
-            jac = ca.jacobian(r_all, x)
-            hess_gn += ca.mtimes(jac.T, jac)
+            residuals.append(r_all)
+            a_sx = ca.jacobian(r_sym, y_sym)
+            if a_sx.is_constant():
+                grams.add(term.task_map, steps, first, _offset_coefficients(term, np.array(ca.DM(a_sx)), scale, dt))
+            else:
+                jac = ca.jacobian(r_all, x)
+                hess_gn += ca.mtimes(jac.T, jac)
         else:
             c_sym = term.cost(y_sym)
             c_fun = ca.Function("c", [y_sym], [c_sym, ca.hessian(c_sym, y_sym)[0]])
@@ -101,6 +203,8 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
             if hy.nnz() and not _is_zero(hy):
                 jac = ca.jacobian(ca.vertcat(*ys), x)
                 hess_gn += scale * ca.mtimes(jac.T, ca.mtimes(hy, jac))
+
+    hess_gn += grams.matrix()
 
     g_rows, h_rows, g_labels, h_labels = [], [], [], []
     for con in problem.constraints:
@@ -143,6 +247,7 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
         function_options=dict(function_options or {}),
         name=_safe_name(problem.name),
         grad_override=grad_override,
+        residual=ca.vertcat(*residuals) if residuals else ca.SX(0, 1),
     )
 
 
@@ -166,6 +271,25 @@ def _oracle_pieces(term, steps, configs, d, n, dt):
         total_g += ca.mtimes(s.T, gr)
         total_h += ca.mtimes(s.T, ca.mtimes(he, s))
     return total_v, total_g, total_h
+
+
+def _offset_coefficients(term, a: np.ndarray, scale: float, dt: float) -> dict[int, np.ndarray]:
+    """B_o = sqrt(scale) A E_o: the residual's coefficient on z_{t+o}, shape (m_r, m)."""
+    from symmo.finite_difference import stencil
+
+    m = term.task_map.dim
+    first, last = term.window
+    out = {}
+    for o in range(first, last + 1):
+        e = np.zeros((m * len(term.orders), m))
+        for i, k in enumerate(term.orders):
+            offsets, coeffs = stencil(k)
+            if o in offsets:
+                e[i * m : (i + 1) * m] = coeffs[offsets.index(o)] / dt**k * np.eye(m)
+        b = np.sqrt(scale) * a @ e
+        if np.any(b):
+            out[o] = b
+    return out
 
 
 def _check_window(label: str, steps: list[int], last: int, T: int) -> None:

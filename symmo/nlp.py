@@ -56,6 +56,8 @@ class TrajectoryNLP:
         name: the problem's name (prefix of CasADi function names).
         grad_override: a gradient to use instead of AD of ``f`` (terms with their own
             oracle, e.g. the Cholesky kinetic energy); such an NLP has no exact Hessian.
+        residual: the stacked, weighted residuals r of every squared-norm term, so that
+            those terms sum to 1/2 |r|^2 (the reference for J_r^T J_r in tests).
     """
 
     x: ca.SX
@@ -75,6 +77,7 @@ class TrajectoryNLP:
     function_options: dict = field(default_factory=dict)
     name: str = "nlp"
     grad_override: ca.SX | None = None
+    residual: ca.SX | None = None
 
     # --- sizes ----------------------------------------------------------------------
     @property
