@@ -1,0 +1,17 @@
+"""Constraints, one family per module; this package only re-exports."""
+
+from symmo.constraints.base import Constraint
+from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
+from symmo.constraints.joint_limits import JointLimits
+from symmo.constraints.obstacles import ObstacleAvoidance
+from symmo.constraints.orientation import AxisAlignment
+
+__all__ = [
+    "AxisAlignment",
+    "Constraint",
+    "JointLimits",
+    "ObstacleAvoidance",
+    "PointGoal",
+    "SetGoal",
+    "SurfaceContact",
+]

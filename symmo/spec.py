@@ -1,0 +1,151 @@
+"""Problems back from their JSON records: the proof that a problem dict is complete.
+
+:func:`problem_from_dict` rebuilds a :class:`~symmo.problem.Problem` from
+``Problem.to_dict()`` and the robot (for a result file: its stored URDF), so a
+result can be re-judged from the file alone. Each map, term and constraint
+family has one row in the tables below; a family not in them gets an error that
+lists the known ones.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from symmo import task_map as tm
+from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
+from symmo.constraints.joint_limits import JointLimits
+from symmo.constraints.obstacles import ObstacleAvoidance
+from symmo.constraints.orientation import AxisAlignment
+from symmo.errors import SpecError, UnknownNameError
+from symmo.geometry import shape_from_spec
+from symmo.problem import SCHEMA, Problem
+from symmo.terms.derivatives import SquaredDerivative
+from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
+from symmo.terms.general import FunctionTerm
+from symmo.terms.potentials import JointLimitProximity, QuadraticPotential, UniformPotential
+
+
+def _custom(robot, s):
+    fn = ca.Function.deserialize(s["casadi"])
+    return tm.TaskMap(robot.q, fn(robot.q), s, s.get("name", "custom"))
+
+
+def _workspace(robot, s):
+    from symmo.workspace import workspace_geometry_map
+
+    return workspace_geometry_map(
+        map_from_spec(s["of"], robot), [shape_from_spec(o) for o in s["obstacles"]], s["strength"], s["length_scale"]
+    )
+
+
+#: map kind -> builder(robot, spec).
+MAPS = {
+    "identity": lambda r, s: r.identity(),
+    "frame_position": lambda r, s: r.position(s["frame"]),
+    "frame_rotation": lambda r, s: r.rotation(s["frame"]),
+    "frame_axis": lambda r, s: r.axis(s["frame"], s["axis"]),
+    "com": lambda r, s: r.com(s.get("body")),
+    "inertial_map": lambda r, s: r.inertial_map(s.get("bodies")),
+    "sum": lambda r, s: map_from_spec(s["of"][0], r) + map_from_spec(s["of"][1], r),
+    "offset": lambda r, s: map_from_spec(s["of"], r) + s["offset"],
+    "scale": lambda r, s: s["factor"] * map_from_spec(s["of"], r),
+    "select": lambda r, s: map_from_spec(s["of"], r)[s["indices"]],
+    "stack": lambda r, s: tm.stack([map_from_spec(m, r) for m in s["of"]]),
+    "weighted_average": lambda r, s: tm.weighted_average([map_from_spec(m, r) for m in s["of"]], s["weights"]),
+    "custom": _custom,
+    "workspace_geometry": _workspace,
+}
+
+
+def map_from_spec(spec: dict, robot) -> tm.TaskMap:
+    """The task map a spec describes, on ``robot``."""
+    kind = spec.get("map") if isinstance(spec, dict) else None
+    if kind not in MAPS:
+        raise UnknownNameError("task map", str(kind), MAPS)
+    return MAPS[kind](robot, spec)
+
+
+def _m(robot, s):
+    return map_from_spec(s["map"], robot)
+
+
+#: term family -> builder(robot, spec).
+TERMS = {
+    "squared_derivative": lambda r, s: SquaredDerivative(
+        _m(r, s), s["orders"], s["weight"], s.get("order_weights"), s.get("target"), s["times"], s["integrate"],
+        s.get("label"),
+    ),
+    "kinetic_energy": lambda r, s: KineticEnergy(r, s["weight"], s["map"].get("bodies"), s["times"], s.get("label")),
+    "traditional_kinetic_energy": lambda r, s: TraditionalKineticEnergy(r, s["weight"], s["times"], s.get("label")),
+    "cholesky_kinetic_energy": lambda r, s: CholeskyKineticEnergy(r, s["weight"], s["times"], s.get("label")),
+    "joint_limit_proximity": lambda r, s: JointLimitProximity(r, s["margin"], s["weight"], s["times"], s.get("label")),
+    "quadratic_potential": lambda r, s: QuadraticPotential(
+        _m(r, s), s["target"], s["weight"], s["times"], s.get("component_weights"), s["integrate"], s.get("label")
+    ),
+    "uniform_potential": lambda r, s: UniformPotential(
+        _m(r, s), s["direction"], s["weight"], s["times"], s["integrate"], s.get("label")
+    ),
+    "function": lambda r, s: FunctionTerm(
+        _m(r, s), s["orders"], ca.Function.deserialize(s["casadi"]), s["weight"], s["times"], s["integrate"],
+        s.get("label", "function_term"),
+    ),
+}
+
+#: constraint family -> builder(robot, spec).
+CONSTRAINTS = {
+    "joint_limits": lambda r, s: JointLimits(r, s["times"], s.get("label", "joint_limits")),
+    "obstacle": lambda r, s: ObstacleAvoidance(r, shape_from_spec(s["shape"]), s["margins"], s["times"], s["label"]),
+    "point_goal": lambda r, s: PointGoal(_m(r, s), s["target"], s["times"], label=s["label"]),
+    "set_goal": lambda r, s: SetGoal(_m(r, s), shape_from_spec(s["shape"]), s["times"], s["label"]),
+    "surface_contact": lambda r, s: SurfaceContact(
+        r, s["frames"], shape_from_spec(s["surface"]), s["times"], s.get("offset", 0.0), s["label"]
+    ),
+    "axis_alignment": lambda r, s: AxisAlignment(r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]),
+}
+
+
+def term_from_spec(spec: dict, robot):
+    """The term a spec describes, on ``robot``."""
+    family = spec.get("term")
+    if family not in TERMS:
+        raise UnknownNameError("term", str(family), TERMS)
+    return TERMS[family](robot, spec)
+
+
+def constraint_from_spec(spec: dict, robot):
+    """The constraint a spec describes, on ``robot``."""
+    family = spec.get("constraint")
+    if family not in CONSTRAINTS:
+        raise UnknownNameError("constraint", str(family), CONSTRAINTS)
+    return CONSTRAINTS[family](robot, spec)
+
+
+def problem_from_dict(spec: dict, robot) -> Problem:
+    """Rebuild the problem recorded by ``Problem.to_dict()`` on ``robot``.
+
+    Raises:
+        SpecError: on another schema, a robot of another size, or a malformed entry.
+        UnknownNameError: on a map, term or constraint family symmo does not know.
+    """
+    if not isinstance(spec, dict) or spec.get("schema") != SCHEMA:
+        got = spec.get("schema") if isinstance(spec, dict) else type(spec).__name__
+        raise SpecError(f"not a symmo problem record: schema {got!r}, expected {SCHEMA!r}.")
+    if spec["robot"]["nq"] != robot.nq:
+        raise SpecError(
+            f"the problem was made for a robot with nq={spec['robot']['nq']}, this one has nq={robot.nq}."
+        )
+    try:
+        return Problem(
+            robot,
+            spec["T"],
+            spec["dt"],
+            spec["q0"],
+            terms=[term_from_spec(t, robot) for t in spec["terms"]],
+            constraints=[constraint_from_spec(c, robot) for c in spec["constraints"]],
+            q_init=spec.get("q_init"),
+            name=spec.get("name", "problem"),
+            description=spec.get("description", ""),
+            trail_frames=spec.get("trail_frames", ["palm"]),
+        )
+    except (KeyError, TypeError) as exc:
+        raise SpecError(f"malformed problem record: missing or bad entry {exc}") from None

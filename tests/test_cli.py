@@ -1,0 +1,126 @@
+"""The symmo command line: outputs, JSON keys, result files, and exit code 2 on bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from symmo.cli import main
+
+SUMMARY_KEYS = {
+    "problem",
+    "solver",
+    "status",
+    "converged",
+    "iterations",
+    "setup_s",
+    "solve_s",
+    "objective",
+    "max_violation",
+    "stationarity",
+}
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_list_json(capsys):
+    code, out, _ = run(capsys, "list", "--json")
+    rows = json.loads(out)
+    assert code == 0
+    assert {"reach", "reach_obstacles", "reach_orientation"} <= {r["name"] for r in rows}
+    assert all(r["description"] for r in rows)
+
+
+def test_solve_json_and_result_file(capsys, tmp_path):
+    path = tmp_path / "r.npz"
+    code, out, _ = run(capsys, "solve", "reach", "--solver", "al-gn", "--json", "-o", str(path))
+    assert code == 0
+    summary = json.loads(out)
+    assert SUMMARY_KEYS <= set(summary)
+    assert summary["converged"] is True and summary["max_violation"] <= 1e-4
+    with np.load(path) as f:
+        assert f["q"].shape == (32, 8)
+        assert float(f["dt"]) == 0.1
+        assert "<robot" in str(f["urdf"])
+        spec = json.loads(str(f["spec"]))
+        assert spec["name"] == "reach" and spec["T"] == 30
+        assert f["history_objective"].size >= summary["iterations"]
+
+
+def test_compare_json_lines_and_outputs(capsys, tmp_path):
+    code, out, err = run(
+        capsys,
+        "compare",
+        "reach",
+        "--solvers",
+        "al-gn,ipopt-exact",
+        "--json",
+        "--repeat",
+        "2",
+        "--plot",
+        str(tmp_path / "c.png"),
+        "--table",
+        str(tmp_path / "t.txt"),
+    )
+    assert code == 0
+    rows = [json.loads(line) for line in out.strip().splitlines()]
+    assert [r["solver"] for r in rows] == ["al-gn", "ipopt-exact"]
+    for r in rows:
+        assert SUMMARY_KEYS <= set(r) and r["repeats"] == 2 and r["converged"]
+    assert abs(rows[0]["objective"] - rows[1]["objective"]) <= 1e-3 * rows[1]["objective"]
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (tmp_path / "t.txt").read_text()
+    assert "solver" in table and "al-gn" in table and "max violation" in table
+    assert "[compare] al-gn" in err  # progress goes to stderr, not into the JSON
+
+
+def test_compare_table_is_aligned(capsys):
+    code, out, _ = run(capsys, "compare", "reach", "--solvers", "al-gn,al-exact")
+    lines = out.splitlines()
+    assert code == 0 and lines[0] == "problem: reach"
+    header, rule = lines[1], lines[2]
+    for name in ("solver", "status", "iterations", "setup s", "solve s", "objective", "max violation"):
+        assert name in header
+    assert len(header.rstrip()) <= len(rule) + 1
+    assert lines[3].startswith("al-gn ") and lines[4].startswith("al-exact ")
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["solve", "nope"], 'Unknown problem "nope"'),
+        (["solve", "reach", "--solver", "newton"], 'Unknown solver "newton"'),
+        (["compare", "reach", "--solvers", "al-gn,foo"], 'Unknown solver "foo"'),
+        (["compare", "reach", "--repeat", "0"], "--repeat must be >= 1"),
+        (["solve", "reach", "-o", "/nonexistent/dir/r.npz"], "does not exist"),
+        (["render", "/nonexistent/r.npz", "-o", "x.html"], "r.npz"),
+        (["info", "/nonexistent/robot.urdf"], "robot.urdf"),
+    ],
+)
+def test_bad_input_exits_2_without_traceback(capsys, argv, fragment):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert err.startswith("symmo: error: ") and fragment in err
+    assert "Traceback" not in err and out == ""
+
+
+def test_console_script_exit_code():
+    proc = subprocess.run(
+        [sys.executable, "-m", "symmo.cli", "solve", "no_such_problem"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert "Unknown problem" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_info_prints_frames_masses_limits(capsys):
+    code, out, _ = run(capsys, "info", "--json")
+    summary = json.loads(out)
+    text = json.dumps(summary)
+    assert code == 0 and "palm" in text and "wrist_upper" in text
+    assert "9.0" in text  # the 9 kg upper arm
