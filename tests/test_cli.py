@@ -124,3 +124,32 @@ def test_info_prints_frames_masses_limits(capsys):
     text = json.dumps(summary)
     assert code == 0 and "palm" in text and "wrist_upper" in text
     assert "9.0" in text  # the 9 kg upper arm
+
+
+def test_render_and_html_pages(capsys, tmp_path):
+    res = tmp_path / "r.npz"
+    assert run(capsys, "solve", "reach_obstacles", "--solver", "al-gn", "-o", str(res))[0] == 0
+    page = tmp_path / "m.html"
+    code, out, _ = run(capsys, "render", str(res), "-o", str(page))
+    text = page.read_text()
+    assert code == 0 and str(page) in out
+    assert text.startswith("<!DOCTYPE html>") and len(text) > 100_000
+    assert "127.0.0.1" not in text and "localhost" not in text
+    html = tmp_path / "pages"
+    html.mkdir()
+    code, _, _ = run(capsys, "compare", "reach", "--solvers", "al-gn,al-exact", "--html", str(html), "--overlay")
+    assert code == 0
+    assert sorted(p.name for p in html.iterdir()) == ["al-exact.html", "al-gn.html", "overlay.html"]
+
+
+def test_render_bad_inputs_leave_no_file(capsys, tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 truncated")
+    out = tmp_path / "x.html"
+    code, _, err = run(capsys, "render", str(bad), "-o", str(out))
+    assert code == 2 and "bad.npz" in err and not out.exists()
+    res = tmp_path / "r.npz"
+    run(capsys, "solve", "reach", "-o", str(res))
+    code, _, err = run(capsys, "render", str(res), "-o", str(tmp_path / "missing" / "x.html"))
+    assert code == 2 and "missing" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.npz", "r.npz"]
