@@ -14,7 +14,15 @@ PROBLEMS = {
     "reach": "reach",
     "reach_obstacles": "reach_obstacles",
     "reach_orientation": "reach_orientation",
+    "grasp_cylinder": "grasp_cylinder",
+    "lift_cylinder": "lift_cylinder",
+    "grasp_cup": "grasp_cup",
+    "lift_cup": "lift_cup",
+    "thin_cylinders": "thin_cylinders",
 }
+
+#: The paper's system motions (T=30, dt=0.1, from the zero-motion trajectory).
+SYSTEM_PROBLEMS = ["grasp_cylinder", "lift_cylinder", "grasp_cup", "lift_cup", "thin_cylinders"]
 
 DEFAULT_PROBLEM = "reach_obstacles"
 

@@ -9,6 +9,7 @@ how to recompute it from the URDF alone (see ``docs/spec-schema.md``).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Sequence
 from functools import cached_property
 
@@ -37,6 +38,9 @@ class TaskMap:
         self.spec = dict(spec)
         self.spec.setdefault("dim", int(self.expr.numel()))
         self.name = name or str(spec.get("map", "map"))
+
+    # Make numpy defer to __radd__/__rmul__ (``array + map``) instead of broadcasting over it.
+    __array_ufunc__ = None
 
     # --- numerics -----------------------------------------------------------------
     @property
@@ -206,7 +210,9 @@ def custom(q: ca.SX, fn: Callable[[ca.SX], ca.SX], name: str = "custom") -> Task
 
 
 def _safe(name: str) -> str:
+    # CasADi names allow letters, digits and non-consecutive underscores only.
     out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
+    out = re.sub("_+", "_", out).strip("_")
     return out if out and out[0].isalpha() else "f_" + out
 
 

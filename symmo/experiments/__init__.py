@@ -1,0 +1,40 @@
+"""The paper's experiments, from one table: ``EXPERIMENTS`` name -> module with ``run``.
+
+Each module's ``run(out_dir, *, quick, progress) -> dict`` returns JSON-able numbers and
+writes its figures (PNG, atomically) into ``out_dir``. ``symmo experiment NAME`` calls
+:func:`run_experiment`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+from symmo.errors import UnknownNameError
+
+#: name -> module (relative to this package).
+EXPERIMENTS = {
+    "hessian-convergence": "hessian_convergence",
+    "kinetic-energy": "kinetic_energy",
+    "system": "system_motions",
+    "all": "report",
+}
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def run_experiment(name: str, out_dir=".", *, quick: bool = False, progress=_stderr) -> dict:
+    """Run experiment ``name`` writing its figures into ``out_dir`` (created if missing).
+
+    Raises:
+        UnknownNameError: for a name not in :data:`EXPERIMENTS`.
+    """
+    if name not in EXPERIMENTS:
+        raise UnknownNameError("experiment", name, EXPERIMENTS)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    module = importlib.import_module(f"symmo.experiments.{EXPERIMENTS[name]}")
+    return module.run(out, quick=quick, progress=progress)
