@@ -54,7 +54,9 @@ def _close(a, b, rel):
 
 def _stencil_sum(z, k, steps, dt):
     """Numpy reference sum over t of |D^k z_t|^2 with z indexed 0..T+1 and z_{<0} = z_0."""
-    coeffs = {1: [(-1, -1), (0, 1)], 2: [(-1, 1), (0, -2), (1, 1)], 3: [(-2, -1), (-1, 3), (0, -3), (1, 1)]}[k]
+    coeffs = {1: [(-1, -1), (0, 1)], 2: [(-1, 1), (0, -2), (1, 1)], 3: [(-2, -1), (-1, 3), (0, -3), (1, 1)]}[
+        k
+    ]
     out = []
     for t in steps:
         out.append(sum(c * z[max(t + o, 0)] for o, c in coeffs) / dt**k)
@@ -115,13 +117,18 @@ def test_velocity_at_first_step_uses_q0_and_acceleration_reaches_suffix(robot):
 def test_order_weights_target_and_times(robot):
     palm = robot.position("palm")
     target = np.array([0.1, -0.2, 0.05])
-    term = SquaredDerivative(palm, (1, 2), weight=3.0, order_weights=[0.5, 0.1], target=target, times={"range": [2, 3]})
+    term = SquaredDerivative(
+        palm, (1, 2), weight=3.0, order_weights=[0.5, 0.1], target=target, times={"range": [2, 3]}
+    )
     nlp = _build(robot, [term])
     x = _x(robot, 5)
     z = _z(robot, "palm", nlp.full_trajectory(x))
     v = _stencil_sum(z, 1, [2, 3], DT)
     a = _stencil_sum(z, 2, [2, 3], DT)
-    ref = sum(3.0 / 2 * (0.5 * (vi - target) @ (vi - target) + 0.1 * (ai - target) @ (ai - target)) * DT for vi, ai in zip(v, a))
+    ref = sum(
+        3.0 / 2 * (0.5 * (vi - target) @ (vi - target) + 0.1 * (ai - target) @ (ai - target)) * DT
+        for vi, ai in zip(v, a, strict=True)
+    )
     assert nlp.objective(x) == pytest.approx(ref, rel=TOLERANCES["value"])
 
 
@@ -180,7 +187,9 @@ def test_linear_map_exact_equals_gauss_newton(robot, case):
     term, _, _ = TERM_CASES[case](robot)
     nlp = _build(robot, [term])
     x = _x(robot, 4)
-    np.testing.assert_allclose(nlp.hessian(x, "exact").toarray(), nlp.hessian(x, "gauss_newton").toarray(), atol=1e-8)
+    np.testing.assert_allclose(
+        nlp.hessian(x, "exact").toarray(), nlp.hessian(x, "gauss_newton").toarray(), atol=1e-8
+    )
 
 
 def test_exact_minus_gauss_newton_is_the_dj_dq_term(robot):
@@ -218,7 +227,9 @@ def test_hessians_are_block_banded(robot):
 
 
 def test_to_spec_is_json_serialisable(robot):
-    term = SquaredDerivative(robot.position("palm"), (1, 2), 2.0, order_weights=[1.0, 0.5], target=[0, 0, 1.0])
+    term = SquaredDerivative(
+        robot.position("palm"), (1, 2), 2.0, order_weights=[1.0, 0.5], target=[0, 0, 1.0]
+    )
     spec = json.loads(json.dumps(term.to_spec()))
     assert spec["term"] == "squared_derivative" and spec["form"] == "squared_norm"
     assert spec["orders"] == [1, 2] and spec["weight"] == 2.0

@@ -194,7 +194,9 @@ def _cholesky_reference(robot, traj, w):
             grad[(bi - 1) * d : bi * d] += g[i * d : (i + 1) * d]
             for j, bj in enumerate(blocks):
                 if bj >= 1:
-                    hess[(bi - 1) * d : bi * d, (bj - 1) * d : bj * d] += hb[i * d : (i + 1) * d, j * d : (j + 1) * d]
+                    hess[(bi - 1) * d : bi * d, (bj - 1) * d : bj * d] += hb[
+                        i * d : (i + 1) * d, j * d : (j + 1) * d
+                    ]
     return _traditional_value(robot, traj, w), grad, hess
 
 
@@ -251,9 +253,15 @@ def test_cholesky_upper_matches_numpy(robot):
 
 def test_energy_specs_are_json_serialisable(robot):
     specs = json.loads(
-        json.dumps([t(robot).to_spec() for t in (KineticEnergy, TraditionalKineticEnergy, CholeskyKineticEnergy)])
+        json.dumps(
+            [t(robot).to_spec() for t in (KineticEnergy, TraditionalKineticEnergy, CholeskyKineticEnergy)]
+        )
     )
-    assert [s["term"] for s in specs] == ["kinetic_energy", "traditional_kinetic_energy", "cholesky_kinetic_energy"]
+    assert [s["term"] for s in specs] == [
+        "kinetic_energy",
+        "traditional_kinetic_energy",
+        "cholesky_kinetic_energy",
+    ]
     assert specs[0]["form"] == "squared_norm" and specs[0]["map"]["map"] == "inertial_map"
     assert specs[1]["form"] == "general" and specs[1]["orders"] == [0, 1]
     assert set(specs[0]["map"]["bodies"]) == set(robot.moving_body_names)

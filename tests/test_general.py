@@ -133,7 +133,9 @@ def test_function_term_on_configuration_matches_numpy(robot):
     nlp = Problem(robot, T, DT, q0, terms=[term]).build()
     x = _x(nlp, 5)
     traj = nlp.full_trajectory(x)
-    ref = sum(2.0 * np.sum(np.cos((traj[t + 1] - 2 * traj[t] + traj[t - 1]) / DT**2)) for t in range(1, T + 1))
+    ref = sum(
+        2.0 * np.sum(np.cos((traj[t + 1] - 2 * traj[t] + traj[t - 1]) / DT**2)) for t in range(1, T + 1)
+    )
     assert nlp.objective(x) == pytest.approx(ref, rel=1e-10)
 
 

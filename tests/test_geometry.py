@@ -129,7 +129,8 @@ def test_distance_gradient_matches_finite_differences(key):
         p = rng.uniform(-1.0, 1.0, 3)
         ref = np.array(
             [
-                (shape.distance_numeric(p + FD_STEP * e) - shape.distance_numeric(p - FD_STEP * e)) / (2 * FD_STEP)
+                (shape.distance_numeric(p + FD_STEP * e) - shape.distance_numeric(p - FD_STEP * e))
+                / (2 * FD_STEP)
                 for e in np.eye(3)
             ]
         )

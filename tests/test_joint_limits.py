@@ -25,7 +25,9 @@ def _build(robot, cons):
 
 def _x(robot, seed):
     rng = np.random.default_rng(seed)
-    return rng.uniform(1.2 * robot.lower_limits - 0.1, 1.2 * robot.upper_limits + 0.1, (T + 1, robot.nq)).reshape(-1)
+    return rng.uniform(
+        1.2 * robot.lower_limits - 0.1, 1.2 * robot.upper_limits + 0.1, (T + 1, robot.nq)
+    ).reshape(-1)
 
 
 def test_rows_are_upper_then_lower_excess_on_every_free_step(robot):
@@ -62,7 +64,10 @@ def test_jacobian_matches_finite_differences(robot):
     x = _x(robot, 4)
     jg, jh = nlp.constraint_jacobians(x)
     fd = np.stack(
-        [(nlp.constraints(x + FD_STEP * e)[0] - nlp.constraints(x - FD_STEP * e)[0]) / (2 * FD_STEP) for e in np.eye(nlp.n)],
+        [
+            (nlp.constraints(x + FD_STEP * e)[0] - nlp.constraints(x - FD_STEP * e)[0]) / (2 * FD_STEP)
+            for e in np.eye(nlp.n)
+        ],
         axis=1,
     )
     np.testing.assert_allclose(jg.toarray(), fd, atol=TOLERANCES["jacobian"])

@@ -49,7 +49,9 @@ def _close(a, b, rel):
 
 def _paper_proximity(q, lo, hi, eps):
     # f_i(q_i) = max{0, q_i - (q_max - eps), (q_min + eps) - q_i}^2, summed over joints.
-    return sum(max(0.0, qi - (h - eps), (l + eps) - qi) ** 2 for qi, l, h in zip(q, lo, hi))
+    return sum(
+        max(0.0, qi - (hi_i - eps), (lo_i + eps) - qi) ** 2 for qi, lo_i, hi_i in zip(q, lo, hi, strict=True)
+    )
 
 
 def test_joint_limit_proximity_matches_paper_formula(robot):
@@ -161,7 +163,9 @@ def test_specs_are_json_serialisable(robot):
         "uniform_potential",
     ]
     assert specs[0]["margin"] == 0.1 and specs[0]["form"] == "squared_norm"
-    assert specs[2]["times"] == "last" and specs[2]["integrate"] is False and specs[2]["target"] == [0, 0, 1.0]
+    assert (
+        specs[2]["times"] == "last" and specs[2]["integrate"] is False and specs[2]["target"] == [0, 0, 1.0]
+    )
     assert specs[3]["form"] == "general" and specs[3]["direction"] == [0.0, 0.0, 1.0]
 
 

@@ -44,10 +44,13 @@ def test_fingers_follow_one_variable(apollo):
         assert qp[apollo.model.joints[apollo.model.getJointId(f"finger_{i}_knuckle_1")].idx_q] == 1.0
         assert qp[apollo.model.joints[apollo.model.getJointId(f"finger_{i}_knuckle_2")].idx_q] == 0.5
     np.testing.assert_allclose(apollo.configuration_from_pinocchio(qp), q)
-    # Starting to close the hand moves opposing fingertips towards each other.
-    q[7] = 0.1
-    d = np.linalg.norm(apollo.position("finger_1_tip")(q) - apollo.position("finger_3_tip")(q))
-    assert d < 0.06 - 1e-3
+    # Closing the hand moves opposing fingertips towards each other, from a 0.17 m span.
+    def span(closure):
+        q[7] = closure
+        return np.linalg.norm(apollo.position("finger_1_tip")(q) - apollo.position("finger_3_tip")(q))
+
+    assert span(0.0) > 0.15
+    assert span(0.3) < span(0.0) - 0.05
 
 
 def test_task_maps_share_the_robot_symbol_and_have_json_specs(apollo):

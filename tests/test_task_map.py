@@ -187,7 +187,9 @@ def test_different_robots_q_symbols_raise(robot):
         weighted_average([a, b], [1.0, 1.0])
 
 
-@pytest.mark.parametrize("weights", [[1.0], [1.0, 2.0, 3.0], [1.0, -1.0], [0.0, 0.0], [np.nan, 1.0], [np.inf, 1.0]])
+@pytest.mark.parametrize(
+    "weights", [[1.0], [1.0, 2.0, 3.0], [1.0, -1.0], [0.0, 0.0], [np.nan, 1.0], [np.inf, 1.0]]
+)
 def test_bad_weights_raise(robot, weights):
     with pytest.raises(SpecError, match="weight"):
         weighted_average([robot.position("palm"), robot.position("flange")], weights)

@@ -61,7 +61,15 @@ def test_bad_forms_raise_listing_allowed_forms(spec):
     with pytest.raises(SpecError) as info:
         parse(spec)
     msg = str(info.value)
-    for form in ("'all'", "'free'", "'last'", "{'at': t}", "{'range': [a, b]}", "{'fraction': f}", "{'steps'"):
+    for form in (
+        "'all'",
+        "'free'",
+        "'last'",
+        "{'at': t}",
+        "{'range': [a, b]}",
+        "{'fraction': f}",
+        "{'steps'",
+    ):
         assert form in msg
 
 
