@@ -11,7 +11,7 @@ from symmo.problem import Problem
 
 DESCRIPTION = "Reach past two spheres; margins 0/1/6/14/17 cm on palm, knuckles, wrist (T=30)"
 TARGET = [0.3, -0.55, 0.45]
-SPHERES = [Sphere([0.45, -0.25, 0.33], 0.1), Sphere([0.25, -0.35, 0.8], 0.06)]
+SPHERES = [Sphere([0.5, -0.25, 0.35], 0.08), Sphere([0.2, -0.4, 0.7], 0.06)]
 
 
 def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT) -> Problem:

@@ -15,6 +15,8 @@
     multiplier 1, distal knuckles multiplier 0.5, an assumed fixed coupling), so the hand
     is ONE variable, limits 0 to 2.4 rad. Positive angles close the fingers.
     Fingers 1 and 2 sit side by side, finger 3 opposes them; two segments each.
+    Finger mounts are 0.1 m apart and splayed 0.3 rad outward, so the open hand spans
+    about 0.17 m and the fingertips wrap an object of 3-6 cm radius before they meet.
   * Inertias follow the paper's controlled kinetic-energy experiment: upper arm (link_3)
     and forearm (link_5) are uniform cylinders of 9 kg, length 0.5 m, radius 0.12 m:
     b_1 = m l^2/12 = 0.1875 kg m^2 along the link axis (z), b_2 = b_3 = m r^2/4 =
@@ -241,12 +243,12 @@
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.1 0.08 0.08"/></geometry>
+      <geometry><box size="0.13 0.09 0.08"/></geometry>
       <material name="dark"/>
     </visual>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.1 0.08 0.08"/></geometry>
+      <geometry><box size="0.13 0.09 0.08"/></geometry>
     </collision>
   </link>
   <joint name="palm_joint" type="fixed">
@@ -273,7 +275,7 @@
   <joint name="finger_1_knuckle_1" type="revolute">
     <parent link="palm"/>
     <child link="finger_1_proximal"/>
-    <origin xyz="0.03 0.025 0.04" rpy="0 0 0"/>
+    <origin xyz="0.05 0.03 0.04" rpy="0 0.3 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="0.000000" upper="2.400000" effort="5" velocity="2"/>
   </joint>
@@ -336,7 +338,7 @@
   <joint name="finger_2_knuckle_1" type="revolute">
     <parent link="palm"/>
     <child link="finger_2_proximal"/>
-    <origin xyz="0.03 -0.025 0.04" rpy="0 0 0"/>
+    <origin xyz="0.05 -0.03 0.04" rpy="0 0.3 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="0.000000" upper="2.400000" effort="5" velocity="2"/>
     <mimic joint="finger_1_knuckle_1" multiplier="1" offset="0"/>
@@ -400,7 +402,7 @@
   <joint name="finger_3_knuckle_1" type="revolute">
     <parent link="palm"/>
     <child link="finger_3_proximal"/>
-    <origin xyz="-0.03 0 0.04" rpy="0 0 3.141592653589793"/>
+    <origin xyz="-0.05 0 0.04" rpy="0 0.3 3.141592653589793"/>
     <axis xyz="0 -1 0"/>
     <limit lower="0.000000" upper="2.400000" effort="5" velocity="2"/>
     <mimic joint="finger_1_knuckle_1" multiplier="1" offset="0"/>
