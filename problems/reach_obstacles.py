@@ -17,9 +17,7 @@ SPHERES = [Sphere([0.5, -0.25, 0.35], 0.08), Sphere([0.2, -0.4, 0.7], 0.06)]
 def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT) -> Problem:
     """The obstacle reach on ``robot`` (default: the embedded Apollo arm)."""
     rb = robot or _apollo.robot()
-    obstacles = [
-        ObstacleAvoidance(rb, s, _apollo.MARGINS, label=f"sphere{i}") for i, s in enumerate(SPHERES)
-    ]
+    obstacles = [ObstacleAvoidance(rb, s, _apollo.MARGINS, label=f"sphere{i}") for i, s in enumerate(SPHERES)]
     return Problem(
         rb,
         T,

@@ -105,7 +105,9 @@ def cmd_compare(args) -> int:
         if out is not None:
             html.mkdir(parents=True, exist_ok=True)
         elif not html.is_dir():
-            raise OutputPathError(f"--html folder {str(html)!r} does not exist; create it first (mkdir -p {html}).")
+            raise OutputPathError(
+                f"--html folder {str(html)!r} does not exist; create it first (mkdir -p {html})."
+            )
 
     problem = _problem(args.problem)
     nlp = problem.build()
@@ -177,7 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     from problems import DEFAULT_PROBLEM
 
-    parser = argparse.ArgumentParser(prog="symmo", description="Gauss-Newton motion optimization with CasADi.")
+    parser = argparse.ArgumentParser(
+        prog="symmo", description="Gauss-Newton motion optimization with CasADi."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("list", help="list the problems")
@@ -226,7 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=int, default=10)
     p.add_argument("--problems", help="comma-separated (default: reach, reach_obstacles, grasp_cylinder)")
     p.add_argument("--solvers", help="comma-separated (default: all)")
-    p.add_argument("--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)")
+    p.add_argument(
+        "--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)"
+    )
     p.set_defaults(func=cmd_bench)
     return parser
 

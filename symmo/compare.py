@@ -86,7 +86,16 @@ def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
 
 def format_table(rows: list[Comparison], problem_name: str) -> str:
     """An aligned text table: solver, status, iterations, setup s, solve s, objective, max violation."""
-    header = ["solver", "status", "converged", "iterations", "setup s", "solve s", "objective", "max violation"]
+    header = [
+        "solver",
+        "status",
+        "converged",
+        "iterations",
+        "setup s",
+        "solve s",
+        "objective",
+        "max violation",
+    ]
     body = [
         [
             r.solver,
@@ -105,4 +114,3 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body]
     return "\n".join(lines) + "\n"
-

@@ -45,7 +45,7 @@ class BuildContext:
         return self._value_and_jacobian(task_map, t)[0]
 
     def jacobian(self, task_map, t: int) -> ca.SX:
-        """d phi / dq at q_t, SX (m, d), from the same inlined graph as ``z``."""
+        """D phi / dq at q_t, SX (m, d), from the same inlined graph as ``z``."""
         return self._value_and_jacobian(task_map, t)[1]
 
     def _value_and_jacobian(self, task_map, t: int):
@@ -190,7 +190,9 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
             residuals.append(r_all)
             a_sx = ca.jacobian(r_sym, y_sym)
             if a_sx.is_constant():
-                grams.add(term.task_map, steps, first, _offset_coefficients(term, np.array(ca.DM(a_sx)), scale, dt))
+                grams.add(
+                    term.task_map, steps, first, _offset_coefficients(term, np.array(ca.DM(a_sx)), scale, dt)
+                )
             else:
                 jac = ca.jacobian(r_all, x)
                 hess_gn += ca.mtimes(jac.T, jac)

@@ -40,10 +40,7 @@ class FrameNameError(SymmoError):
         self.name = name
         close = difflib.get_close_matches(name, names, n=5, cutoff=0.5)
         hint = f" Did you mean: {', '.join(close)}?" if close else ""
-        super().__init__(
-            f'Name "{name}" is not a frame of this robot.{hint} '
-            f"Frames: {', '.join(names)}"
-        )
+        super().__init__(f'Name "{name}" is not a frame of this robot.{hint} Frames: {", ".join(names)}')
 
 
 class ConfigurationError(SymmoError):
@@ -63,9 +60,7 @@ class UnknownNameError(SpecError):
         close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
         hint = f" Did you mean: {', '.join(close)}?" if close else ""
         extra = f" {fix}" if fix else ""
-        super().__init__(
-            f'Unknown {kind} "{name}".{hint} Known {kind}s: {", ".join(known)}.{extra}'
-        )
+        super().__init__(f'Unknown {kind} "{name}".{hint} Known {kind}s: {", ".join(known)}.{extra}')
 
 
 class SolverError(SymmoError):

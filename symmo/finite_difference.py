@@ -24,7 +24,7 @@ MAX_ORDER = 3
 
 
 def stencil(k: int) -> tuple[tuple[int, ...], tuple[float, ...]]:
-    """Offsets and unit-dt coefficients of the k-th order difference.
+    r"""Offsets and unit-dt coefficients of the k-th order difference.
 
     Args:
         k: derivative order, 0 <= k <= MAX_ORDER.

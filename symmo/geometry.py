@@ -196,7 +196,7 @@ class Box(Shape):
 
 @dataclass(frozen=True)
 class HalfSpace(Shape):
-    """A solid half-space obstacle below a plane.
+    r"""A solid half-space obstacle below a plane.
 
     The obstacle occupies :math:`\\{x : n^T x \\le d\\}` (e.g. a table top with n up),
     so the signed distance is :math:`n^T p - d`.

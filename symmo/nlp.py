@@ -183,12 +183,15 @@ class TrajectoryNLP:
         """(x, p) -> objective Hessian of ``kind`` (full symmetric, sparse)."""
         cache = self.__dict__.setdefault("_hess_functions", {})
         if kind not in cache:
-            cache[kind] = self._function(f"hess_{kind}", [self.x, self.p], [self.hess_expr(kind)], ["x", "p"], ["H"])
+            cache[kind] = self._function(
+                f"hess_{kind}", [self.x, self.p], [self.hess_expr(kind)], ["x", "p"], ["H"]
+            )
         return cache[kind]
 
     def lagrangian_hessian_function(self, kind: HessianKind) -> ca.Function:
-        r"""Ipopt's ``hess_lag``: (x, p, lam_f, lam_g) -> triu of
-        :math:`\sigma \nabla^2 f + \sum_i \lambda_i \nabla^2 c_i` with :math:`c = [g; h]`.
+        r"""Ipopt's ``hess_lag``: (x, p, lam_f, lam_g) -> triu of the Lagrangian's Hessian.
+
+        That is :math:`\sigma \nabla^2 f + \sum_i \lambda_i \nabla^2 c_i` with :math:`c = [g; h]`.
 
         The objective's curvature is of ``kind``; the constraints' curvature is always exact.
         """

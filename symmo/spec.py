@@ -34,7 +34,10 @@ def _workspace(robot, s):
     from symmo.workspace import workspace_geometry_map
 
     return workspace_geometry_map(
-        map_from_spec(s["of"], robot), [shape_from_spec(o) for o in s["obstacles"]], s["strength"], s["length_scale"]
+        map_from_spec(s["of"], robot),
+        [shape_from_spec(o) for o in s["obstacles"]],
+        s["strength"],
+        s["length_scale"],
     )
 
 
@@ -51,7 +54,9 @@ MAPS = {
     "scale": lambda r, s: s["factor"] * map_from_spec(s["of"], r),
     "select": lambda r, s: map_from_spec(s["of"], r)[s["indices"]],
     "stack": lambda r, s: tm.stack([map_from_spec(m, r) for m in s["of"]]),
-    "weighted_average": lambda r, s: tm.weighted_average([map_from_spec(m, r) for m in s["of"]], s["weights"]),
+    "weighted_average": lambda r, s: tm.weighted_average(
+        [map_from_spec(m, r) for m in s["of"]], s["weights"]
+    ),
     "custom": _custom,
     "workspace_geometry": _workspace,
 }
@@ -72,21 +77,44 @@ def _m(robot, s):
 #: term family -> builder(robot, spec).
 TERMS = {
     "squared_derivative": lambda r, s: SquaredDerivative(
-        _m(r, s), s["orders"], s["weight"], s.get("order_weights"), s.get("target"), s["times"], s["integrate"],
+        _m(r, s),
+        s["orders"],
+        s["weight"],
+        s.get("order_weights"),
+        s.get("target"),
+        s["times"],
+        s["integrate"],
         s.get("label"),
     ),
-    "kinetic_energy": lambda r, s: KineticEnergy(r, s["weight"], s["map"].get("bodies"), s["times"], s.get("label")),
-    "traditional_kinetic_energy": lambda r, s: TraditionalKineticEnergy(r, s["weight"], s["times"], s.get("label")),
+    "kinetic_energy": lambda r, s: KineticEnergy(
+        r, s["weight"], s["map"].get("bodies"), s["times"], s.get("label")
+    ),
+    "traditional_kinetic_energy": lambda r, s: TraditionalKineticEnergy(
+        r, s["weight"], s["times"], s.get("label")
+    ),
     "cholesky_kinetic_energy": lambda r, s: CholeskyKineticEnergy(r, s["weight"], s["times"], s.get("label")),
-    "joint_limit_proximity": lambda r, s: JointLimitProximity(r, s["margin"], s["weight"], s["times"], s.get("label")),
+    "joint_limit_proximity": lambda r, s: JointLimitProximity(
+        r, s["margin"], s["weight"], s["times"], s.get("label")
+    ),
     "quadratic_potential": lambda r, s: QuadraticPotential(
-        _m(r, s), s["target"], s["weight"], s["times"], s.get("component_weights"), s["integrate"], s.get("label")
+        _m(r, s),
+        s["target"],
+        s["weight"],
+        s["times"],
+        s.get("component_weights"),
+        s["integrate"],
+        s.get("label"),
     ),
     "uniform_potential": lambda r, s: UniformPotential(
         _m(r, s), s["direction"], s["weight"], s["times"], s["integrate"], s.get("label")
     ),
     "function": lambda r, s: FunctionTerm(
-        _m(r, s), s["orders"], ca.Function.deserialize(s["casadi"]), s["weight"], s["times"], s["integrate"],
+        _m(r, s),
+        s["orders"],
+        ca.Function.deserialize(s["casadi"]),
+        s["weight"],
+        s["times"],
+        s["integrate"],
         s.get("label", "function_term"),
     ),
 }
@@ -94,13 +122,17 @@ TERMS = {
 #: constraint family -> builder(robot, spec).
 CONSTRAINTS = {
     "joint_limits": lambda r, s: JointLimits(r, s["times"], s.get("label", "joint_limits")),
-    "obstacle": lambda r, s: ObstacleAvoidance(r, shape_from_spec(s["shape"]), s["margins"], s["times"], s["label"]),
+    "obstacle": lambda r, s: ObstacleAvoidance(
+        r, shape_from_spec(s["shape"]), s["margins"], s["times"], s["label"]
+    ),
     "point_goal": lambda r, s: PointGoal(_m(r, s), s["target"], s["times"], label=s["label"]),
     "set_goal": lambda r, s: SetGoal(_m(r, s), shape_from_spec(s["shape"]), s["times"], s["label"]),
     "surface_contact": lambda r, s: SurfaceContact(
         r, s["frames"], shape_from_spec(s["surface"]), s["times"], s.get("offset", 0.0), s["label"]
     ),
-    "axis_alignment": lambda r, s: AxisAlignment(r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]),
+    "axis_alignment": lambda r, s: AxisAlignment(
+        r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]
+    ),
 }
 
 

@@ -120,7 +120,9 @@ class TaskMap:
             scale = float(arr)
             if not np.isfinite(scale):
                 raise SpecError(f'Scale factor for task map "{self.name}" must be finite; got {factor!r}.')
-            return TaskMap(self.q, scale * self.expr, {"map": "scale", "factor": scale, "of": self.spec}, self.name)
+            return TaskMap(
+                self.q, scale * self.expr, {"map": "scale", "factor": scale, "of": self.spec}, self.name
+            )
         vec = _as_offset(arr, self.dim, self.name)
         return TaskMap(
             self.q, vec * self.expr, {"map": "scale", "factor": vec.tolist(), "of": self.spec}, self.name
@@ -169,7 +171,9 @@ def weighted_average(maps: Sequence[TaskMap], weights: Sequence[float], name: st
             f"weighted_average needs one weight per map; got {len(maps)} maps and {w.size} weights."
         )
     if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
-        raise SpecError(f"weighted_average weights must be finite, nonnegative and not all zero; got {w.tolist()}.")
+        raise SpecError(
+            f"weighted_average weights must be finite, nonnegative and not all zero; got {w.tolist()}."
+        )
     for m in maps[1:]:
         maps[0]._check_same_q(m)
         _check_dims(maps[0], m, "average")

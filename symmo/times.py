@@ -107,7 +107,7 @@ def parse(spec) -> TimeSet:
     elif isinstance(spec, str) and spec in ("all", "free", "last"):
         return TimeSet(spec)
     elif isinstance(spec, dict) and len(spec) == 1:
-        (key, val), = spec.items()
+        ((key, val),) = spec.items()
         if key == "at":
             return at(val)
         if key == "fraction":

@@ -137,7 +137,9 @@ def test_render_and_html_pages(capsys, tmp_path):
     assert "127.0.0.1" not in text and "localhost" not in text
     html = tmp_path / "pages"
     html.mkdir()
-    code, _, _ = run(capsys, "compare", "reach", "--solvers", "al-gn,al-exact", "--html", str(html), "--overlay")
+    code, _, _ = run(
+        capsys, "compare", "reach", "--solvers", "al-gn,al-exact", "--html", str(html), "--overlay"
+    )
     assert code == 0
     assert sorted(p.name for p in html.iterdir()) == ["al-exact.html", "al-gn.html", "overlay.html"]
 

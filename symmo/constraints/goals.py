@@ -41,12 +41,16 @@ class PointGoal(Constraint):
             check_reachable(robot, task_map, tgt, label)
 
     def rows(self, ctx, t):
-        """z - target."""
+        """Z - target."""
         return ctx.z(self.task_map, t) - self.target
 
     def scene(self):
         """The target point (3-D maps only)."""
-        return [{"kind": "point", "position": self.target.tolist(), "role": "target"}] if self.task_map.dim == 3 else []
+        return (
+            [{"kind": "point", "position": self.target.tolist(), "role": "target"}]
+            if self.task_map.dim == 3
+            else []
+        )
 
     def params(self):
         """Map and target."""
@@ -96,7 +100,9 @@ class SurfaceContact(Constraint):
 
     family = "surface_contact"
 
-    def __init__(self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"):
+    def __init__(
+        self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"
+    ):
         super().__init__("eq", times, label)
         self.frames = list(frames)
         if not self.frames:

@@ -37,7 +37,9 @@ class JointLimits(Constraint):
     def row_names(self, t, n_rows):
         """'joint_limits upper <joint> t=..' labels."""
         names = [self.joint_names[i] for i in self._bounded]
-        return [f"{self.label} upper {n} t={t}" for n in names] + [f"{self.label} lower {n} t={t}" for n in names]
+        return [f"{self.label} upper {n} t={t}" for n in names] + [
+            f"{self.label} lower {n} t={t}" for n in names
+        ]
 
     def params(self):
         """The limits."""

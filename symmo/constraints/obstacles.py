@@ -29,7 +29,9 @@ class ObstacleAvoidance(Constraint):
 
     family = "obstacle"
 
-    def __init__(self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"):
+    def __init__(
+        self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
+    ):
         super().__init__("ineq", times, label)
         if not isinstance(shape, Shape):
             raise SpecError(f"{label}: shape must be a symmo.geometry shape; got {type(shape).__name__}.")
@@ -40,13 +42,16 @@ class ObstacleAvoidance(Constraint):
         for frame, margin in margins.items():
             m = float(margin)
             if not np.isfinite(m) or m < 0:
-                raise SpecError(f"{label}: margin of frame {frame!r} must be finite and >= 0; got {margin!r}.")
+                raise SpecError(
+                    f"{label}: margin of frame {frame!r} must be finite and >= 0; got {margin!r}."
+                )
             self.margins[frame] = m
         self.maps = [robot.position(frame) for frame in self.margins]  # FrameNameError on a bad name
 
     def rows(self, ctx, t):
         """margin_f - d(p_f) for each frame."""
-        return ca.vertcat(*[m - self.shape.distance(ctx.z(pm, t)) for pm, m in zip(self.maps, self.margins.values())])
+        pairs = zip(self.maps, self.margins.values(), strict=True)
+        return ca.vertcat(*[m - self.shape.distance(ctx.z(pm, t)) for pm, m in pairs])
 
     def row_names(self, t, n_rows):
         """'<label> @frame t=..'."""

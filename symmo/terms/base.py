@@ -100,7 +100,7 @@ class Term:
         return ca.vertcat(*[difference(z_at, t, k, dt) for k in self.orders])
 
     def scale(self, dt: float) -> float:
-        """w dt (integrated) or w."""
+        """W dt (integrated) or w."""
         return self.weight * (dt if self.integrate else 1.0)
 
     def to_spec(self) -> dict:

@@ -24,7 +24,7 @@ from symmo.terms.base import Term
 
 
 class SquaredDerivative(Term):
-    """Half the (weighted) squared norm of task-space derivatives, integrated over time.
+    r"""Half the (weighted) squared norm of task-space derivatives, integrated over time.
 
     Args:
         task_map: z = phi(q), dimension m.
@@ -57,7 +57,8 @@ class SquaredDerivative(Term):
         ow = np.ones(len(self.orders)) if order_weights is None else np.asarray(order_weights, float)
         if ow.shape != (len(self.orders),) or not np.all(np.isfinite(ow)) or np.any(ow < 0):
             raise SpecError(
-                f"{self.label}: order_weights must be {len(self.orders)} finite numbers >= 0; got {order_weights!r}."
+                f"{self.label}: order_weights must be {len(self.orders)} finite numbers >= 0; "
+                f"got {order_weights!r}."
             )
         self.order_weights = ow
         m = task_map.dim
@@ -67,10 +68,11 @@ class SquaredDerivative(Term):
         self.target = tgt
 
     def residual(self, y: ca.SX) -> ca.SX:
-        """r = [sqrt(w_i) (D^(k_i) z - target)]_i."""
+        """R = [sqrt(w_i) (D^(k_i) z - target)]_i."""
         m = self.task_map.dim
         parts = [
-            float(np.sqrt(w)) * (y[i * m : (i + 1) * m] - self.target) for i, w in enumerate(self.order_weights)
+            float(np.sqrt(w)) * (y[i * m : (i + 1) * m] - self.target)
+            for i, w in enumerate(self.order_weights)
         ]
         return ca.vertcat(*parts)
 
@@ -79,7 +81,9 @@ class SquaredDerivative(Term):
         return {"order_weights": self.order_weights.tolist(), "target": self.target.tolist()}
 
 
-def velocity(task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None) -> SquaredDerivative:
+def velocity(
+    task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
+) -> SquaredDerivative:
     r""":math:`\frac{w}{2} \|\dot z\|^2 \Delta t` with :math:`\dot z_t = (z_t - z_{t-1}) / \Delta t`."""
     return SquaredDerivative(task_map, (1,), weight, times=times, label=label or f"vel({task_map.name})")
 
@@ -91,6 +95,8 @@ def acceleration(
     return SquaredDerivative(task_map, (2,), weight, times=times, label=label or f"acc({task_map.name})")
 
 
-def jerk(task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None) -> SquaredDerivative:
+def jerk(
+    task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
+) -> SquaredDerivative:
     r""":math:`\frac{w}{2} \|\dddot z\|^2 \Delta t`, third difference."""
     return SquaredDerivative(task_map, (3,), weight, times=times, label=label or f"jerk({task_map.name})")

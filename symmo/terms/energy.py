@@ -33,7 +33,9 @@ class KineticEnergy(SquaredDerivative):
     family = "kinetic_energy"
 
     def __init__(self, robot, weight: float = 1.0, bodies=None, times=_times.ALL, label=None):
-        super().__init__(robot.inertial_map(bodies), (1,), weight, times=times, label=label or "kinetic_energy")
+        super().__init__(
+            robot.inertial_map(bodies), (1,), weight, times=times, label=label or "kinetic_energy"
+        )
 
 
 class TraditionalKineticEnergy(Term):

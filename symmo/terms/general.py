@@ -50,7 +50,9 @@ class FunctionTerm(Term):
         try:
             value = ca.SX(f(y))
         except Exception as exc:
-            raise SpecError(f'Term "{label}": f failed on a symbolic argument of size {y.numel()}: {exc}') from exc
+            raise SpecError(
+                f'Term "{label}": f failed on a symbolic argument of size {y.numel()}: {exc}'
+            ) from exc
         if value.numel() != 1:
             raise SpecError(f'Term "{label}": f must return a scalar; got shape {value.shape}.')
         self._fn = ca.Function("f_" + "".join(c if c.isalnum() else "_" for c in label), [y], [value])
@@ -61,4 +63,7 @@ class FunctionTerm(Term):
 
     def params(self) -> dict:
         """The CasADi-serialised f (``casadi.Function.deserialize``) and its text."""
-        return {"casadi": self._fn.serialize(), "expression": str(self._fn.call([ca.SX.sym("y", self._fn.size1_in(0))])[0])}
+        return {
+            "casadi": self._fn.serialize(),
+            "expression": str(self._fn.call([ca.SX.sym("y", self._fn.size1_in(0))])[0]),
+        }

@@ -2,7 +2,8 @@ r"""Potentials: joint-limit proximity, posture, quadratic and uniform workspace 
 
 All are order-0 terms (functions of z_t alone):
 
-* joint-limit proximity :math:`w \sum_i \max\{0,\, q_i - (q_{max,i} - \epsilon),\, (q_{min,i} + \epsilon) - q_i\}^2`;
+* joint-limit proximity
+  :math:`w \sum_i \max\{0,\, q_i - (q_{max,i} - \epsilon),\, (q_{min,i} + \epsilon) - q_i\}^2`;
 * posture :math:`\frac{w}{2}\|q - q_{default}\|^2`;
 * quadratic potential :math:`\frac{w}{2}\sum_j c_j (z_j - \bar z_j)^2` at chosen steps;
 * uniform workspace potential :math:`-w\, u^T z` (a constant force along u, e.g. upward to lift).
@@ -32,7 +33,9 @@ class JointLimitProximity(Term):
     family = "joint_limit_proximity"
 
     def __init__(self, robot, margin: float = 0.1, weight: float = 1.0, times=_times.ALL, label=None):
-        super().__init__(robot.identity(), (0,), weight, times, integrate=True, label=label or "joint_limit_proximity")
+        super().__init__(
+            robot.identity(), (0,), weight, times, integrate=True, label=label or "joint_limit_proximity"
+        )
         span = np.asarray(robot.upper_limits) - np.asarray(robot.lower_limits)
         if not np.isfinite(margin) or margin < 0 or np.any(2 * margin >= span):
             raise SpecError(
@@ -93,7 +96,9 @@ class QuadraticPotential(Term):
         return {"target": self.target.tolist(), "component_weights": self.component_weights.tolist()}
 
 
-def posture(robot, default, weight: float = 1.0, times=_times.ALL, label: str | None = None) -> QuadraticPotential:
+def posture(
+    robot, default, weight: float = 1.0, times=_times.ALL, label: str | None = None
+) -> QuadraticPotential:
     r"""Posture potential :math:`\frac{w}{2}\|q - q_{default}\|^2 \Delta t` on every step."""
     return QuadraticPotential(
         robot.identity(), default, weight, times=times, integrate=True, label=label or "posture"
@@ -116,7 +121,9 @@ class UniformPotential(Term):
 
     family = "uniform_potential"
 
-    def __init__(self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None):
+    def __init__(
+        self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None
+    ):
         super().__init__(task_map, (0,), weight, times, integrate, label or f"uniform({task_map.name})")
         u = _vector(direction, task_map.dim, f"{self.label} direction")
         if np.linalg.norm(u) == 0:
