@@ -6,8 +6,10 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
+from pathlib import Path
 
-from symmo.errors import UnknownNameError
+from symmo.errors import SpecError, UnknownNameError
 
 #: name -> module (relative to this package).
 PROBLEMS = {
@@ -28,10 +30,38 @@ DEFAULT_PROBLEM = "reach_obstacles"
 
 
 def problem_module(name: str):
-    """The spec module of problem ``name`` (UnknownNameError lists the known ones)."""
+    """The spec module of problem ``name``, or of a user spec file ``path/to/spec.py``.
+
+    A spec file is a Python module like the ones here: it defines ``build()``
+    returning a :class:`symmo.problem.Problem` (and, optionally, ``DESCRIPTION``).
+
+    Raises:
+        UnknownNameError: for a name not in :data:`PROBLEMS` (the message lists them).
+        SpecError: for a spec file that does not exist or has no ``build()``.
+    """
+    if name.endswith(".py"):
+        return _load_spec_file(Path(name))
     if name not in PROBLEMS:
-        raise UnknownNameError("problem", name, PROBLEMS, "See `symmo list`.")
+        raise UnknownNameError(
+            "problem", name, PROBLEMS, "See `symmo list`, or pass a spec file path/to/spec.py."
+        )
     return importlib.import_module(f"problems.{PROBLEMS[name]}")
+
+
+def _load_spec_file(path: Path):
+    if not path.is_file():
+        raise SpecError(
+            f"problem spec file {str(path)!r} does not exist; give the path of a .py spec module."
+        )
+    spec = importlib.util.spec_from_file_location(f"symmo_user_spec_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not callable(getattr(module, "build", None)):
+        raise SpecError(
+            f"problem spec file {str(path)!r} has no build() function; "
+            "define build() returning a symmo Problem."
+        )
+    return module
 
 
 def build_problem(name: str, **kwargs):

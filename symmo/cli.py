@@ -194,14 +194,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("solve", help="solve a problem with one solver")
-    p.add_argument("problem")
+    p.add_argument("problem", help="a name from `symmo list`, or a spec file path/to/spec.py")
     p.add_argument("--solver", default="al-gn")
     p.add_argument("-o", "--output", help="write the result file (.npz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("compare", help="compare solvers on one built problem")
-    p.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM, help=f"default {DEFAULT_PROBLEM}")
+    p.add_argument(
+        "problem", nargs="?", default=DEFAULT_PROBLEM, help=f"name or spec file (default {DEFAULT_PROBLEM})"
+    )
     p.add_argument("--solvers", help="comma-separated (default: all)")
     p.add_argument("--repeat", type=int, default=1, help="solves per solver; the median time is reported")
     p.add_argument("--json", action="store_true", help="one JSON object per solver (JSON lines)")

@@ -155,3 +155,41 @@ def test_render_bad_inputs_leave_no_file(capsys, tmp_path):
     code, _, err = run(capsys, "render", str(res), "-o", str(tmp_path / "missing" / "x.html"))
     assert code == 2 and "missing" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.npz", "r.npz"]
+
+
+USER_SPEC = """
+from problems import _apollo
+from symmo.problem import Problem
+from symmo.terms.derivatives import velocity
+
+DESCRIPTION = "a user's spec"
+
+
+def build():
+    rb = _apollo.robot()
+    terms = [velocity(rb.identity(), {weight})]
+    return Problem(rb, T=10, dt={dt}, q0=_apollo.Q_START, terms=terms, name="mine")
+"""
+
+
+def test_user_spec_file_solves(capsys, tmp_path):
+    path = tmp_path / "mine.py"
+    path.write_text(USER_SPEC.format(dt=0.1, weight=1.0))
+    code, out, _ = run(capsys, "solve", str(path), "--json")
+    assert code == 0 and json.loads(out)["converged"] is True
+
+
+@pytest.mark.parametrize(
+    "dt, weight, fragment",
+    [(0.0, 1.0, "dt must be a finite number of seconds > 0"), (0.1, "float('nan')", "weight must be finite")],
+)
+def test_user_spec_errors_exit_2(capsys, tmp_path, dt, weight, fragment):
+    path = tmp_path / "bad.py"
+    path.write_text(USER_SPEC.format(dt=dt, weight=weight))
+    code, out, err = run(capsys, "solve", str(path))
+    assert code == 2 and fragment in err and "Traceback" not in err and out == ""
+
+
+def test_missing_spec_file(capsys, tmp_path):
+    code, _, err = run(capsys, "solve", str(tmp_path / "nope.py"))
+    assert code == 2 and "does not exist" in err
