@@ -1,13 +1,12 @@
 """Grasp a cylinder: reach and preshape in one optimization (the paper's first system motion).
 
-The grasp end effector (weighted average of fingertips and palm) reaches the
-cylinder's centroid; the fingertips lie on a coaxial preshape cylinder slightly
-larger than the object at T; the palm's y axis (the line through fingers 1 and 2)
-is aligned with the cylinder's principal axis at T; the hand opens at floor(0.75 T)
-and closes at T; the object keeps the palm and wrist frames away by the paper's
-margins. The embedded hand's fingers are 0.06 m apart and pass through each other
-beyond q[7] = 0.2 rad, so the object is a thin cylinder (a handle, 1.5 cm radius) that
-the nearly straight fingers straddle and pinch; a constraint keeps q[7] below 0.17.
+The object is an upright can (radius 3.5 cm, height 12 cm) standing in front of the
+robot. The grasp end effector (weighted average of fingertips and palm) reaches the
+can's centroid; the fingertips lie on a coaxial preshape cylinder 1.5 cm larger than
+the can at T; the palm's y axis (normal to the plane the fingers close in) is aligned
+with the can's axis at T, so the hand wraps the can from the side; the hand opens at
+floor(0.75 T) and closes at T; the can keeps the palm, the proximal knuckles and the
+wrist frames away by the paper's margins (0, 1, 14 and 17 cm).
 """
 
 from __future__ import annotations
@@ -20,9 +19,14 @@ from symmo.constraints.orientation import AxisAlignment
 from symmo.geometry import Cylinder
 from symmo.problem import Problem
 
-DESCRIPTION = "Reach and preshape around a thin upright cylinder, hand axis aligned (T=30, dt=0.1)"
-OBJECT = Cylinder([0.55, -0.25, 0.6], [0, 0, 1], 0.015, 0.2)
-SURFACE = Cylinder([0.55, -0.25, 0.6], [0, 0, 1], 0.025)
+DESCRIPTION = "Reach and cylindrical preshape around an upright can, hand axis aligned (T=30, dt=0.1)"
+CENTER = [0.7, -0.3, 0.45]
+AXIS = [0.0, 0.0, 1.0]
+OBJECT = Cylinder(CENTER, AXIS, 0.035, 0.12)
+#: The preshape surface: coaxial with the can, 1.5 cm larger in radius, as tall.
+SURFACE = Cylinder(CENTER, AXIS, OBJECT.radius + 0.015, OBJECT.length)
+#: The palm axis aligned with the can's axis: y, normal to the fingers' closing plane.
+PALM_AXIS = "y"
 
 
 def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT) -> Problem:
@@ -36,11 +40,10 @@ def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT) -> Problem:
         terms=_apollo.motion_terms(rb) + _grasp.open_close_terms(rb),
         constraints=[
             JointLimits(rb),
-            ObstacleAvoidance(rb, OBJECT, _grasp.ARM_MARGINS, label="object"),
+            ObstacleAvoidance(rb, OBJECT, _grasp.OBJECT_MARGINS, label="object"),
             PointGoal(_grasp.grasp_effector(rb), OBJECT.center, label="goal"),
             _grasp.preshape(rb, SURFACE),
-            AxisAlignment(rb, "palm", 1, OBJECT.axis, label="align_axis"),
-            _grasp.FingersUncrossed(),
+            AxisAlignment(rb, "palm", PALM_AXIS, OBJECT.axis, label="align_axis"),
         ],
         name="grasp_cylinder",
         description=DESCRIPTION,
