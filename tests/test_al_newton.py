@@ -59,7 +59,7 @@ def test_merit_gradient_and_exact_hessian_match_references(seed):
 
 def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
     nlp = chain_nlp(T=6, upper=1.05)
-    fns = augmented_lagrangian_functions(nlp, "gauss_newton")
+    fns = augmented_lagrangian_functions(nlp, "gauss_newton", constraint_curvature=False)
     x, lam, kappa, mu = al_inputs(nlp, 3)
     tril = ca.DM(fns.newton(x, nlp.p_value, lam, kappa, mu)[2]).full()
     hess = tril + np.tril(tril, -1).T
@@ -70,6 +70,22 @@ def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
     ref = nlp.hessian(x, "gauss_newton").toarray() + 2 * mu * (jg.T * active) @ jg + 2 * mu * jh.T @ jh
     np.testing.assert_allclose(hess, ref, atol=1e-10)
     assert np.linalg.eigvalsh(hess).min() > -1e-9
+
+
+def test_gauss_newton_with_constraint_curvature_differs_from_exact_by_objective_term():
+    """GN objective + exact constraint curvature: H_L^GN - H_L^exact == H_f^GN - H_f^exact."""
+    nlp = chain_nlp(T=6, upper=1.05)
+    x, lam, kappa, mu = al_inputs(nlp, 4)
+
+    def full(fns):
+        tril = ca.DM(fns.newton(x, nlp.p_value, lam, kappa, mu)[2]).full()
+        return tril + np.tril(tril, -1).T
+
+    gn = full(augmented_lagrangian_functions(nlp, "gauss_newton", constraint_curvature=True))
+    exact = full(augmented_lagrangian_functions(nlp, "exact"))
+    ref = nlp.hessian(x, "gauss_newton").toarray() - nlp.hessian(x, "exact").toarray()
+    assert np.abs(ref).max() > 1e-3  # the objective's GN and exact Hessians really differ here
+    np.testing.assert_allclose(gn - exact, ref, atol=1e-10)
 
 
 def test_functions_are_cached_on_the_nlp():

@@ -14,11 +14,18 @@ with :math:`\nabla L = \nabla f + J_g^T \nu + J_h^T (\kappa + 2\mu h)`, then upd
 :math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \kappa + 2\mu h`. Row i is
 *active* when :math:`\lambda_i + 2\mu g_i > 0`. The Hessian of L is
 
-* ``"gauss_newton"``: :math:`H^{GN}_f + 2\mu J_a^T J_a + 2\mu J_h^T J_h` (PSD, no
-  constraint curvature);
 * ``"exact"``: :math:`\nabla^2 f + 2\mu J_a^T J_a + 2\mu J_h^T J_h + \sum_i \nu_i
   \nabla^2 g_i + \sum_j (\kappa_j + 2\mu h_j) \nabla^2 h_j`, the exact Hessian of L
-  (possibly indefinite; Levenberg-Marquardt damping makes it PD).
+  (possibly indefinite; Levenberg-Marquardt damping makes it PD);
+* ``"gauss_newton"``: the same with the objective's Gauss-Newton Hessian
+  :math:`H^{GN}_f` in place of :math:`\nabla^2 f` — the paper's approximation
+  applies to the objective's terms, and, as for ``ipopt-gn``, the constraints keep
+  their exact curvature. ``constraint_curvature=False`` drops the
+  :math:`\nu \nabla^2 c` sums too (KOMO's pure Gauss-Newton, PSD). Measured on the
+  cylinder grasp from five object positions: with the curvature al-gn reaches
+  al-exact's objective in about as many iterations (36-73 against 36-69); without
+  it, it took 64-143 iterations and three times out of five ended in a worse local
+  minimum.
 
 Inner solver: damped Newton :math:`(H + \delta I)\Delta = -\nabla L` by banded
 Cholesky (:mod:`symmo.banded`), backtracking Armijo line search on L, and
@@ -52,13 +59,17 @@ than 1 % decrease) for ``stall_outer`` outer iterations, and ``"max_iterations"`
 The hot path is one CasADi function (x, p, lam, kappa, mu) -> (L, grad L,
 tril(H_L), f, g, h) evaluating the whole trajectory in one call, and a cheap
 (x, p, lam, kappa, mu) -> L for the line search, both called through CasADi's
-zero-copy ``Function.buffer()`` on preallocated arrays.
+zero-copy ``Function.buffer()`` on preallocated arrays. With ``compile=True`` both are
+gcc-compiled C loaded from :mod:`symmo.compiled`'s cache; ``ALFunctions`` keeps the
+uncompiled (VM) functions as the reference they are tested against.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -66,6 +77,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.banded import BandedMatrix, NotPositiveDefiniteError
+from symmo.compiled import DEFAULT_FLAGS, CompileError, compile_function
 from symmo.errors import SolverError
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
@@ -76,8 +88,9 @@ class ALNewtonOptions:
     """Settings of the Augmented-Lagrangian Newton solver.
 
     Attributes:
-        hessian: Hessian of the objective inside L: "gauss_newton" (PSD, no constraint
-            curvature) or "exact" (exact Hessian of L).
+        hessian: Hessian of the objective inside L: "gauss_newton" or "exact".
+        constraint_curvature: add the constraints' exact curvature to the Hessian of L
+            (default True; always on with "exact"); False is KOMO's pure Gauss-Newton.
         mu0: initial penalty weight.
         mu_increase: factor applied to mu when the violation did not decrease enough.
         mu_max: cap on mu.
@@ -103,9 +116,20 @@ class ALNewtonOptions:
         backtracking_factor: step-length shrink factor of the line search.
         min_step: smallest step length tried before the line search fails.
         stall_outer: outer iterations without progress at mu_max before "infeasible".
+        compile: evaluate the hot and merit functions as gcc-compiled C from the
+            content-addressed cache of :mod:`symmo.compiled` (the first build of a function
+            compiles it: gcc takes about 0.15 ms per SX instruction, 25 s for the 164k of the
+            reach; later ones only load it, 0.4 s). Off by default so that a first solve
+            never waits on gcc; ``symmo bench`` measures both. Falls back to CasADi's
+            virtual machine, with a warning, when compilation fails; ``SYMMO_COMPILE=0`` in
+            the environment turns it off everywhere.
+        compile_flags: C compiler flags of the compiled functions.
+        compile_cache_dir: folder of the compiled-code cache (None: ``$SYMMO_CACHE_DIR``
+            or ``~/.cache/symmo``).
     """
 
     hessian: Literal["exact", "gauss_newton"] = "gauss_newton"
+    constraint_curvature: bool = True
     mu0: float = 10.0
     mu_increase: float = 10.0
     mu_max: float = 1e8
@@ -127,6 +151,9 @@ class ALNewtonOptions:
     backtracking_factor: float = 0.5
     min_step: float = 1e-10
     stall_outer: int = 3
+    compile: bool = False
+    compile_flags: tuple[str, ...] = DEFAULT_FLAGS
+    compile_cache_dir: str | None = None
 
     def __post_init__(self):
         if self.hessian not in ("exact", "gauss_newton"):
@@ -168,11 +195,18 @@ class ALFunctions:
 
 
 def augmented_lagrangian_functions(
-    nlp: TrajectoryNLP, hessian: Literal["exact", "gauss_newton"]
+    nlp: TrajectoryNLP, hessian: Literal["exact", "gauss_newton"], constraint_curvature: bool = True
 ) -> ALFunctions:
-    """Build (once per NLP and Hessian kind, cached on ``nlp``) the AL functions; see the module doc."""
+    """Build (once per NLP and Hessian kind, cached on ``nlp``) the AL functions; see the module doc.
+
+    Args:
+        nlp: the problem.
+        hessian: the objective's Hessian kind.
+        constraint_curvature: add the constraints' exact curvature (always on for "exact").
+    """
     cache = nlp.__dict__.setdefault("_symmo_solver_cache", {})
-    key = ("al-newton", hessian)
+    constraint_curvature = constraint_curvature or hessian == "exact"
+    key = ("al-newton", hessian, constraint_curvature)
     if key in cache:
         return cache[key]
     x, p, g, h = nlp.x, nlp.p, nlp.g, nlp.h
@@ -188,7 +222,7 @@ def augmented_lagrangian_functions(
     hess = (
         nlp.hess_expr(hessian) + ca.mtimes([jg.T, ca.diag(active_weight), jg]) + 2 * mu * ca.mtimes(jh.T, jh)
     )
-    if hessian == "exact" and nlp.m_g + nlp.m_h:
+    if constraint_curvature and nlp.m_g + nlp.m_h:
         w_g = ca.SX.sym("w_g", nlp.m_g)
         w_h = ca.SX.sym("w_h", nlp.m_h)
         curvature = ca.hessian(ca.dot(w_g, g) + ca.dot(w_h, h), x)[0]
@@ -236,7 +270,11 @@ class ALNewtonSolver:
         """Build (or fetch from ``nlp``'s cache) the functions and bind preallocated buffers."""
         start = time.perf_counter()
         self.nlp = nlp
-        fns = augmented_lagrangian_functions(nlp, self.options.hessian)
+        fns = augmented_lagrangian_functions(nlp, self.options.hessian, self.options.constraint_curvature)
+        newton, merit = fns.newton, fns.merit
+        self.compiled = False
+        if self.options.compile and os.environ.get("SYMMO_COMPILE", "1") != "0":
+            newton, merit, self.compiled = _compiled(fns, self.options)
         self.banded = BandedMatrix(fns.hessian_sparsity, fns.bandwidth)
         n, m_g, m_h = nlp.n, nlp.m_g, nlp.m_h
         self._x = np.zeros(n)
@@ -253,12 +291,12 @@ class ALNewtonSolver:
         self._h = np.zeros(m_h)
         self._L_trial = np.zeros(1)
         self._newton_buf, self._newton_eval = _bind(
-            fns.newton,
+            newton,
             [self._x, self._p, self._lam, self._kappa, self._mu],
             [self._L, self._grad, self._hess, self._f, self._g, self._h],
         )
         self._merit_buf, self._merit_eval = _bind(
-            fns.merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
+            merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
         )
         self.setup_s = time.perf_counter() - start
         return self
@@ -439,6 +477,20 @@ class ALNewtonSolver:
             last_step = alpha * float(np.max(np.abs(dx)))
             if alpha == 1.0:
                 st["damping"] = max(damping * opt.damping_decrease, opt.damping_min)
+
+
+def _compiled(fns: ALFunctions, opt: ALNewtonOptions):
+    """(newton, merit, True) compiled (cached on ``fns``), or the VM's (newton, merit, False)."""
+    cache = fns.__dict__.setdefault("_compiled", {})
+    key = (tuple(opt.compile_flags), opt.compile_cache_dir)
+    if key not in cache:
+        kw = {"flags": tuple(opt.compile_flags), "cache_dir": opt.compile_cache_dir}
+        try:
+            cache[key] = (compile_function(fns.newton, **kw), compile_function(fns.merit, **kw), True)
+        except (CompileError, OSError) as exc:  # OSError: e.g. an unwritable cache folder
+            warnings.warn(f"{exc}; evaluating with CasADi's virtual machine instead", stacklevel=3)
+            cache[key] = (fns.newton, fns.merit, False)
+    return cache[key]
 
 
 def _bind(fn: ca.Function, args: list[np.ndarray], results: list[np.ndarray]):

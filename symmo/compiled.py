@@ -1,0 +1,195 @@
+"""A content-addressed cache of CasADi functions compiled to C shared libraries.
+
+:func:`compile_function` turns a CasADi function into the same function evaluated
+by gcc-compiled C instead of CasADi's SX virtual machine:
+
+1. generate C with ``casadi.CodeGenerator`` (in memory, under a fixed file name so
+   the text depends only on the function's symbolic content);
+2. key it by ``sha256(C source, compiler, flags, casadi version, machine)``;
+3. on a hit, check the ``.so`` against its sidecar (size and sha256 of the bytes),
+   ``dlopen`` it with ``casadi.external`` and check its signature (names, input and
+   output sparsities) against the original; on a miss, or if any of those checks
+   fail, compile under a per-entry file lock to a unique temporary name and
+   ``os.replace`` it into place, then write the sidecar the same way.
+
+So two processes sharing a cache never see a partial library: readers only load a
+file whose bytes match a sidecar written after the file was complete, and a
+writer never overwrites a library in place (a process that has the old one mapped
+keeps it). The cache lives in ``$SYMMO_CACHE_DIR`` or ``~/.cache/symmo``.
+
+Straight-line code from whole-trajectory SX functions is large: gcc at ``-O1``
+costs roughly 0.15 ms per SX instruction (25 s for the 164k-instruction AL Newton
+function of ``reach``, T=30), ``-O2`` about twice and ``-O3`` about 2.5 times that,
+while all three run equally fast (the code is bound by instruction fetch, not by
+scheduling). Hence the default ``("-O1",)``.
+
+The reference path is the uncompiled function itself (CasADi's VM); tests compare
+the two to 1e-10.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+from filelock import FileLock
+
+from symmo.errors import SymmoError
+
+#: gcc flags of :func:`compile_function` (see the module doc for the measurements).
+DEFAULT_FLAGS = ("-O1",)
+
+#: Name of the generated C file; fixed so the source depends only on the function.
+_SOURCE_NAME = "symmo_kernel"
+
+
+class CompileError(SymmoError):
+    """Code generation, the C compiler or loading the compiled library failed."""
+
+
+def default_cache_dir() -> Path:
+    """``$SYMMO_CACHE_DIR`` if set, else ``~/.cache/symmo``."""
+    env = os.environ.get("SYMMO_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "symmo"
+
+
+def generate_source(fn: ca.Function) -> str:
+    """The C source of ``fn`` (no header), generated in memory."""
+    cg = ca.CodeGenerator(f"{_SOURCE_NAME}.c", {"with_header": False})
+    cg.add(fn)
+    return cg.dump()
+
+
+def cache_key(source: str, compiler: str, flags) -> str:
+    """Hex digest identifying one compiled library: source, compiler, flags, casadi, machine."""
+    h = hashlib.sha256()
+    for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine()):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:32]
+
+
+def entry_path(fn: ca.Function, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc") -> Path:
+    """Path of the cached ``.so`` that :func:`compile_function` uses for ``fn``."""
+    key = cache_key(generate_source(fn), compiler, tuple(flags))
+    return _entry(Path(cache_dir) if cache_dir is not None else default_cache_dir(), fn.name(), key)
+
+
+def compile_function(
+    fn: ca.Function, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc"
+) -> ca.Function:
+    """``fn`` compiled to C and loaded from the cache (compiling it on a miss).
+
+    Args:
+        fn: a CasADi function (SX or MX) that supports code generation.
+        cache_dir: folder of the cache (default :func:`default_cache_dir`); created if missing.
+        flags: compiler flags, part of the cache key.
+        compiler: the C compiler executable.
+
+    Returns:
+        A ``casadi.external`` function with the same name, inputs and outputs as ``fn``.
+
+    Raises:
+        CompileError: when code generation, the compiler or loading fails.
+    """
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    flags = tuple(flags)
+    try:
+        source = generate_source(fn)
+    except RuntimeError as exc:
+        raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
+    so = _entry(folder, fn.name(), cache_key(source, compiler, flags))
+    loaded = _load_verified(fn, so)
+    if loaded is not None:
+        return loaded
+    folder.mkdir(parents=True, exist_ok=True)
+    with FileLock(str(so) + ".lock"):
+        loaded = _load_verified(fn, so)  # another process may have built it while we waited
+        if loaded is not None:
+            return loaded
+        _build(source, so, compiler, flags)
+        loaded = _load_verified(fn, so)
+    if loaded is None:
+        raise CompileError(
+            f"The library compiled for {fn.name()!r} at {so} does not load or does not match the "
+            "function's signature; delete the cache folder and retry."
+        )
+    return loaded
+
+
+# --- internals ---------------------------------------------------------------------------
+def _entry(folder: Path, name: str, key: str) -> Path:
+    safe = "".join(c if c.isalnum() or c == "_" else "_" for c in name)[:80]
+    return folder / f"{safe}-{key}.so"
+
+
+def _sidecar(so: Path) -> Path:
+    return so.with_suffix(".json")
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _load_verified(fn: ca.Function, so: Path) -> ca.Function | None:
+    """The loaded library if its bytes match the sidecar and its signature matches ``fn``."""
+    try:
+        meta = json.loads(_sidecar(so).read_text())
+        if so.stat().st_size != meta["size"] or _digest(so) != meta["sha256"]:
+            return None
+        loaded = ca.external(fn.name(), str(so))
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError):
+        return None
+    return loaded if _same_signature(fn, loaded) else None
+
+
+def _same_signature(a: ca.Function, b: ca.Function) -> bool:
+    if (a.n_in(), a.n_out()) != (b.n_in(), b.n_out()):
+        return False
+    if a.name_in() != b.name_in() or a.name_out() != b.name_out():
+        return False
+    ins = all(a.sparsity_in(i) == b.sparsity_in(i) for i in range(a.n_in()))
+    return ins and all(a.sparsity_out(i) == b.sparsity_out(i) for i in range(a.n_out()))
+
+
+def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
+    """Run the C compiler (one place, so tests can count or forbid calls)."""
+    return subprocess.run(command, capture_output=True, text=True, check=False)
+
+
+def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
+    """Compile ``source`` into ``so`` atomically, then write its sidecar atomically."""
+    exe = shutil.which(compiler)
+    if exe is None:
+        raise CompileError(f"C compiler {compiler!r} not found on PATH; install gcc or set compile=False.")
+    folder = so.parent
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
+        c_file = Path(tmp) / f"{_SOURCE_NAME}.c"
+        c_file.write_text(source)
+        tmp_so = Path(tmp) / "out.so"
+        command = [exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), str(c_file), "-lm"]
+        done = _run_compiler(command)
+        if done.returncode != 0 or not tmp_so.is_file():
+            tail = (done.stderr or "").strip().splitlines()[-5:]
+            raise CompileError(
+                f"{' '.join(command[:4])} ... failed (exit {done.returncode}): " + " | ".join(tail)
+            )
+        meta = {"size": tmp_so.stat().st_size, "sha256": _digest(tmp_so), "flags": list(flags)}
+        meta.update(casadi=ca.__version__, compiler=exe, function_source_bytes=len(source))
+        tmp_meta = Path(tmp) / "out.json"
+        tmp_meta.write_text(json.dumps(meta))
+        # library first, sidecar last: a reader trusts the library only once the sidecar
+        # that matches its bytes exists, and replace() never exposes a half-written file
+        os.replace(tmp_so, so)
+        os.replace(tmp_meta, _sidecar(so))

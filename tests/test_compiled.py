@@ -1,0 +1,171 @@
+"""Compiled-code cache: compiled functions equal CasADi's VM reference; hits, races, corruption."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import symmo.compiled as compiled
+from problems import build_problem
+from symmo.compiled import CompileError, compile_function, entry_path
+from symmo.solvers import make_solver
+from symmo.solvers.al_newton import augmented_lagrangian_functions
+
+pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None, reason="needs gcc")
+
+#: Compiled vs VM agreement (same arithmetic; only instruction order and FMA may differ).
+TOLERANCE = 1e-10
+
+
+def _toy_function(name: str = "toy", size: int = 4) -> ca.Function:
+    x = ca.SX.sym("x", size)
+    y = ca.sin(x) * x[0] + ca.fmax(x, 0.1) ** 2
+    return ca.Function(name, [x], [y, ca.sumsqr(y)], ["x"], ["y", "s"])
+
+
+@pytest.fixture(scope="module")
+def reach_nlp():
+    return build_problem("reach", T=3).build()
+
+
+@pytest.fixture(scope="module")
+def shared_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("symmo-cache")
+
+
+def _count_compiler(monkeypatch) -> list:
+    calls = []
+    real = compiled._run_compiler
+
+    def counting(command):
+        calls.append(command)
+        return real(command)
+
+    monkeypatch.setattr(compiled, "_run_compiler", counting)
+    return calls
+
+
+@pytest.mark.parametrize("hessian", ["gauss_newton", "exact"])
+def test_compiled_al_functions_equal_vm_reference(reach_nlp, shared_cache, hessian):
+    nlp = reach_nlp
+    fns = augmented_lagrangian_functions(nlp, hessian)
+    rng = np.random.default_rng(0)
+    for reference in (fns.newton, fns.merit):
+        fast = compile_function(reference, cache_dir=shared_cache)
+        for _ in range(5):
+            args = [
+                np.asarray(nlp.x0) + 0.3 * rng.standard_normal(nlp.n),
+                nlp.p_value,
+                np.abs(rng.standard_normal(nlp.m_g)),
+                rng.standard_normal(nlp.m_h),
+                10.0 ** rng.uniform(0, 4),
+            ]
+            for want, got in zip(reference.call(args), fast.call(args), strict=True):
+                want, got = np.asarray(want), np.asarray(got)
+                scale = max(1.0, float(np.max(np.abs(want))) if want.size else 1.0)
+                np.testing.assert_allclose(got, want, rtol=0, atol=TOLERANCE * scale)
+
+
+def test_second_call_is_a_cache_hit_without_compiler(tmp_path, monkeypatch):
+    fn = _toy_function()
+    calls = _count_compiler(monkeypatch)
+    first = compile_function(fn, cache_dir=tmp_path)
+    assert len(calls) == 1
+    mtime = entry_path(fn, cache_dir=tmp_path).stat().st_mtime_ns
+
+    def forbidden(command):
+        raise AssertionError("the compiler ran on a cache hit")
+
+    monkeypatch.setattr(compiled, "_run_compiler", forbidden)
+    second = compile_function(fn, cache_dir=tmp_path)
+    assert entry_path(fn, cache_dir=tmp_path).stat().st_mtime_ns == mtime
+    x = [0.3, -1.0, 2.0, 0.05]
+    np.testing.assert_array_equal(np.asarray(first(x)[0]), np.asarray(second(x)[0]))
+    np.testing.assert_allclose(np.asarray(second(x)[1]), np.asarray(fn(x)[1]), atol=1e-12)
+
+
+def test_different_flags_are_different_entries(tmp_path):
+    fn = _toy_function()
+    a = entry_path(fn, cache_dir=tmp_path, flags=("-O1",))
+    b = entry_path(fn, cache_dir=tmp_path, flags=("-O2",))
+    assert a != b and a.parent == b.parent == tmp_path
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "sidecar"])
+def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
+    fn = _toy_function()
+    compile_function(fn, cache_dir=tmp_path)
+    so = entry_path(fn, cache_dir=tmp_path)
+    if damage == "truncate":
+        so.write_bytes(so.read_bytes()[:1000])
+    elif damage == "garbage":
+        data = bytearray(so.read_bytes())
+        data[2000:2100] = b"\xff" * 100  # same size, different bytes
+        so.write_bytes(bytes(data))
+    else:
+        so.with_suffix(".json").write_text("{not json")
+    calls = _count_compiler(monkeypatch)
+    rebuilt = compile_function(fn, cache_dir=tmp_path)
+    assert len(calls) == 1
+    x = [1.0, 2.0, -3.0, 0.5]
+    np.testing.assert_allclose(np.asarray(rebuilt(x)[0]), np.asarray(fn(x)[0]), atol=1e-12)
+
+
+_RACER = textwrap.dedent(
+    """
+    import sys, casadi as ca
+    from symmo.compiled import compile_function
+    x = ca.SX.sym("x", 8)
+    y = x
+    for k in range(400):  # big enough that the two compilers overlap
+        y = ca.sin(y) * 0.9 + ca.cos(y[::-1]) * 0.1 + k * 1e-3
+    f = ca.Function("racer", [x], [ca.sumsqr(y)])
+    g = compile_function(f, cache_dir=sys.argv[1])
+    v = [0.1 * i for i in range(8)]
+    print(float(g(v)), float(f(v)))
+    """
+)
+
+
+def test_two_processes_compiling_concurrently_both_get_a_working_library(tmp_path):
+    procs = [
+        subprocess.Popen([sys.executable, "-c", _RACER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0]
+    for out in outs:
+        fast, reference = map(float, out.split())
+        assert abs(fast - reference) <= TOLERANCE * max(1.0, abs(reference))
+    assert len(list(tmp_path.glob("racer-*.so"))) == 1
+    assert not list(tmp_path.glob(".build-*"))  # temporary build folders are removed
+
+
+def test_missing_compiler_raises_compile_error(tmp_path):
+    with pytest.raises(CompileError, match="not found"):
+        compile_function(_toy_function(), cache_dir=tmp_path, compiler="no-such-cc")
+
+
+def test_solver_falls_back_to_vm_with_a_warning(reach_nlp, tmp_path, monkeypatch):
+    monkeypatch.setattr(compiled.shutil, "which", lambda name: None)
+    solver = make_solver("al-gn", {"compile": True, "compile_cache_dir": str(tmp_path / "fallback")})
+    with pytest.warns(UserWarning, match="virtual machine"):
+        solver.setup(reach_nlp)
+    assert solver.compiled is False
+    vm = make_solver("al-gn", {"compile": False}).solve(reach_nlp)
+    assert solver.run().objective == pytest.approx(vm.objective, rel=1e-12)
+
+
+def test_compiled_solver_matches_vm_solver(reach_nlp, shared_cache):
+    fast = make_solver("al-gn", {"compile": True, "compile_cache_dir": str(shared_cache)}).setup(reach_nlp)
+    assert fast.compiled is True
+    a = fast.run()
+    b = make_solver("al-gn", {"compile": False}).solve(reach_nlp)
+    assert a.status == b.status == "converged"
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose(a.x, b.x, atol=1e-7)
