@@ -22,14 +22,14 @@ DESCRIPTION = "Lift and extend the grasped cylinder, upright at every step (T=30
 #: q_T of grasp_cylinder solved with al-gn (see the module docstring).
 Q_GRASP = np.array(
     [
-        -0.27877559182646106,
-        0.4553665762749577,
-        0.004202768175072847,
-        1.7124220537612955,
-        0.5979027373089842,
-        -0.6889962229526926,
-        1.084820110227364,
-        0.24998550370371286,
+        -0.29090430837658027,
+        0.4738270050188273,
+        0.01074400683590283,
+        1.6812137387736283,
+        0.5967112868609258,
+        -0.6763002587278188,
+        1.0783591888659216,
+        0.2674696344112271,
     ]
 )
 #: Lift direction: up, and out along the reach.
