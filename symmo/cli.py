@@ -163,7 +163,7 @@ def cmd_experiment(args) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    figures = run_experiment(args.name, out, quick=args.quick, progress=sys.stderr)
+    figures = run_experiment(args.name, out, quick=args.quick)
     print(json.dumps(figures, indent=None if args.json else 2, default=str))
     return 0
 

@@ -193,3 +193,16 @@ def test_user_spec_errors_exit_2(capsys, tmp_path, dt, weight, fragment):
 def test_missing_spec_file(capsys, tmp_path):
     code, _, err = run(capsys, "solve", str(tmp_path / "nope.py"))
     assert code == 2 and "does not exist" in err
+
+
+def test_experiment_command_prints_slopes_and_writes_png(capsys, tmp_path):
+    code, out, _ = run(capsys, "experiment", "hessian-convergence", "--quick", "--json", "--out", str(tmp_path))
+    figures = json.loads(out)
+    assert code == 0
+    assert abs(figures["velocity"]["slope"] - 2) < 0.2 and abs(figures["acceleration"]["slope"] - 4) < 0.4
+    assert (tmp_path / "hessian_convergence.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_unknown_experiment_exits_2(capsys, tmp_path):
+    code, _, err = run(capsys, "experiment", "nope", "--out", str(tmp_path))
+    assert code == 2 and 'Unknown experiment "nope"' in err
