@@ -196,7 +196,8 @@ def test_missing_spec_file(capsys, tmp_path):
 
 
 def test_experiment_command_prints_slopes_and_writes_png(capsys, tmp_path):
-    code, out, _ = run(capsys, "experiment", "hessian-convergence", "--quick", "--json", "--out", str(tmp_path))
+    argv = ["experiment", "hessian-convergence", "--quick", "--json", "--out", str(tmp_path)]
+    code, out, _ = run(capsys, *argv)
     figures = json.loads(out)
     assert code == 0
     assert abs(figures["velocity"]["slope"] - 2) < 0.2 and abs(figures["acceleration"]["slope"] - 4) < 0.4
