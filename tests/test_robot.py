@@ -44,6 +44,7 @@ def test_fingers_follow_one_variable(apollo):
         assert qp[apollo.model.joints[apollo.model.getJointId(f"finger_{i}_knuckle_1")].idx_q] == 1.0
         assert qp[apollo.model.joints[apollo.model.getJointId(f"finger_{i}_knuckle_2")].idx_q] == 0.5
     np.testing.assert_allclose(apollo.configuration_from_pinocchio(qp), q)
+
     # Closing the hand moves opposing fingertips towards each other, from a 0.17 m span.
     def span(closure):
         q[7] = closure
