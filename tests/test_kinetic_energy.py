@@ -1,7 +1,9 @@
 """The kinetic-energy experiment: energy falls with the weight; formulations agree at weight 0;
-the Cholesky oracle equals the paper's formula and its value the traditional energy."""
+the neutral quadrature converges to the integral; the curvature diagnostics; the plot; the
+Cholesky oracle equals the paper's formula and its value the traditional energy."""
 
 import casadi as ca
+import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
@@ -20,14 +22,75 @@ def rb():
 def test_exact_energy_decreases_with_the_weight(rb):
     target, q0 = ke.TARGETS[0], ke.STARTS[1]
     energies = []
-    for w in (0.0, 1.0, 500.0):
+    for w in (0.0, 1.0, ke.WEIGHTS[3], 500.0):
         term = KineticEnergy(rb, w) if w else None
         r = ke._solve_from(ke.reach_problem(rb, target, T, DT, energy=term).build(), "al-gn", q0)
-        assert r.status == "converged" and r.max_violation < 1e-4
+        assert r.status == "converged" and r.max_violation < 1e-4, (w, r.status)
         energies.append(ke.kinetic_energy(rb, r.q, DT))
     normalised = (np.array(energies) - energies[-1]) / (energies[0] - energies[-1])
     assert normalised[0] == 1 and normalised[-1] == 0
     assert 0.0 < normalised[1] < 0.5, normalised
+    assert np.all(np.diff(normalised) < 0), normalised
+
+
+def test_neutral_quadrature_converges_to_the_integral(rb):
+    # A curved, fast motion so that M(q) varies inside each interval.
+    q = np.linspace(ke.STARTS[1], ke.STARTS[2], 6)
+    q = np.vstack([q, q[-1]])  # q_0 .. q_{T+1}, T = 5
+    dt = 0.2
+    reference = ke.kinetic_energy(rb, q, dt, substeps=512)
+    errors = [abs(ke.kinetic_energy(rb, q, dt, substeps=s) - reference) for s in (2, 4, 8, 16)]
+    # midpoint rule: error ~ S^-2, so each doubling divides it by about 4
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 3.5) & (ratios < 4.5)), ratios
+    assert errors[2] / reference < 2e-3  # the default 8 substeps
+    # the slow, obviously-correct reference: a Python loop over substeps
+    mass, total = rb.mass_matrix(), 0.0
+    for t in range(1, q.shape[0] - 1):
+        qd = (q[t] - q[t - 1]) / dt
+        for k in range(8):
+            qs = q[t - 1] + (k + 0.5) / 8 * (q[t] - q[t - 1])
+            total += 0.5 * float(qd @ np.asarray(mass(qs)) @ qd) * dt / 8
+    assert ke.kinetic_energy(rb, q, dt) == pytest.approx(total, rel=1e-12)
+    # one substep at the interval midpoint differs from the knot rule of the traditional term
+    assert ke.kinetic_energy(rb, q, dt, substeps=1) != pytest.approx(
+        ke.knot_kinetic_energy(rb, q, dt), rel=1e-3
+    )
+
+
+def test_curvature_diagnostics_against_a_direct_computation(rb):
+    target, q0 = ke.TARGETS[1], ke.STARTS[0]
+    nlp = ke.reach_problem(rb, target, T, DT, energy=KineticEnergy(rb, 10.0)).build()
+    r = ke._solve_from(nlp, "al-exact", q0)
+    assert r.status == "converged"
+    diag = ke.curvature_diagnostics(nlp, r.x)
+    exact, gn = nlp.hessian(r.x, "exact").toarray(), nlp.hessian(r.x, "gauss_newton").toarray()
+    # largest generalised eigenvalue = max Rayleigh quotient of H against the GN metric
+    chol = np.linalg.cholesky(gn)
+    inv = np.linalg.inv(chol)
+    assert diag["max_generalised_eigenvalue"] == pytest.approx(
+        np.linalg.eigvalsh(inv @ exact @ inv.T)[-1], rel=1e-8
+    )
+    d = nlp.block_size
+    first = np.linalg.norm(exact[:d, :d] - gn[:d, :d]) / np.linalg.norm(exact[:d, :d])
+    assert diag["block_frobenius_error_max"] >= first
+    # the paper's block measure is small while the worst direction's curvature ratio is not
+    assert diag["block_frobenius_error_mean"] < 0.05
+    assert diag["max_generalised_eigenvalue"] > 1.5
+    assert sum(diag["top_mode_joint_share"]) == pytest.approx(1.0, abs=1e-2)
+
+
+def test_plot_is_a_png_that_opens(tmp_path):
+    n = np.array([[0.5, 0.0], [0.3, 0.1]])
+    out = {
+        "weights": [0.0, 1.0, 500.0],
+        **{name: {"iterations_median": [10.0, 20.0]} for name in ke.FORMULATIONS},
+    }
+    normalised = {"exact": n, "cholesky": n + 0.1, "traditional": n}
+    path = ke._plot(out, normalised, {"cholesky": [1]}, tmp_path / "ke.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    image = mpimg.imread(path)
+    assert image.shape[0] > 200 and image.shape[1] > 500
 
 
 def test_formulations_agree_at_weight_zero(rb):
@@ -71,4 +134,4 @@ def test_cholesky_oracle_is_the_paper_formula_and_its_value_the_traditional_ener
         trad_value = w * dt * float(ca.Function("c", [ys := ca.SX.sym("y", 2 * rb.nq)], [trad.cost(ys)])(y))
         assert value == pytest.approx(trad_value, rel=1e-12)
         qfull = np.vstack([qa, qb, qb])
-        assert value == pytest.approx(w * ke.kinetic_energy(rb, qfull, dt), rel=1e-12)
+        assert value == pytest.approx(w * ke.knot_kinetic_energy(rb, qfull, dt), rel=1e-12)

@@ -9,16 +9,40 @@ energy term of weight w: 0, and 6 weights log-spaced in [1, 500], in three formu
 * ``cholesky``: :class:`~symmo.terms.energy.CholeskyKineticEnergy`, al-gn (its own oracle);
 * ``traditional``: :class:`~symmo.terms.energy.TraditionalKineticEnergy`, al-exact.
 
-Every final trajectory is measured the same way, by the true kinetic energy
-:math:`E = \sum_{t=1}^{T} \frac12 \dot q_t^T M(q_t) \dot q_t \Delta t` with
-:math:`\dot q_t = (q_t - q_{t-1}) / \Delta t`, and normalised per trial between the
-weight-0 result (1) and the exact formulation at the largest weight (0). A trial
-*fails* for a formulation when, at some nonzero weight, the solve does not converge
-(the solver's status is not "converged") or its normalised energy exceeds the exact
-one's by more than :data:`FAIL_MARGIN`. The recomputed stationarity
-(``Result.stationarity``, measured with the NLP's own gradient) is reported too: for the
-Cholesky term that gradient is the paper's linearised one, not the gradient of the
-value, so the line search can stall before the recomputed residual is small.
+**Energy measure.** The three terms discretise the energy differently (the traditional
+one evaluates :math:`M` at the knot :math:`q_t`, so measuring with that same sum would
+favour it). Every final trajectory is therefore measured by one neutral, finer
+quadrature of the same piecewise-linear motion (:func:`kinetic_energy`): on interval t,
+:math:`q(s) = q_{t-1} + s (q_t - q_{t-1})`, :math:`\dot q = (q_t - q_{t-1})/\Delta t`, and
+
+.. math::
+
+    E = \sum_{t=1}^{T} \sum_{k=0}^{S-1} \tfrac12 \dot q^T M\big(q(\tfrac{k + 1/2}{S})\big) \dot q\,
+        \frac{\Delta t}{S},
+
+the midpoint rule with S = :data:`SUBSTEPS` substeps, which converges as
+:math:`O(S^{-2})` to :math:`\int \frac12 \dot q^T M(q) \dot q\, dt` along the motion.
+Energies are normalised per trial between the weight-0 result (1) and the exact
+formulation at the largest weight (0).
+
+**Judging a solve.** Two judgments are reported for every run: the solver's own
+status, and the recomputed residual judgment ``Result.converged`` (violation,
+stationarity, complementarity from the NLP). For the Cholesky term the NLP's gradient
+is the paper's linearised one, not the gradient of the value, so its recomputed
+stationarity stays around 1e-2 even when the solver stops on a small step; we also
+report its stationarity against the true gradient of the same value (the traditional
+NLP). A trial *fails* for a formulation (:data:`FAILURE_DEFINITION`) when, at some
+nonzero weight, the solver's status is not "converged" or the normalised energy
+exceeds the exact formulation's by more than :data:`FAIL_MARGIN`.
+
+**Curvature diagnostics.** al-gn needs many more Newton iterations on the exact
+formulation than al-exact does, although the theorem's block-diagonal measure says
+the GN Hessian is accurate. :func:`curvature_diagnostics` reports both views at a
+solution: the mean normalised Frobenius error of the diagonal blocks (the paper's
+measure, falling as :math:`\Delta t^2`) and the largest generalised eigenvalue of
+(exact, GN) objective Hessians, i.e. the worst ratio of true to modelled curvature
+along any whole-trajectory direction, with the joint and time profile of that
+direction. In full mode it is repeated for one trial at smaller dt (same duration).
 
 The NLPs depend on the start only through the parameter q_0 (``p``), so one NLP per
 (formulation, weight, target) serves every start configuration.
@@ -30,11 +54,14 @@ import sys
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.problem import Problem
+from symmo.result import Result
 from symmo.robot import load_robot
 from symmo.solvers import solve
 from symmo.terms.derivatives import SquaredDerivative
@@ -48,32 +75,54 @@ STARTS = [
     np.array([1.2, 1.0, -0.8, 0.4, 0.6, -0.9, 0.3, 0.3]),
     np.array([-1.0, -0.4, 1.2, 1.9, -1.0, 1.2, -0.5, 0.3]),
 ]
-#: Reach targets of the palm (metres, world frame).
-TARGETS = [[0.45, -0.45, 0.6], [0.2, 0.55, 0.9], [-0.45, -0.3, 0.5], [0.6, 0.1, 1.1]]
+#: Reach targets of the palm (metres, world frame). The last is 1.05 m from the first
+#: joint, near the arm's 1.108 m reach, so the final posture is almost stretched.
+TARGETS = [[0.45, -0.45, 0.6], [0.2, 0.55, 0.9], [-0.45, -0.3, 0.5], [0.55, 0.1, 1.0]]
 WEIGHTS = np.geomspace(1.0, 500.0, 6)
+#: Posture weight (pull towards ``STARTS[0]``, the default configuration). The paper
+#: uses the posture term "for Null space resolution"; at 0.01 it barely does: al-gn on
+#: the exact formulation then needs up to ~860 iterations at w=1 (one trial ended
+#: "infeasible"), because the energy's curvature along a slow null-space mode is several
+#: times its GN model (see the module doc). At 1.0 the posture term, whose GN Hessian is
+#: exact, gives that mode its own curvature: every weight-1 trial then converges (median
+#: ~35 iterations), while at w=500 the energy dominates again and it does not help.
+POSTURE_WEIGHT = 1.0
 #: How much worse (in normalised energy) than exact a formulation may be before it "fails".
 FAIL_MARGIN = 0.25
+FAILURE_DEFINITION = (
+    f"at some nonzero weight the solver's status is not 'converged', or the normalised energy "
+    f"exceeds the exact formulation's by more than {FAIL_MARGIN}"
+)
+#: Substeps per interval of the neutral energy quadrature.
+SUBSTEPS = 8
 FORMULATIONS = {
     "exact": (KineticEnergy, "al-gn"),
     "cholesky": (CholeskyKineticEnergy, "al-gn"),
     "traditional": (TraditionalKineticEnergy, "al-exact"),
 }
+#: Solver options: CasADi's VM, not compiled C (each of the ~70 NLPs is solved only 3 times,
+#: so compiling every one would cost far more than it saves).
+SOLVER_OPTIONS = {"compile": False}
+#: The trial (start, target) whose exact-formulation solution carries the curvature diagnostics.
+REPRESENTATIVE = (0, 1)
+#: Time steps of the dt sweep of the curvature diagnostics (the duration T dt stays fixed).
+SWEEP_DTS = (0.1, 0.05, 0.025)
 
 
-def base_terms(rb, T: int):
-    """Small acceleration, initial/terminal velocity and posture terms."""
+def base_terms(rb, T: int, posture_weight: float = POSTURE_WEIGHT):
+    """Small acceleration, initial/terminal velocity terms and the posture term."""
     ident = rb.identity()
     return [
         SquaredDerivative(ident, (2,), 0.01, label="acceleration"),
         SquaredDerivative(ident, (1,), 1.0, times=at(1), label="initial_velocity"),
         SquaredDerivative(ident, (1,), 1.0, times=at(T + 1), label="terminal_velocity"),
-        posture(rb, STARTS[0], 0.01),
+        posture(rb, STARTS[0], posture_weight),
     ]
 
 
-def reach_problem(rb, target, T: int, dt: float, energy=None, q0=None) -> Problem:
+def reach_problem(rb, target, T: int, dt: float, energy=None, q0=None, posture_weight=POSTURE_WEIGHT):
     """The trial problem (energy: a term or None)."""
-    terms = base_terms(rb, T) + ([energy] if energy is not None else [])
+    terms = base_terms(rb, T, posture_weight) + ([energy] if energy is not None else [])
     return Problem(
         rb,
         T,
@@ -85,27 +134,121 @@ def reach_problem(rb, target, T: int, dt: float, energy=None, q0=None) -> Proble
     )
 
 
-def kinetic_energy(rb, q, dt: float) -> float:
-    r"""True kinetic energy :math:`\sum_{t \ge 1} \frac12 \dot q_t^T M(q_t) \dot q_t \Delta t`.
+def _energy_density(rb) -> ca.Function:
+    """(q, qd) -> 1/2 qd^T M(q) qd, q and qd of shape (nq,)."""
+    q, qd = ca.SX.sym("q", rb.nq), ca.SX.sym("qd", rb.nq)
+    mass = rb.mass_matrix()
+    return ca.Function("energy_density", [q, qd], [0.5 * ca.dot(qd, ca.mtimes(mass(q), qd))])
+
+
+def kinetic_energy(rb, q, dt: float, substeps: int = SUBSTEPS) -> float:
+    r"""Neutral kinetic energy of the piecewise-linear motion (midpoint rule, see the module doc).
+
+    :math:`\sum_{t=1}^{T}\sum_{k} \frac12 \dot q_t^T M(q_{t-1} + s_k (q_t - q_{t-1})) \dot q_t\,
+    \Delta t / S` with :math:`s_k = (k + \frac12)/S`; one mapped CasADi call for all T S points.
 
     Args:
         rb: the robot.
-        q: rows q_0 .. q_{T+1}, shape (T+2, d) (the free suffix is not counted).
-        dt: the time step.
+        q: rows q_0 .. q_{T+1}, shape (T+2, d) (the free suffix interval is not counted).
+        dt: the time step, seconds.
+        substeps: S >= 1.
     """
-    mass = rb.mass_matrix()
-    total = 0.0
-    for t in range(1, q.shape[0] - 1):
-        qd = (q[t] - q[t - 1]) / dt
-        total += 0.5 * float(qd @ np.asarray(mass(q[t])) @ qd) * dt
-    return total
+    q = np.asarray(q, float)
+    q_prev, q_next = q[:-2], q[1:-1]
+    s = (np.arange(substeps) + 0.5) / substeps
+    points = q_prev[:, None, :] + s[None, :, None] * (q_next - q_prev)[:, None, :]  # (T, S, d)
+    qd = np.repeat((q_next - q_prev) / dt, substeps, axis=0)  # (T S, d)
+    density = _energy_density(rb).map(points.shape[0] * substeps)
+    values = np.asarray(density(points.reshape(-1, q.shape[1]).T, qd.T))
+    return float(values.sum() * dt / substeps)
+
+
+def knot_kinetic_energy(rb, q, dt: float) -> float:
+    r"""The traditional term's own discretisation, the knot rule (biased; not the measure).
+
+    :math:`\sum_{t=1}^{T} \frac12 \dot q_t^T M(q_t) \dot q_t \Delta t`: the value of the traditional
+    and Cholesky terms at weight 1.
+
+    Args:
+        rb: the robot.
+        q: rows q_0 .. q_{T+1}, shape (T+2, d).
+        dt: the time step, seconds.
+    """
+    q = np.asarray(q, float)
+    qd = (q[1:-1] - q[:-2]) / dt
+    density = _energy_density(rb).map(qd.shape[0])
+    return float(np.asarray(density(q[1:-1].T, qd.T)).sum() * dt)
 
 
 def _solve_from(nlp, solver, q0):
     nlp.p_value = np.asarray(q0, float).copy()
     nlp.q0 = np.asarray(q0, float).copy()
     x0 = np.tile(q0, nlp.n_blocks)
-    return solve(nlp, solver, x0=x0)
+    return solve(nlp, solver, options=SOLVER_OPTIONS, x0=x0)
+
+
+def curvature_diagnostics(nlp, x) -> dict:
+    r"""Exact vs Gauss-Newton objective Hessian at ``x`` (n,), two ways.
+
+    * ``block_frobenius_error_mean`` / ``_max``: over the diagonal d x d blocks t = 1..T,
+      :math:`\|H_t - \tilde H_t\|_F / \|H_t\|_F` (the paper's measure);
+    * ``max_generalised_eigenvalue``: the largest :math:`\lambda` with
+      :math:`H v = \lambda \tilde H v` over the whole trajectory (``min_...`` the smallest):
+      how much more curvature than modelled the worst direction has;
+    * ``top_mode_joint_share``: the fraction of :math:`\|v\|^2` on each joint;
+      ``top_mode_late_half_share``: the fraction on the second half of the steps.
+
+    The constraints' curvature and the AL penalty are not included (objective only).
+    """
+    exact = nlp.hessian(x, "exact").toarray()
+    gn = nlp.hessian(x, "gauss_newton").toarray()
+    d, blocks = nlp.block_size, nlp.n_blocks - 1  # the free suffix block is not a step
+    errs = []
+    for t in range(blocks):
+        sl = slice(t * d, (t + 1) * d)
+        errs.append(np.linalg.norm(exact[sl, sl] - gn[sl, sl]) / np.linalg.norm(exact[sl, sl]))
+    vals, vecs = scipy.linalg.eigh(exact, gn)
+    v = vecs[:, -1].reshape(nlp.n_blocks, d) ** 2
+    v /= v.sum()
+    return {
+        "block_frobenius_error_mean": float(np.mean(errs)),
+        "block_frobenius_error_max": float(np.max(errs)),
+        "max_generalised_eigenvalue": float(vals[-1]),
+        "min_generalised_eigenvalue": float(vals[0]),
+        "top_mode_joint_share": v.sum(axis=0).round(3).tolist(),
+        "top_mode_late_half_share": float(v[nlp.n_blocks // 2 :].sum()),
+    }
+
+
+def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None) -> list[dict]:
+    """Curvature diagnostics and iterations of the exact formulation vs dt, on the representative trial.
+
+    For each dt (T = duration / dt) and weight: al-gn and al-exact from the same start; the
+    diagnostics at al-exact's solution.
+    """
+    i, j = REPRESENTATIVE
+    rows = []
+    for dt in dts:
+        T = int(round(duration / dt))
+        for weight in weights:
+            nlp = reach_problem(rb, TARGETS[j], T, dt, energy=KineticEnergy(rb, float(weight))).build()
+            r_exact = _solve_from(nlp, "al-exact", STARTS[i])
+            r_gn = _solve_from(nlp, "al-gn", STARTS[i])
+            row = {"dt": dt, "T": T, "weight": float(weight)}
+            row.update(curvature_diagnostics(nlp, r_exact.x))
+            row.update(
+                iterations_al_gn=int(r_gn.iterations),
+                status_al_gn=r_gn.status,
+                iterations_al_exact=int(r_exact.iterations),
+                status_al_exact=r_exact.status,
+            )
+            rows.append(row)
+            if say:
+                say(
+                    f"kinetic-energy: dt sweep dt={dt} w={weight:g}: max eig "
+                    f"{row['max_generalised_eigenvalue']:.2f}, al-gn {r_gn.iterations} it"
+                )
+    return rows
 
 
 def hessian_timing(rb, T: int, dt: float, repeats: int = 20) -> dict:
@@ -135,12 +278,21 @@ def hessian_timing(rb, T: int, dt: float, repeats: int = 20) -> dict:
     return out
 
 
+def _true_stationarity(nlp_true, r: Result, q0) -> float:
+    """Stationarity of a Cholesky solution against the true gradient of its value (the traditional NLP)."""
+    nlp_true.p_value = np.asarray(q0, float).copy()
+    nlp_true.q0 = np.asarray(q0, float).copy()
+    judged = Result(nlp=nlp_true, solver=r.solver, status=r.status, x=r.x, lam_g=r.lam_g, lam_h=r.lam_h)
+    return float(judged.stationarity)
+
+
 def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     """Run the experiment; write ``kinetic_energy.png`` into ``out_dir`` if given.
 
     Args:
         out_dir: folder for the plot (None: no plot).
-        quick: 2 starts x 2 targets, weights 1 and 500, T=10 (instead of 3 x 4, 6 weights, T=20).
+        quick: 2 starts x 2 targets, weights 1 and 500, T=10, no dt sweep (instead of 3 x 4,
+            6 weights, T=20 and the dt sweep).
         progress: callable(str) (default: stderr).
     """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
@@ -149,35 +301,46 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     starts, targets = (STARTS[:2], TARGETS[:2]) if quick else (STARTS, TARGETS)
     weights = WEIGHTS[[0, 5]] if quick else WEIGHTS
     trials = [(i, j) for j in range(len(targets)) for i in range(len(starts))]
-    energy = {name: np.full((len(trials), len(weights)), np.nan) for name in FORMULATIONS}
-    iters = {name: np.zeros((len(trials), len(weights)), int) for name in FORMULATIONS}
-    conv = {name: np.zeros((len(trials), len(weights)), bool) for name in FORMULATIONS}
-    stat = {name: np.zeros((len(trials), len(weights))) for name in FORMULATIONS}
+    shape = (len(trials), len(weights))
+    energy = {name: np.full(shape, np.nan) for name in FORMULATIONS}
+    iters = {name: np.zeros(shape, int) for name in FORMULATIONS}
+    status_ok = {name: np.zeros(shape, bool) for name in FORMULATIONS}
+    optimal = {name: np.zeros(shape, bool) for name in FORMULATIONS}
+    stat = {name: np.zeros(shape) for name in FORMULATIONS}
+    true_stat = np.zeros(shape)
     zero = {name: np.zeros(len(trials)) for name in ("al-gn", "al-exact")}
     zero_conv = np.zeros(len(trials), bool)
+    curvature = [None] * len(weights)
+    rep = trials.index(REPRESENTATIVE) if REPRESENTATIVE in trials else 0
     clock = time.perf_counter()
     for j, target in enumerate(targets):
+        members = [(k, i) for k, (i, jj) in enumerate(trials) if jj == j]
         nlp0 = reach_problem(rb, target, T, dt).build()
-        for k, (i, jj) in enumerate(trials):
-            if jj != j:
-                continue
+        for k, i in members:
+            zero_conv[k] = True
             for solver in zero:
                 r = _solve_from(nlp0, solver, starts[i])
                 zero[solver][k] = kinetic_energy(rb, r.q, dt)
-                zero_conv[k] = zero_conv[k] or r.status == "converged"
-        for name, (cls, solver) in FORMULATIONS.items():
-            for w, weight in enumerate(weights):
-                nlp = reach_problem(rb, target, T, dt, energy=cls(rb, float(weight))).build()
-                for k, (i, jj) in enumerate(trials):
-                    if jj != j:
-                        continue
-                    r = _solve_from(nlp, solver, starts[i])
+                zero_conv[k] &= r.status == "converged"
+        for w, weight in enumerate(weights):
+            nlps = {
+                name: reach_problem(rb, target, T, dt, energy=cls(rb, float(weight))).build()
+                for name, (cls, _) in FORMULATIONS.items()
+            }
+            for name, (_, solver) in FORMULATIONS.items():
+                for k, i in members:
+                    r = _solve_from(nlps[name], solver, starts[i])
                     energy[name][k, w] = kinetic_energy(rb, r.q, dt)
                     iters[name][k, w] = r.iterations
-                    conv[name][k, w] = r.status == "converged"
+                    status_ok[name][k, w] = r.status == "converged"
+                    optimal[name][k, w] = r.converged
                     stat[name][k, w] = r.stationarity
+                    if name == "cholesky":
+                        true_stat[k, w] = _true_stationarity(nlps["traditional"], r, starts[i])
+                    if name == "exact" and k == rep:
+                        curvature[w] = {"weight": float(weight), **curvature_diagnostics(nlps[name], r.x)}
             say(
-                f"kinetic-energy: target {j + 1}/{len(targets)} {name} done "
+                f"kinetic-energy: target {j + 1}/{len(targets)} weight {weight:g} done "
                 f"({time.perf_counter() - clock:.0f} s)"
             )
     e_max = zero["al-gn"]
@@ -186,41 +349,50 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     normalised = {name: (e - e_min[:, None]) / span[:, None] for name, e in energy.items()}
     failed = {}
     for name in FORMULATIONS:
-        bad = (~conv[name]) | (normalised[name] > normalised["exact"] + FAIL_MARGIN)
+        bad = (~status_ok[name]) | (normalised[name] > normalised["exact"] + FAIL_MARGIN)
         failed[name] = [int(k) for k in np.flatnonzero(bad.any(axis=1))]
     out: dict = {
         "T": T,
         "dt": dt,
         "weights": [0.0, *map(float, weights)],
-        "trials": [{"start": i, "target": targets[j]} for i, j in trials],
-        "failure_definition": (
-            f"not converged, or normalised energy > exact's + {FAIL_MARGIN}, at any nonzero weight"
+        "posture_weight": POSTURE_WEIGHT,
+        "energy_measure": (
+            f"midpoint rule, {SUBSTEPS} substeps per interval, M(q) on the piecewise-linear motion"
         ),
+        "trials": [{"start": i, "target": targets[j]} for i, j in trials],
+        "failure_definition": FAILURE_DEFINITION,
         "weight0_energy_al_gn": e_max.tolist(),
         "weight0_energy_al_exact": zero["al-exact"].tolist(),
         "weight0_converged": zero_conv.tolist(),
-        "wall_s": time.perf_counter() - clock,
     }
     for name in FORMULATIONS:
         ok = [k for k in range(len(trials)) if k not in failed[name]]
+        n = normalised[name]
         out[name] = {
             "solver": FORMULATIONS[name][1],
             "energy": energy[name].tolist(),
-            "normalised_mean": [1.0, *np.nanmean(normalised[name], axis=0).tolist()],
-            "normalised_std": [0.0, *np.nanstd(normalised[name], axis=0).tolist()],
-            "normalised_trimmed_mean": [
-                1.0,
-                *(np.nanmean(normalised[name][ok], axis=0).tolist() if ok else []),
-            ],
+            "normalised": n.tolist(),
+            "normalised_mean": [1.0, *np.nanmean(n, axis=0).tolist()],
+            "normalised_std": [0.0, *np.nanstd(n, axis=0).tolist()],
+            "normalised_trimmed_mean": [1.0, *(np.nanmean(n[ok], axis=0).tolist() if ok else [])],
+            "iterations": iters[name].tolist(),
+            "iterations_median": np.median(iters[name], axis=0).tolist(),
+            "iterations_max": iters[name].max(axis=0).tolist(),
             "iterations_mean": float(iters[name].mean()),
             "iterations_mean_successful": float(iters[name][ok].mean()) if ok else float("nan"),
-            "iterations": iters[name].tolist(),
-            "converged_fraction": float(conv[name].mean()),
+            "status_converged_fraction": float(status_ok[name].mean()),
+            "recomputed_optimal_fraction": float(optimal[name].mean()),
             "stationarity_median": float(np.median(stat[name])),
             "failed_trials": failed[name],
         }
+    out["cholesky"]["true_gradient_stationarity_median"] = float(np.median(true_stat))
+    out["exact"]["curvature"] = {"trial": trials[rep], "per_weight": curvature}
+    out["main_wall_s"] = time.perf_counter() - clock
+    if not quick:
+        out["exact"]["curvature"]["dt_sweep"] = dt_sweep(rb, weights[[0, -1]], duration=T * dt, say=say)
     say("kinetic-energy: Hessian timing")
     out["hessian_timing"] = hessian_timing(rb, T, dt)
+    out["wall_s"] = time.perf_counter() - clock
     if out_dir is not None:
         out["figure"] = str(_plot(out, normalised, failed, Path(out_dir) / "kinetic_energy.png"))
     return out
@@ -231,8 +403,8 @@ def _plot(out, normalised, failed, path):
 
     w = np.asarray(out["weights"])
     x = w / w.max()
-    fig, ax = plt.subplots(figsize=(5.5, 4.2))
-    series = [("exact", "exact", "tab:blue", None), ("cholesky", "cholesky", "tab:red", None)]
+    fig, (ax, ax_it) = plt.subplots(1, 2, figsize=(10, 4.2))
+    series = [("exact", "exact (al-gn)", "tab:blue", None), ("cholesky", "cholesky", "tab:red", None)]
     series.append(("cholesky", "cholesky trimmed", "tab:orange", failed["cholesky"]))
     series.append(("traditional", "traditional (al-exact)", "tab:green", None))
     for name, label, colour, drop in series:
@@ -250,4 +422,12 @@ def _plot(out, normalised, failed, path):
     ax.set_title("Kinetic-energy optimisation")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    for name, _, colour, drop in series:
+        if drop is None:
+            ax_it.plot(x[1:], out[name]["iterations_median"], "o-", ms=3, color=colour, label=name)
+    ax_it.set_xlabel("energy weight (normalised)")
+    ax_it.set_ylabel("Newton iterations (median over trials)")
+    ax_it.set_title("Iterations")
+    ax_it.grid(True, alpha=0.3)
+    ax_it.legend(fontsize=8)
     return save_figure(fig, path)

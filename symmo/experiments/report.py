@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from symmo.experiments import hessian_convergence, kinetic_energy, system_motions
 from symmo.output import write_text_atomic
 
@@ -35,6 +37,119 @@ def _f(x, digits=3):
     return "n/a" if x is None or x != x else f"{x:.{digits}g}"
 
 
+def _sweep_sentence(sweep: list[dict]) -> str:
+    """What the dt sweep shows: the fitted log-log slope of the block error, the eigenvalue range."""
+    if not sweep:
+        return "(No dt sweep in quick mode.)"
+    parts = []
+    for weight in sorted({r["weight"] for r in sweep}):
+        rows = sorted((r for r in sweep if r["weight"] == weight), key=lambda r: r["dt"])
+        dts = np.array([r["dt"] for r in rows])
+        errs = np.array([r["block_frobenius_error_mean"] for r in rows])
+        slope = np.polyfit(np.log(dts), np.log(errs), 1)[0]
+        eig = [r["max_generalised_eigenvalue"] for r in rows]
+        its = [r["iterations_al_gn"] for r in rows]
+        parts.append(
+            f"at weight {_f(weight)} the block error falls with slope {slope:.2f} in dt (theory 2) while "
+            f"the max generalised eigenvalue stays in {min(eig):.2f}..{max(eig):.2f} and al-gn takes "
+            f"{its} iterations for dt = {dts.tolist()}"
+        )
+    return (
+        "dt sweep (same duration): "
+        + "; ".join(parts)
+        + ". The theorem's block-diagonal measure converges; the curvature ratio along the worst "
+        "trajectory-wide direction, which is what governs GN's step quality, does not."
+    )
+
+
+def _kinetic_energy_lines(ke: dict) -> list[str]:
+    """The kinetic-energy section: per-weight energies and iterations, failures, curvature."""
+    names = ("exact", "cholesky", "traditional")
+    lines = [
+        "",
+        "## Kinetic energy (paper: exact optimises well at every weight; Cholesky 1-2 iterations more,",
+        "trouble on 4 of 12 trials)",
+        "",
+        "![](kinetic_energy.png)",
+        "",
+        f"Trials: {len(ke['trials'])}, T={ke['T']}, dt={ke['dt']}, posture weight {ke['posture_weight']}. "
+        f"Energy measure (the same for every formulation): {ke['energy_measure']}.",
+        "",
+        f"Failed trial: {ke['failure_definition']}.",
+        "",
+        "Normalised energy, mean ± std over trials (1: weight 0; 0: exact at the largest weight), "
+        "and median Newton iterations:",
+        "",
+        "| weight | "
+        + " | ".join(f"{n} ({ke[n]['solver']})" for n in names)
+        + " | "
+        + " | ".join(f"it. {n}" for n in names)
+        + " |",
+        "|---|" + "---|" * (2 * len(names)),
+    ]
+    for w, weight in enumerate(ke["weights"][1:], start=1):
+        cells = [f"{_f(ke[n]['normalised_mean'][w])} ± {_f(ke[n]['normalised_std'][w], 2)}" for n in names]
+        its = [_f(ke[n]["iterations_median"][w - 1]) for n in names]
+        lines.append(f"| {_f(weight)} | " + " | ".join(cells) + " | " + " | ".join(its) + " |")
+    lines += [
+        "",
+        "| formulation | failed trials | solver status converged | recomputed optimal | "
+        "median stationarity | trimmed energy at max weight |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n in names:
+        r = ke[n]
+        trimmed = r["normalised_trimmed_mean"][-1] if len(r["normalised_trimmed_mean"]) > 1 else None
+        lines.append(
+            f"| {n} | {len(r['failed_trials'])} {r['failed_trials']} | "
+            f"{_f(r['status_converged_fraction'])} | "
+            f"{_f(r['recomputed_optimal_fraction'])} | {_f(r['stationarity_median'])} | {_f(trimmed)} |"
+        )
+    lines += [
+        "",
+        "The Cholesky gradient is the paper's linearised one, not the gradient of its value, so the "
+        "recomputed stationarity (with that gradient) stays large even where the solver stops on a small "
+        "step; against the true gradient of the same value (the traditional NLP) its median is "
+        f"{_f(ke['cholesky'].get('true_gradient_stationarity_median'))}.",
+    ]
+    curv = ke["exact"].get("curvature")
+    if curv:
+        lines += [
+            "",
+            "**Why al-gn needs more iterations on the exact formulation.** At the exact formulation's "
+            f"solution (start {curv['trial'][0]}, target {curv['trial'][1]}), the paper's block-diagonal "
+            "measure (mean normalised Frobenius error of the d x d diagonal blocks) is small, but the "
+            "largest generalised eigenvalue of "
+            "(exact, GN) whole-trajectory objective Hessians is not: along one slow, trajectory-wide "
+            "null-space direction the true curvature is several times the GN model's, so full GN steps "
+            "overshoot and the line search backtracks.",
+            "",
+            "| dt | T | weight | block Frobenius error | max gen. eigenvalue | min gen. eigenvalue | "
+            "top mode joints 1,3 | late-half share | it. al-gn | it. al-exact |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        rows = [dict(r, dt=ke["dt"], T=ke["T"]) for r in curv["per_weight"]] + curv.get("dt_sweep", [])
+        for r in rows:
+            share = r["top_mode_joint_share"]
+            lines.append(
+                f"| {r['dt']} | {r['T']} | {_f(r['weight'])} | {_f(r['block_frobenius_error_mean'])} | "
+                f"{_f(r['max_generalised_eigenvalue'])} | {_f(r['min_generalised_eigenvalue'])} | "
+                f"{share[0] + share[2]:.2f} | {_f(r['top_mode_late_half_share'], 2)} | "
+                f"{r.get('iterations_al_gn', '')} | {r.get('iterations_al_exact', '')} |"
+            )
+        lines += ["", _sweep_sentence(curv.get("dt_sweep", []))]
+    t = ke["hessian_timing"]
+    lines += [
+        "",
+        "Whole-trajectory Hessian: inertial-map GN "
+        f"{t['inertial_map_gauss_newton']['median_s'] * 1e3:.2f} ms vs "
+        f"traditional exact {t['traditional_exact']['median_s'] * 1e3:.2f} ms "
+        f"(x{t['ratio_traditional_over_inertial']:.1f}).",
+        "",
+    ]
+    return lines
+
+
 def markdown(results: dict) -> str:
     """The Markdown report of ``results`` (the dict :func:`run` returns)."""
     hc, ke, sy = results["hessian-convergence"], results["kinetic-energy"], results["system"]
@@ -54,30 +169,8 @@ def markdown(results: dict) -> str:
             f"{_f(r['scaled_norm_relative_difference_smallest_dt'])} | "
             f"{_f(r['finite_difference_check_max_relative'])} | {_f(nlp)} |"
         )
+    lines += _kinetic_energy_lines(ke)
     lines += [
-        "",
-        "## Kinetic energy (paper: exact optimises well at every weight; Cholesky 1-2 iterations more,",
-    ]
-    lines += ["trouble on 4 of 12 trials)", "", "![](kinetic_energy.png)", ""]
-    lines += [f"Failure: {ke['failure_definition']}. Trials: {len(ke['trials'])}, T={ke['T']}.", ""]
-    lines += ["| formulation | solver | normalised energy at max weight (mean) | trimmed | mean iterations |"]
-    lines += ["|---|---|---|---|---|"]
-    for name in ("exact", "cholesky", "traditional"):
-        r = ke[name]
-        trimmed = r["normalised_trimmed_mean"][-1] if len(r["normalised_trimmed_mean"]) > 1 else None
-        lines.append(
-            f"| {name} | {r['solver']} | {_f(r['normalised_mean'][-1])} | {_f(trimmed)} | "
-            f"{_f(r['iterations_mean'])} (successful {_f(r['iterations_mean_successful'])}); "
-            f"failed trials {r['failed_trials']} |"
-        )
-    t = ke["hessian_timing"]
-    lines += [
-        "",
-        "Whole-trajectory Hessian: inertial-map GN "
-        f"{t['inertial_map_gauss_newton']['median_s'] * 1e3:.2f} ms vs "
-        f"traditional exact {t['traditional_exact']['median_s'] * 1e3:.2f} ms "
-        f"(x{t['ratio_traditional_over_inertial']:.1f}).",
-        "",
         "## System motions (paper: 0.3 to 1 s each, about 0.7 s for the grasps)",
         "",
         "| problem | solver | status | converged | max violation | iterations | solve s |",
