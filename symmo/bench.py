@@ -22,6 +22,11 @@ linearly in T (164k SX instructions at T=30) and gcc's time with it (about 25 s 
 T=30), so scaling rows evaluate with CasADi's virtual machine (``evaluator: "vm"``)
 to compare like with like; the T=30 compiled figure is in the main rows.
 
+With ``evaluators=("trajectory", "cliques")`` (``rows_for``; ``args.evaluators`` in
+:func:`main`) every AL solver gets one row per evaluator of the augmented Lagrangian
+(``ALNewtonOptions.evaluator``, column ``al_evaluator``): the whole-trajectory function
+or the per-step clique functions of :mod:`symmo.clique_oracle`.
+
 Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object
 per row. Nothing is written to disk but the temporary cache folders, removed after.
 """
@@ -50,12 +55,16 @@ SCALING_SOLVER, SCALING_PROBLEM = "al-gn", "reach"
 #: Per-iteration splits, from ``Result.timings``.
 SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
 
+#: AL evaluators measured when none are named (``ALNewtonOptions.evaluator``).
+DEFAULT_AL_EVALUATORS = ("trajectory",)
+
 #: Keys of every JSON row, in table order.
 ROW_KEYS = (
     "problem",
     "solver",
     "T",
     "evaluator",
+    "al_evaluator",
     "repeats",
     "median_solve_s",
     "min_solve_s",
@@ -97,7 +106,14 @@ def _build_and_setup(problem: str, solver: str, T: int | None, options: dict | N
     return nlp, solver_obj, time.perf_counter() - start
 
 
-def measure_row(problem: str, solver: str, repeat: int, T: int | None = None, compile: bool = True) -> dict:
+def measure_row(
+    problem: str,
+    solver: str,
+    repeat: int,
+    T: int | None = None,
+    compile: bool = True,
+    al_evaluator: str = "trajectory",
+) -> dict:
     """Measure one (problem, solver, T) row in this process (see the module doc).
 
     Run it in a fresh process for honest cold setup and memory figures; :func:`main`
@@ -109,11 +125,12 @@ def measure_row(problem: str, solver: str, repeat: int, T: int | None = None, co
         repeat: timed solves after one warm-up (>= 1).
         T: the problem's horizon (None: its default).
         compile: AL solvers evaluate compiled C (else CasADi's VM).
+        al_evaluator: AL solvers' ``ALNewtonOptions.evaluator`` ("trajectory" or "cliques").
     """
     base = _proc_status_mb("VmRSS")
     al = solver.startswith("al-")
     with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
-        options = {"compile": compile, "compile_cache_dir": cache} if al else None
+        options = {"compile": compile, "compile_cache_dir": cache, "evaluator": al_evaluator} if al else None
         _, _, cold = _build_and_setup(problem, solver, T, options)
         nlp, solver_obj, cached = _build_and_setup(problem, solver, T, options)
         compiled = bool(getattr(solver_obj, "compiled", False))
@@ -128,6 +145,7 @@ def measure_row(problem: str, solver: str, repeat: int, T: int | None = None, co
         "solver": solver,
         "T": int(nlp.n_blocks - 1),
         "evaluator": ("compiled" if compiled else "vm") if al else "ipopt",
+        "al_evaluator": al_evaluator if al else "-",
         "repeats": len(times),
         "median_solve_s": statistics.median(times),
         "min_solve_s": min(times),
@@ -147,10 +165,18 @@ def measure_row(problem: str, solver: str, repeat: int, T: int | None = None, co
 
 
 def run_row_in_child(
-    problem: str, solver: str, repeat: int, T: int | None = None, compile: bool = True
+    problem: str,
+    solver: str,
+    repeat: int,
+    T: int | None = None,
+    compile: bool = True,
+    al_evaluator: str = "trajectory",
 ) -> dict:
     """:func:`measure_row` in a fresh ``python -m symmo.bench --row`` process."""
-    spec = json.dumps({"problem": problem, "solver": solver, "repeat": repeat, "T": T, "compile": compile})
+    spec = {"problem": problem, "solver": solver, "repeat": repeat, "T": T, "compile": compile}
+    if al_evaluator != "trajectory":
+        spec["al_evaluator"] = al_evaluator
+    spec = json.dumps(spec)
     done = subprocess.run(
         [sys.executable, "-m", "symmo.bench", "--row", spec], capture_output=True, text=True, check=False
     )
@@ -182,7 +208,15 @@ def _scaling(text: str | None) -> list[int]:
     return values
 
 
-def rows_for(problems, solvers, repeat: int, scaling, progress=None, T: int | None = None) -> list[dict]:
+def rows_for(
+    problems,
+    solvers,
+    repeat: int,
+    scaling,
+    progress=None,
+    T: int | None = None,
+    evaluators=DEFAULT_AL_EVALUATORS,
+) -> list[dict]:
     """Every row of a bench run: each problem x solver (plus ipopt-exact), then the scaling rows.
 
     Args:
@@ -192,6 +226,7 @@ def rows_for(problems, solvers, repeat: int, scaling, progress=None, T: int | No
         scaling: the T values of the al-gn scaling run (may be empty).
         progress: a text stream for progress lines (default: none).
         T: horizon of the problem rows (None: each problem's default).
+        evaluators: AL evaluators, one row each per AL solver ("trajectory", "cliques").
     """
     if int(repeat) < 1:
         raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
@@ -201,8 +236,12 @@ def rows_for(problems, solvers, repeat: int, scaling, progress=None, T: int | No
     for problem in problems:
         block = []
         for solver in solvers:
-            _say(progress, f"{problem} / {solver} ...")
-            block.append(run_row_in_child(problem, solver, repeat, T=T))
+            for ev in evaluators if solver.startswith("al-") else ("trajectory",):
+                _say(progress, f"{problem} / {solver} ({ev}) ...")
+                if ev == "trajectory":
+                    block.append(run_row_in_child(problem, solver, repeat, T=T))
+                else:
+                    block.append(run_row_in_child(problem, solver, repeat, T=T, al_evaluator=ev))
         _set_ratios(block)
         rows += block
     scale_block = []
@@ -227,7 +266,8 @@ def _say(progress, text: str) -> None:
 
 def format_table(rows: list[dict]) -> str:
     """An aligned text table of bench rows (times in ms, memory in MB)."""
-    header = ["problem", "solver", "T", "eval", "median ms", "min ms", "max ms", "cold s", "cached s"]
+    header = ["problem", "solver", "T", "eval", "al eval", "median ms", "min ms", "max ms"]
+    header += ["cold s", "cached s"]
     header += ["iters", "ms/iter", "eval", "asm", "fact", "ls", "x ipopt", "objective", "viol", "peak MB"]
 
     def ms(v):
@@ -237,7 +277,8 @@ def format_table(rows: list[dict]) -> str:
     for r in rows:
         split = r["per_iteration_split_s"]
         body.append(
-            [r["problem"], r["solver"], str(r["T"]), r["evaluator"], ms(r["median_solve_s"])]
+            [r["problem"], r["solver"], str(r["T"]), r["evaluator"], str(r.get("al_evaluator", "-"))]
+            + [ms(r["median_solve_s"])]
             + [
                 ms(r["min_solve_s"]),
                 ms(r["max_solve_s"]),
@@ -258,14 +299,22 @@ def format_table(rows: list[dict]) -> str:
 
 
 def main(args) -> int:
-    """``symmo bench``: ``args`` has json, repeat, problems, solvers, scaling (see symmo.cli)."""
+    """``symmo bench``: ``args`` has json, repeat, problems, solvers, scaling (see symmo.cli).
+
+    An optional ``args.evaluators`` ("trajectory,cliques") adds rows per AL evaluator.
+    """
     from problems import PROBLEMS
     from symmo.solvers import solver_names
 
     defaults = [p for p in DEFAULT_PROBLEMS if p in PROBLEMS]
     problems = _names(args.problems, defaults, PROBLEMS, "problem")
     solvers = _names(args.solvers, solver_names(), solver_names(), "solver")
-    rows = rows_for(problems, solvers, args.repeat, _scaling(args.scaling), progress=sys.stderr)
+    evaluators = _names(
+        getattr(args, "evaluators", None), DEFAULT_AL_EVALUATORS, ("trajectory", "cliques"), "AL evaluator"
+    )
+    rows = rows_for(
+        problems, solvers, args.repeat, _scaling(args.scaling), progress=sys.stderr, evaluators=evaluators
+    )
     if args.json:
         for row in rows:
             print(json.dumps(row))
@@ -276,11 +325,19 @@ def main(args) -> int:
 
 def _child(argv) -> int:
     parser = argparse.ArgumentParser(prog="python -m symmo.bench")
-    parser.add_argument("--row", required=True, help="JSON {problem, solver, repeat, T, compile}")
-    spec = json.loads(parser.parse_args(argv).row)
-    print(
-        json.dumps(measure_row(spec["problem"], spec["solver"], spec["repeat"], spec["T"], spec["compile"]))
+    parser.add_argument(
+        "--row", required=True, help="JSON {problem, solver, repeat, T, compile[, al_evaluator]}"
     )
+    spec = json.loads(parser.parse_args(argv).row)
+    row = measure_row(
+        spec["problem"],
+        spec["solver"],
+        spec["repeat"],
+        spec["T"],
+        spec["compile"],
+        spec.get("al_evaluator", "trajectory"),
+    )
+    print(json.dumps(row))
     return 0
 
 

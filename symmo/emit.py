@@ -250,7 +250,19 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
         name=_safe_name(problem.name),
         grad_override=grad_override,
         residual=ca.vertcat(*residuals) if residuals else ca.SX(0, 1),
+        clique_factory=_clique_factory(problem),
     )
+
+
+def _clique_factory(problem):
+    """A lazy factory of the problem's :class:`~symmo.clique_oracle.CliqueOracle` (imported when called)."""
+
+    def factory(**kwargs):
+        from symmo.clique_oracle import CliqueOracle
+
+        return CliqueOracle(problem, **kwargs)
+
+    return factory
 
 
 def _oracle_pieces(term, steps, configs, d, n, dt):

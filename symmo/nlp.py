@@ -19,6 +19,7 @@ constraints.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Literal
@@ -58,6 +59,10 @@ class TrajectoryNLP:
             oracle, e.g. the Cholesky kinetic energy); such an NLP has no exact Hessian.
         residual: the stacked, weighted residuals r of every squared-norm term, so that
             those terms sum to 1/2 |r|^2 (the reference for J_r^T J_r in tests).
+        clique_factory: ``factory(hessian=..., constraint_curvature=..., compile=...)`` ->
+            a :class:`symmo.clique_oracle.CliqueOracle` of the same problem (set by
+            :func:`symmo.emit.emit_nlp`; None for NLPs built by hand). Called only by
+            solvers asked for the clique evaluator.
     """
 
     x: ca.SX
@@ -78,6 +83,7 @@ class TrajectoryNLP:
     name: str = "nlp"
     grad_override: ca.SX | None = None
     residual: ca.SX | None = None
+    clique_factory: Callable | None = field(default=None, repr=False)
 
     # --- sizes ----------------------------------------------------------------------
     @property

@@ -126,6 +126,11 @@ class ALNewtonOptions:
         compile_flags: C compiler flags of the compiled functions.
         compile_cache_dir: folder of the compiled-code cache (None: ``$SYMMO_CACHE_DIR``
             or ``~/.cache/symmo``).
+        evaluator: "trajectory" (default): the one whole-trajectory function above;
+            "cliques": :class:`symmo.clique_oracle.CliqueOracle`, per-step clique functions
+            mapped over the steps with banded assembly in NumPy (equal to 1e-10; its
+            functions' size, and gcc's time with ``compile``, do not grow with T). Needs an
+            NLP emitted from a problem (``nlp.clique_factory``).
     """
 
     hessian: Literal["exact", "gauss_newton"] = "gauss_newton"
@@ -154,11 +159,16 @@ class ALNewtonOptions:
     compile: bool = False
     compile_flags: tuple[str, ...] = DEFAULT_FLAGS
     compile_cache_dir: str | None = None
+    evaluator: Literal["trajectory", "cliques"] = "trajectory"
 
     def __post_init__(self):
         if self.hessian not in ("exact", "gauss_newton"):
             raise SolverError(
                 f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}"
+            )
+        if self.evaluator not in ("trajectory", "cliques"):
+            raise SolverError(
+                f"ALNewtonOptions.evaluator must be 'trajectory' or 'cliques'; got {self.evaluator!r}"
             )
         positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
         for name in positive:
@@ -270,6 +280,9 @@ class ALNewtonSolver:
         """Build (or fetch from ``nlp``'s cache) the functions and bind preallocated buffers."""
         start = time.perf_counter()
         self.nlp = nlp
+        self._oracle = None
+        if self.options.evaluator == "cliques":
+            return self._setup_cliques(nlp, start)
         fns = augmented_lagrangian_functions(nlp, self.options.hessian, self.options.constraint_curvature)
         newton, merit = fns.newton, fns.merit
         self.compiled = False
@@ -298,6 +311,30 @@ class ALNewtonSolver:
         self._merit_buf, self._merit_eval = _bind(
             merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
         )
+        self.setup_s = time.perf_counter() - start
+        return self
+
+    def _setup_cliques(self, nlp: TrajectoryNLP, start: float) -> ALNewtonSolver:
+        """Bind the clique oracle's arrays as the solver's buffers (evaluator="cliques")."""
+        opt = self.options
+        if nlp.clique_factory is None:
+            raise SolverError(
+                f"NLP {nlp.name!r} has no clique_factory (it was not emitted from a Problem); "
+                'use evaluator="trajectory" or build it with Problem.build().'
+            )
+        oracle = nlp.clique_factory(
+            hessian=opt.hessian,
+            constraint_curvature=opt.constraint_curvature,
+            compile=opt.compile and os.environ.get("SYMMO_COMPILE", "1") != "0",
+            compile_flags=tuple(opt.compile_flags),
+            compile_cache_dir=opt.compile_cache_dir,
+        )
+        self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
+        self._x, self._x_trial = oracle.x, oracle.x_trial
+        self._lam, self._kappa, self._mu = oracle.lam, oracle.kappa, oracle.mu
+        self._L, self._grad, self._f, self._g, self._h = oracle.L, oracle.grad, oracle.f, oracle.g, oracle.h
+        self._L_trial = oracle.L_trial
+        self._newton_eval, self._merit_eval = oracle.evaluate, oracle.merit
         self.setup_s = time.perf_counter() - start
         return self
 
@@ -395,6 +432,7 @@ class ALNewtonSolver:
         """
         opt, st, timings, counts, hist = self.options, self._state, self._timings, self._counts, self._history
         x, x_trial, grad, banded = self._x, self._x_trial, self._grad, self.banded
+        oracle = self._oracle
         perf = time.perf_counter
         last_step, step_length = math.inf, 0.0
         inner_iterations = 0
@@ -402,7 +440,10 @@ class ALNewtonSolver:
             t0 = perf()
             self._newton_eval()
             t1 = perf()
-            banded.assemble(self._hess)
+            if oracle is None:
+                banded.assemble(self._hess)
+            else:  # evaluator="cliques": scatter the per-step gradients and Hessians
+                oracle.assemble()
             t2 = perf()
             timings["evaluation"] += t1 - t0
             timings["assembly"] += t2 - t1

@@ -1,0 +1,158 @@
+"""The clique oracle equals the whole-trajectory augmented Lagrangian on every problem and both
+Hessian kinds; compiled equals the VM; al-gn with evaluator="cliques" retraces "trajectory"."""
+
+import numpy as np
+import pytest
+from toy_nlp import chain_nlp
+
+from problems import PROBLEMS, build_problem
+from symmo.banded import BandedMatrix
+from symmo.clique_oracle import CliqueOracle
+from symmo.constraints.joint_limits import JointLimits
+from symmo.constraints.orientation import AxisAlignment
+from symmo.errors import SolverError, SpecError
+from symmo.problem import Problem
+from symmo.robot import load_robot
+from symmo.solvers import make_solver
+from symmo.solvers.al_newton import ALNewtonOptions, augmented_lagrangian_functions
+from symmo.terms.derivatives import SquaredDerivative
+from symmo.terms.energy import CholeskyKineticEnergy
+from symmo.terms.general import FunctionTerm
+from symmo.times import ALL
+
+TOLERANCES = {
+    "oracle": 1e-10,  # clique oracle vs. the whole-trajectory function (relative to max(1, |ref|))
+    "compiled": 1e-10,  # compiled clique functions vs. the VM's
+    "objective": 1e-8,  # final objective of the two evaluators' solves (relative)
+}
+KINDS = ("gauss_newton", "exact")
+
+
+@pytest.fixture(scope="module")
+def problems():
+    return {}
+
+
+def _problem(cache, name):
+    if name not in cache:
+        cache[name] = build_problem(name)
+    return cache[name]
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not b.size:
+        return 0.0
+    return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
+
+
+def _random_point(nlp, seed):
+    rng = np.random.default_rng(seed)
+    x = nlp.x0 + 0.2 * rng.standard_normal(nlp.n)
+    lam = np.abs(rng.standard_normal(nlp.m_g)) * (rng.random(nlp.m_g) < 0.5)  # some rows inactive
+    return x, lam, rng.standard_normal(nlp.m_h), float(rng.uniform(1.0, 100.0))
+
+
+def _reference(nlp, kind, curvature, x, lam, kappa, mu):
+    fns = augmented_lagrangian_functions(nlp, kind, curvature)
+    L, grad, tril, f, g, h = fns.newton(x, nlp.p_value, lam, kappa, mu)
+    band = BandedMatrix(fns.hessian_sparsity)
+    band.assemble(np.asarray(tril.nonzeros()))
+    merit = float(fns.merit(x, nlp.p_value, lam, kappa, mu))
+    flat = {"grad": grad, "f": f, "g": g, "h": h}
+    out = {k: np.asarray(v, float).reshape(-1) for k, v in flat.items()}
+    return {"L": float(L), "H": band.to_dense(), "merit": merit, **out}
+
+
+def _check_against_reference(problem, kind, curvature=True, seeds=(0, 1)):
+    nlp = problem.build()
+    oracle = CliqueOracle(problem, kind, constraint_curvature=curvature, compile=False)
+    assert (oracle.n, oracle.m_g, oracle.m_h, oracle.bandwidth) == (nlp.n, nlp.m_g, nlp.m_h, nlp.bandwidth)
+    for seed in seeds:
+        x, lam, kappa, mu = _random_point(nlp, seed)
+        ref = _reference(nlp, kind, curvature, x, lam, kappa, mu)
+        got = oracle(x, lam, kappa, mu)
+        got["H"] = oracle.hessian_dense()
+        got["merit"] = oracle.merit_at(x, lam, kappa, mu)
+        for key in ("L", "grad", "H", "f", "g", "h", "merit"):
+            assert _rel(got[key], ref[key]) <= TOLERANCES["oracle"], (problem.name, kind, seed, key)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_oracle_equals_whole_trajectory_function(problems, name, kind):
+    _check_against_reference(_problem(problems, name), kind, seeds=(0,))
+
+
+def test_pure_gauss_newton_without_curvature(problems):
+    _check_against_reference(
+        _problem(problems, "grasp_cylinder"), "gauss_newton", curvature=False, seeds=(2,)
+    )
+
+
+def test_general_and_custom_oracle_terms():
+    rb = load_robot("apollo")
+    q0 = 0.5 * np.random.default_rng(3).uniform(rb.lower_limits, rb.upper_limits)
+
+    def quartic(y):
+        return (y[0] ** 4 + y[1] * y[4] ** 2) / 4
+
+    general = [FunctionTerm(rb.position("palm"), (0, 1), quartic, weight=0.6, label="quartic")]
+    problem = Problem(rb, 3, 0.1, q0, terms=general, name="general_terms")
+    for kind in KINDS:
+        _check_against_reference(problem, kind, seeds=(0,))
+    cholesky = Problem(rb, 3, 0.1, q0, terms=[*general, CholeskyKineticEnergy(rb, 0.2)], name="cholesky")
+    _check_against_reference(cholesky, "gauss_newton", seeds=(0,))
+    with pytest.raises(SpecError, match="no exact Hessian"):
+        CliqueOracle(cholesky, "exact", compile=False)
+
+
+def test_rows_follow_emit_order_with_side_rows_and_repeated_constraints():
+    rb = load_robot("apollo")
+    q0 = 0.5 * np.random.default_rng(5).uniform(rb.lower_limits, rb.upper_limits)
+    limits = JointLimits(rb)
+    align = AxisAlignment(rb, "palm", "y", [0.0, 0.0, 1.0], times=ALL)  # eq rows, then an ineq side row
+    terms = [SquaredDerivative(rb.identity(), (1, 2), 1.0)]
+    problem = Problem(rb, 4, 0.1, q0, terms=terms, constraints=[align, limits, align], name="orders")
+    for kind in KINDS:
+        _check_against_reference(problem, kind, seeds=(0,))
+
+
+def test_compiled_equals_vm(problems, tmp_path):
+    problem = _problem(problems, "reach_orientation")
+    nlp = problem.build()
+    vm = CliqueOracle(problem, "exact", compile=False)
+    compiled = CliqueOracle(problem, "exact", compile=True, compile_cache_dir=str(tmp_path))
+    assert compiled.compiled
+    x, lam, kappa, mu = _random_point(nlp, 4)
+    a, b = vm(x, lam, kappa, mu), compiled(x, lam, kappa, mu)
+    for key in ("L", "grad", "ab", "f", "g", "h"):
+        assert _rel(b[key], a[key]) <= TOLERANCES["compiled"], key
+    assert (
+        _rel(compiled.merit_at(x, lam, kappa, mu), vm.merit_at(x, lam, kappa, mu)) <= TOLERANCES["compiled"]
+    )
+
+
+@pytest.mark.parametrize(
+    ("solver", "name"), [("al-gn", "reach"), ("al-gn", "grasp_cylinder"), ("al-exact", "reach")]
+)
+def test_al_cliques_retraces_trajectory(problems, solver, name):
+    nlp = _problem(problems, name).build()
+    results = {ev: make_solver(solver, {"evaluator": ev}).solve(nlp) for ev in ("trajectory", "cliques")}
+    ref, got = results["trajectory"], results["cliques"]
+    assert got.status == ref.status == "converged"
+    assert got.iterations == ref.iterations and got.outer_iterations == ref.outer_iterations
+    assert abs(got.objective - ref.objective) <= TOLERANCES["objective"] * max(1.0, abs(ref.objective))
+    assert np.max(np.abs(got.x - ref.x)) <= 1e-6
+    assert set(got.timings) == set(ref.timings) and got.timings["evaluations"] == ref.timings["evaluations"]
+
+
+def test_evaluator_option_is_checked():
+    with pytest.raises(SolverError, match="evaluator"):
+        ALNewtonOptions(evaluator="per_step")
+
+
+def test_hand_built_nlp_has_no_clique_factory():
+    nlp = chain_nlp()
+    with pytest.raises(SolverError, match="clique_factory"):
+        make_solver("al-gn", {"evaluator": "cliques"}).setup(nlp)
