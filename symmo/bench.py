@@ -17,15 +17,13 @@ evaluation, Hessian assembly, factorisation and line search (``Result.timings``)
 ``ratio_to_ipopt_exact`` divides the median by ipopt-exact's median on the same
 problem in the same run (ipopt-exact is always measured).
 
-The scaling run solves ``reach`` with al-gn at each T; its hot function grows
-linearly in T (164k SX instructions at T=30) and gcc's time with it (about 25 s at
-T=30), so scaling rows evaluate with CasADi's virtual machine (``evaluator: "vm"``)
-to compare like with like; the T=30 compiled figure is in the main rows.
+Every AL solver gets one row per evaluator of :data:`AL_EVALUATORS` (default "vm",
+the whole-trajectory reference in CasADi's virtual machine, and "compiled", the
+per-step clique functions of :mod:`symmo.clique_oracle` compiled once by gcc).
 
-With ``evaluators=("trajectory", "cliques")`` (``rows_for``; ``args.evaluators`` in
-:func:`main`) every AL solver gets one row per evaluator of the augmented Lagrangian
-(``ALNewtonOptions.evaluator``, column ``al_evaluator``): the whole-trajectory function
-or the per-step clique functions of :mod:`symmo.clique_oracle`.
+The scaling run solves ``reach`` with al-gn at each T with the compiled clique
+evaluator, whose compiled code does not depend on T (the whole-trajectory function
+grows linearly in T, and gcc's time with it: 25 s at T=30).
 
 Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object
 per row. Nothing is written to disk but the temporary cache folders, removed after.
@@ -55,8 +53,19 @@ SCALING_SOLVER, SCALING_PROBLEM = "al-gn", "reach"
 #: Per-iteration splits, from ``Result.timings``.
 SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
 
-#: AL evaluators measured when none are named (``ALNewtonOptions.evaluator``).
-DEFAULT_AL_EVALUATORS = ("trajectory",)
+#: How AL solvers evaluate: name -> (``ALNewtonOptions.evaluator``, ``compile``).
+#: "vm" is the slow, obviously-correct reference (one whole-trajectory function in
+#: CasADi's virtual machine); "compiled" is the fast path (per-step clique functions,
+#: gcc-compiled once, mapped over the steps); "trajectory-compiled" compiles the
+#: whole-trajectory function (gcc time grows with T: 25 s for the reach, 104 s for
+#: the cylinder grasp).
+AL_EVALUATORS = {
+    "vm": ("trajectory", False),
+    "compiled": ("cliques", True),
+    "trajectory-compiled": ("trajectory", True),
+}
+#: AL evaluators measured when none are named.
+DEFAULT_AL_EVALUATORS = ("vm", "compiled")
 
 #: Keys of every JSON row, in table order.
 ROW_KEYS = (
@@ -226,7 +235,7 @@ def rows_for(
         scaling: the T values of the al-gn scaling run (may be empty).
         progress: a text stream for progress lines (default: none).
         T: horizon of the problem rows (None: each problem's default).
-        evaluators: AL evaluators, one row each per AL solver ("trajectory", "cliques").
+        evaluators: names from :data:`AL_EVALUATORS`, one row each per AL solver.
     """
     if int(repeat) < 1:
         raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
@@ -236,18 +245,22 @@ def rows_for(
     for problem in problems:
         block = []
         for solver in solvers:
-            for ev in evaluators if solver.startswith("al-") else ("trajectory",):
+            for ev in evaluators if solver.startswith("al-") else ("vm",):
                 _say(progress, f"{problem} / {solver} ({ev}) ...")
-                if ev == "trajectory":
-                    block.append(run_row_in_child(problem, solver, repeat, T=T))
-                else:
-                    block.append(run_row_in_child(problem, solver, repeat, T=T, al_evaluator=ev))
+                evaluator, compile = AL_EVALUATORS[ev]
+                block.append(
+                    run_row_in_child(problem, solver, repeat, T=T, compile=compile, al_evaluator=evaluator)
+                )
         _set_ratios(block)
         rows += block
     scale_block = []
     for T in scaling:
-        _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} (VM) ...")
-        scale_block.append(run_row_in_child(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, compile=False))
+        _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} (compiled cliques) ...")
+        scale_block.append(
+            run_row_in_child(
+                SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, compile=True, al_evaluator="cliques"
+            )
+        )
     rows += scale_block
     return rows
 
@@ -310,7 +323,7 @@ def main(args) -> int:
     problems = _names(args.problems, defaults, PROBLEMS, "problem")
     solvers = _names(args.solvers, solver_names(), solver_names(), "solver")
     evaluators = _names(
-        getattr(args, "evaluators", None), DEFAULT_AL_EVALUATORS, ("trajectory", "cliques"), "AL evaluator"
+        getattr(args, "evaluators", None), DEFAULT_AL_EVALUATORS, AL_EVALUATORS, "AL evaluator"
     )
     rows = rows_for(
         problems, solvers, args.repeat, _scaling(args.scaling), progress=sys.stderr, evaluators=evaluators

@@ -61,10 +61,12 @@ def cmd_info(args) -> int:
 
 def cmd_solve(args) -> int:
     """Solve one problem with one solver."""
+    from symmo.compare import FAST_AL_OPTIONS
     from symmo.solvers import make_solver
 
     problem = _problem(args.problem)
-    solver = make_solver(args.solver)
+    fast = args.compile and args.solver.startswith("al-")
+    solver = make_solver(args.solver, FAST_AL_OPTIONS if fast else None)
     if args.output:
         from symmo.output import check_output_path
 
@@ -111,7 +113,7 @@ def cmd_compare(args) -> int:
 
     problem = _problem(args.problem)
     nlp = problem.build()
-    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr)
+    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr, fast=args.compile)
     table = format_table(rows, problem.name)
     if args.json:
         for row in rows:
@@ -198,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="al-gn")
     p.add_argument("-o", "--output", help="write the result file (.npz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--compile", action="store_true", help="AL solvers: gcc-compiled clique functions (cached)"
+    )
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("compare", help="compare solvers on one built problem")
@@ -212,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overlay", action="store_true", help="also draw every solver's trail in one page")
     p.add_argument("--table", help="write the table (text)")
     p.add_argument("--out", help="folder for table, plot and HTML (compare.txt, convergence.png, html/)")
+    p.add_argument(
+        "--compile", action="store_true", help="AL solvers: gcc-compiled clique functions (cached)"
+    )
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("render", help="render a result file to HTML")
@@ -235,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)"
     )
+    p.add_argument("--evaluators", help="AL evaluators: vm (reference), compiled (default: vm,compiled)")
     p.set_defaults(func=cmd_bench)
     return parser
 

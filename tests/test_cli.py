@@ -207,3 +207,13 @@ def test_experiment_command_prints_slopes_and_writes_png(capsys, tmp_path):
 def test_unknown_experiment_exits_2(capsys, tmp_path):
     code, _, err = run(capsys, "experiment", "nope", "--out", str(tmp_path))
     assert code == 2 and 'Unknown experiment "nope"' in err
+
+
+def test_compare_compile_matches_the_reference_path(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("SYMMO_CACHE_DIR", str(tmp_path / "cache"))
+    argv = ["compare", "reach", "--solvers", "al-gn", "--json"]
+    ref = json.loads(run(capsys, *argv)[1])
+    fast = json.loads(run(capsys, *argv, "--compile")[1])
+    assert fast["converged"] and fast["iterations"] == ref["iterations"]
+    assert fast["objective"] == pytest.approx(ref["objective"], rel=1e-9)
+    assert fast["timings"]["evaluations"] == ref["timings"]["evaluations"]
