@@ -1,0 +1,52 @@
+"""The comparison loop: one NLP, every solver, median timings, an aligned table."""
+
+import pytest
+
+from problems import build_problem
+from symmo.compare import DEFAULT_SOLVERS, compare, format_table, parse_solvers
+from symmo.errors import SpecError, UnknownNameError
+
+
+@pytest.fixture(scope="module")
+def rows():
+    nlp = build_problem("reach", T=8).build()
+    return compare(nlp, ["al-gn", "ipopt-exact"], repeat=3)
+
+
+def test_every_solver_solves_the_same_nlp(rows):
+    assert [r.solver for r in rows] == ["al-gn", "ipopt-exact"]
+    assert rows[0].result.nlp is rows[1].result.nlp
+    assert all(r.result.converged for r in rows)
+    assert rows[0].result.objective == pytest.approx(rows[1].result.objective, rel=1e-3)
+
+
+def test_timings_are_medians_of_the_repeats(rows):
+    for r in rows:
+        assert len(r.solve_times) == 3
+        assert min(r.solve_times) <= r.median_solve_s <= max(r.solve_times)
+        d = r.to_dict("reach")
+        assert d["solve_s"] == r.median_solve_s and d["repeats"] == 3 and d["setup_s"] == r.setup_s
+
+
+def test_table_columns_line_up(rows):
+    lines = format_table(rows, "reach").splitlines()
+    header, rule, *body = lines[1:]
+    starts = [i for i, c in enumerate(rule) if c == "-" and (i == 0 or rule[i - 1] == " ")]
+    for line in (header, *body):
+        for s in starts[1:]:
+            assert line[s - 1] == " "  # every column starts after a gap
+    assert len(body) == 2 and body[0].startswith("al-gn")
+
+
+def test_parse_solvers():
+    assert parse_solvers(None) == list(DEFAULT_SOLVERS)
+    assert parse_solvers(" al-gn, ipopt-gn ") == ["al-gn", "ipopt-gn"]
+    with pytest.raises(UnknownNameError, match="Known solvers"):
+        parse_solvers("al-gn,newton")
+    with pytest.raises(SpecError, match="empty"):
+        parse_solvers(",")
+
+
+def test_repeat_must_be_positive():
+    with pytest.raises(SpecError, match="--repeat"):
+        compare(None, ["al-gn"], repeat=0)
