@@ -246,7 +246,10 @@ def rows_for(
         block = []
         for solver in solvers:
             for ev in evaluators if solver.startswith("al-") else ("vm",):
-                _say(progress, f"{problem} / {solver} ({ev}) ...")
+                _say(
+                    progress,
+                    f"{problem} / {solver}" + (f" ({ev})" if solver.startswith("al-") else "") + " ...",
+                )
                 evaluator, compile = AL_EVALUATORS[ev]
                 block.append(
                     run_row_in_child(problem, solver, repeat, T=T, compile=compile, al_evaluator=evaluator)
