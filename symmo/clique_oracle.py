@@ -46,7 +46,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.banded import BandedMatrix
-from symmo.compiled import DEFAULT_FLAGS, CompileError, compile_function
+from symmo.compiled import DEFAULT_FLAGS, CompileError, bind_buffer, compile_function
 from symmo.emit import _check_window, _safe_name, map_key
 from symmo.errors import SpecError
 
@@ -199,8 +199,8 @@ class CliqueOracle:
             hess = self._hess_all[oh : oh + grp.hess_target.size]
             og += grp.grad_target.size
             oh += grp.hess_target.size
-            newton_buf, newton = _bind(grp.newton, [qc, lam, kap, self.mu], [L, f, g, h, grad, hess])
-            merit_buf, merit = _bind(grp.merit, [qc_trial, lam, kap, self.mu], [L_trial])
+            newton_buf, newton = bind_buffer(grp.newton, [qc, lam, kap, self.mu], [L, f, g, h, grad, hess])
+            merit_buf, merit = bind_buffer(grp.merit, [qc_trial, lam, kap, self.mu], [L_trial])
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
             self._calls.append((grp, qc, qc_trial, lam, kap, L, f, g, h, L_trial, newton, merit))
 
@@ -502,13 +502,3 @@ def _clique_indices(grp: CliqueGroup, d: int, n: int, bandwidth: int) -> None:
         )
     size = (bandwidth + 1) * n
     grp.hess_target = np.where(both, (gi - gj) * n + gj, size).reshape(-1)
-
-
-def _bind(fn: ca.Function, args: list[np.ndarray], results: list[np.ndarray]):
-    """Bind preallocated arrays to ``fn``'s zero-copy buffer; returns (buffer, eval)."""
-    buf, evaluate = fn.buffer()
-    for i, a in enumerate(args):
-        buf.set_arg(i, memoryview(a))
-    for i, r in enumerate(results):
-        buf.set_res(i, memoryview(r))
-    return buf, evaluate

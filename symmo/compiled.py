@@ -193,3 +193,22 @@ def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
         # that matches its bytes exists, and replace() never exposes a half-written file
         os.replace(tmp_so, so)
         os.replace(tmp_meta, _sidecar(so))
+
+
+def bind_buffer(fn: ca.Function, args, results):
+    """Bind preallocated numpy arrays to ``fn``'s zero-copy buffer; returns (buffer, evaluate).
+
+    A call through the buffer costs about 0.2 us against about 20 us for an ordinary
+    call from Python: hot loops evaluate this way.
+
+    Args:
+        fn: the function.
+        args: one contiguous float array per input, in order.
+        results: one contiguous float array per output, in order (written in place).
+    """
+    buf, evaluate = fn.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(results):
+        buf.set_res(i, memoryview(r))
+    return buf, evaluate

@@ -29,6 +29,20 @@ def _positive(value, what: str) -> float:
     return v
 
 
+def _positive_vec(value, what: str) -> np.ndarray:
+    v = _vec(value, 3, what)
+    if np.any(v <= 0):
+        raise SpecError(f"{what} must be > 0; got {v.tolist()}.")
+    return v
+
+
+def _rotation(value, what: str) -> np.ndarray:
+    r = np.asarray(value, float)
+    if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
+        raise SpecError(f"{what} must be a 3x3 rotation matrix.")
+    return r
+
+
 def _unit(value, what: str) -> np.ndarray:
     v = _vec(value, 3, what)
     n = np.linalg.norm(v)
@@ -167,14 +181,8 @@ class Box(Shape):
 
     def __post_init__(self):
         object.__setattr__(self, "center", _vec(self.center, 3, "box center"))
-        he = _vec(self.half_extents, 3, "box half_extents")
-        if np.any(he <= 0):
-            raise SpecError(f"box half_extents must be > 0; got {he.tolist()}.")
-        object.__setattr__(self, "half_extents", he)
-        r = np.asarray(self.rotation, float)
-        if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
-            raise SpecError("box rotation must be a 3x3 rotation matrix.")
-        object.__setattr__(self, "rotation", r)
+        object.__setattr__(self, "half_extents", _positive_vec(self.half_extents, "box half_extents"))
+        object.__setattr__(self, "rotation", _rotation(self.rotation, "box rotation"))
 
     def distance(self, p):
         """Exact box signed distance (outside: norm of the excess; inside: the largest excess)."""
@@ -234,14 +242,8 @@ class Ellipsoid(Shape):
 
     def __post_init__(self):
         object.__setattr__(self, "center", _vec(self.center, 3, "ellipsoid center"))
-        radii = _vec(self.radii, 3, "ellipsoid radii")
-        if np.any(radii <= 0):
-            raise SpecError(f"ellipsoid radii must be > 0; got {radii.tolist()}.")
-        object.__setattr__(self, "radii", radii)
-        r = np.asarray(self.rotation, float)
-        if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
-            raise SpecError("ellipsoid rotation must be a 3x3 rotation matrix.")
-        object.__setattr__(self, "rotation", r)
+        object.__setattr__(self, "radii", _positive_vec(self.radii, "ellipsoid radii"))
+        object.__setattr__(self, "rotation", _rotation(self.rotation, "ellipsoid rotation"))
 
     def distance(self, p):
         """Scaled level-set distance."""

@@ -77,7 +77,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.banded import BandedMatrix, NotPositiveDefiniteError
-from symmo.compiled import DEFAULT_FLAGS, CompileError, compile_function
+from symmo.compiled import DEFAULT_FLAGS, CompileError, bind_buffer, compile_function
 from symmo.errors import SolverError
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
@@ -303,12 +303,12 @@ class ALNewtonSolver:
         self._g = np.zeros(m_g)
         self._h = np.zeros(m_h)
         self._L_trial = np.zeros(1)
-        self._newton_buf, self._newton_eval = _bind(
+        self._newton_buf, self._newton_eval = bind_buffer(
             newton,
             [self._x, self._p, self._lam, self._kappa, self._mu],
             [self._L, self._grad, self._hess, self._f, self._g, self._h],
         )
-        self._merit_buf, self._merit_eval = _bind(
+        self._merit_buf, self._merit_eval = bind_buffer(
             merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
         )
         self.setup_s = time.perf_counter() - start
@@ -532,13 +532,3 @@ def _compiled(fns: ALFunctions, opt: ALNewtonOptions):
             warnings.warn(f"{exc}; evaluating with CasADi's virtual machine instead", stacklevel=3)
             cache[key] = (fns.newton, fns.merit, False)
     return cache[key]
-
-
-def _bind(fn: ca.Function, args: list[np.ndarray], results: list[np.ndarray]):
-    """Bind preallocated arrays to a CasADi function's zero-copy buffer; returns (buffer, eval)."""
-    buf, evaluate = fn.buffer()
-    for i, a in enumerate(args):
-        buf.set_arg(i, memoryview(a))
-    for i, r in enumerate(results):
-        buf.set_res(i, memoryview(r))
-    return buf, evaluate
