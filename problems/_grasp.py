@@ -16,7 +16,7 @@ from __future__ import annotations
 from problems import _apollo
 from symmo.constraints.goals import SurfaceContact
 from symmo.task_map import weighted_average
-from symmo.terms.potentials import QuadraticPotential
+from symmo.terms.potentials import QuadraticPotential, UniformPotential
 from symmo.times import ALL, LAST, fraction
 
 #: Weights of finger_1_tip, finger_2_tip, finger_3_tip and palm in the grasp end effector.
@@ -69,3 +69,12 @@ def hold_term(rb, q_grasp, weight: float = 10.0):
 def preshape(rb, surface):
     """Fingertips on the preshape surface at T."""
     return SurfaceContact(rb, _apollo.FINGERTIPS, surface, times=LAST, label="preshape")
+
+
+def lift_terms(rb, q_grasp, direction):
+    """The paper's terms (posture at the grasp), a uniform upward potential on the palm, the hand held."""
+    return [
+        *_apollo.motion_terms(rb, q_default=q_grasp),
+        UniformPotential(rb.position("palm"), direction, 1.0, label="lift"),
+        hold_term(rb, q_grasp),
+    ]

@@ -13,7 +13,6 @@ import numpy as np
 from problems import _apollo, _grasp
 from symmo.constraints.joint_limits import JointLimits
 from symmo.problem import Problem
-from symmo.terms.potentials import UniformPotential
 
 DESCRIPTION = "Lift and extend the grasped cup, no orientation constraint (T=30, dt=0.1)"
 #: q_T of grasp_cup solved with al-gn (see the module docstring).
@@ -42,8 +41,7 @@ def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT, q0=None) -> Pr
         T,
         dt,
         q0,
-        terms=_apollo.motion_terms(rb, q_default=q0)
-        + [UniformPotential(rb.position("palm"), LIFT, 1.0, label="lift"), _grasp.hold_term(rb, q0)],
+        terms=_grasp.lift_terms(rb, q0, LIFT),
         constraints=[JointLimits(rb)],
         name="lift_cup",
         description=DESCRIPTION,

@@ -15,7 +15,6 @@ from problems import _apollo, _grasp
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.problem import Problem
-from symmo.terms.potentials import UniformPotential
 from symmo.times import ALL
 
 DESCRIPTION = "Lift and extend the grasped cylinder, upright at every step (T=30, dt=0.1)"
@@ -45,8 +44,7 @@ def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT, q0=None) -> Pr
         T,
         dt,
         q0,
-        terms=_apollo.motion_terms(rb, q_default=q0)
-        + [UniformPotential(rb.position("palm"), LIFT, 1.0, label="lift"), _grasp.hold_term(rb, q0)],
+        terms=_grasp.lift_terms(rb, q0, LIFT),
         constraints=[
             JointLimits(rb),
             AxisAlignment(rb, "palm", "y", [0, 0, 1], times=ALL, label="upright"),
