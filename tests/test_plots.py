@@ -34,9 +34,12 @@ def test_convergence_figure_has_one_line_per_solver_and_log_violation():
     plt.close(fig)
 
 
-def test_negative_objective_keeps_linear_scale():
-    fig = convergence_figure({"s": {"objective": [1.0, -2.0], "violation": [1.0, 0.5]}})
-    assert fig.axes[0].get_yscale() == "linear"
+def test_nonpositive_objectives_use_symlog_and_long_runs_a_symlog_x():
+    fig = convergence_figure({"s": {"objective": [0.0, 1.0, -2.0], "violation": [1.0, 0.5, 0.1]}})
+    assert fig.axes[0].get_yscale() == "symlog" and fig.axes[0].get_xscale() == "linear"
+    plt.close(fig)
+    fig = convergence_figure({"long": {"objective": np.linspace(1, 2, 500), "violation": np.ones(500)}})
+    assert fig.axes[0].get_xscale() == "symlog" and fig.axes[1].get_xscale() == "symlog"
     plt.close(fig)
 
 

@@ -61,9 +61,9 @@ def convergence_figure(results_histories: Mapping[str, Mapping[str, Sequence[flo
             per iteration k; either may be absent.
 
     Returns:
-        The figure, with two axes: objective (linear, or log when
-        every value is positive) and violation (log; zeros drawn at
-        :data:`VIOLATION_FLOOR`).
+        The figure, with two axes: objective (log when every value is positive,
+        else symmetric log) and violation (log; zeros drawn at
+        :data:`VIOLATION_FLOOR`); iterations on a symmetric log axis past 100.
 
     Raises:
         ConfigurationError: if ``results_histories`` is empty or a history is not 1-D.
@@ -90,7 +90,17 @@ def convergence_figure(results_histories: Mapping[str, Mapping[str, Sequence[flo
     all_objectives = [values for _, key, values in series if key == "objective"]
     if all_objectives and all((v[np.isfinite(v)] > 0).all() for v in all_objectives):
         ax_obj.set_yscale("log")
+    elif all_objectives:
+        # Zero-motion starts have f = 0 and lifts negative objectives: a symmetric log
+        # scale, linear within a thousandth of the final values, keeps them all readable.
+        finals = [abs(v[np.isfinite(v)][-1]) for v in all_objectives if np.isfinite(v).any()]
+        ax_obj.set_yscale("symlog", linthresh=max(1e-3 * max(finals, default=1.0), 1e-12))
     ax_vio.set_yscale("log")
+    longest = max((len(values) for _, _, values in series), default=0)
+    if longest > 100:  # a 1000-iteration run would squeeze the 30-iteration ones into a corner
+        for ax in (ax_obj, ax_vio):
+            ax.set_xscale("symlog", linthresh=10)
+            ax.set_xlim(left=0)
     ax_obj.set(xlabel="iteration", ylabel="objective", title="Objective")
     ax_vio.set(xlabel="iteration", ylabel="max constraint violation", title="Constraint violation")
     for ax in (ax_obj, ax_vio):
