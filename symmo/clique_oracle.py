@@ -47,8 +47,9 @@ import numpy as np
 
 from symmo.banded import BandedMatrix
 from symmo.compiled import DEFAULT_FLAGS, CompileError, bind_buffer, compile_function
-from symmo.emit import _check_window, _safe_name, map_key
+from symmo.emit import _check_window, map_key
 from symmo.errors import SpecError
+from symmo.task_map import casadi_name
 
 
 class CliqueContext:
@@ -296,7 +297,7 @@ def _build(problem, hessian, curvature, compile, flags, cache_dir):
     groups = _groups(problem, terms, block_bandwidth)
     pieces = {id(grp): _group_expressions(grp, d, dt, hessian, curvature) for grp in groups}
     m_g, m_h = _row_indices(problem, groups, pieces)
-    name = _safe_name(problem.name)
+    name = casadi_name(problem.name, "p")
     compiled = bool(compile)
     for i, grp in enumerate(groups):
         newton, merit = _step_functions(pieces[id(grp)], f"{name}_clique_{hessian}_{int(curvature)}_{i}")

@@ -21,6 +21,7 @@ import numpy as np
 
 from symmo.errors import SpecError
 from symmo.nlp import TrajectoryNLP
+from symmo.task_map import casadi_name
 
 
 class BuildContext:
@@ -247,7 +248,7 @@ def emit_nlp(problem, function_options: dict | None = None) -> TrajectoryNLP:
         g_labels=g_labels,
         h_labels=h_labels,
         function_options=dict(function_options or {}),
-        name=_safe_name(problem.name),
+        name=casadi_name(problem.name, "p"),
         grad_override=grad_override,
         residual=ca.vertcat(*residuals) if residuals else ca.SX(0, 1),
         clique_factory=_clique_factory(problem),
@@ -317,8 +318,3 @@ def _check_window(label: str, steps: list[int], last: int, T: int) -> None:
 
 def _is_zero(m: ca.SX) -> bool:
     return all(m.nz[i].is_zero() for i in range(m.nnz()))
-
-
-def _safe_name(name: str) -> str:
-    out = "".join(c if c.isalnum() else "_" for c in name)
-    return out if out and out[0].isalpha() else "p_" + out

@@ -21,7 +21,7 @@ import pinocchio as pin
 from symmo import inertia as _inertia
 from symmo.errors import FrameNameError, RobotModelError, SpecError, check_finite_vector
 from symmo.kinematics import SymbolicKinematics, coordinate_map, parse_mimic
-from symmo.task_map import TaskMap, identity
+from symmo.task_map import TaskMap, casadi_name, identity
 
 #: Embedded robots: name -> URDF file in the ``symmo.robots`` package.
 ROBOTS: dict[str, str] = {"apollo": "apollo.urdf"}
@@ -232,7 +232,9 @@ class Robot:
 
     def mass_matrix(self) -> ca.Function:
         """``casadi.Function`` q (nq,) -> M(q) (nq, nq)."""
-        return ca.Function(f"{_safe(self.name)}_mass_matrix", [self.q], [self.mass_matrix_expr], ["q"], ["M"])
+        return ca.Function(
+            f"{casadi_name(self.name, 'robot')}_mass_matrix", [self.q], [self.mass_matrix_expr], ["q"], ["M"]
+        )
 
     # --- reporting --------------------------------------------------------------------
     def summary(self) -> dict:
@@ -257,8 +259,3 @@ class Robot:
     def __repr__(self) -> str:
         n_frames, n_bodies = len(self.frame_names), len(self.body_names)
         return f"Robot({self.name!r}, nq={self.nq}, frames={n_frames}, bodies={n_bodies})"
-
-
-def _safe(name: str) -> str:
-    out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
-    return out if out and out[0].isalpha() else "robot_" + out

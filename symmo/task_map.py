@@ -56,13 +56,13 @@ class TaskMap:
     @cached_property
     def function(self) -> ca.Function:
         """``casadi.Function`` q -> z, shape (nq,) -> (m, 1)."""
-        return ca.Function(_safe(self.name), [self.q], [self.expr], ["q"], ["z"])
+        return ca.Function(casadi_name(self.name), [self.q], [self.expr], ["q"], ["z"])
 
     @cached_property
     def jacobian_function(self) -> ca.Function:
         """``casadi.Function`` q -> dz/dq, shape (m, nq)."""
         jac = ca.jacobian(self.expr, self.q)
-        return ca.Function(_safe(self.name) + "_jac", [self.q], [jac], ["q"], ["J"])
+        return ca.Function(casadi_name(self.name) + "_jac", [self.q], [jac], ["q"], ["J"])
 
     def __call__(self, q) -> np.ndarray:
         """Evaluate z = phi(q) at a numeric configuration of shape (nq,)."""
@@ -207,17 +207,20 @@ def custom(q: ca.SX, fn: Callable[[ca.SX], ca.SX], name: str = "custom") -> Task
         expr = ca.SX(fn(q))
     except Exception as exc:  # user code: say where it failed
         raise SpecError(f'Custom task map "{name}" failed to build from q: {exc}') from exc
-    f = ca.Function(_safe(name), [q], [ca.reshape(expr, expr.numel(), 1)])
+    f = ca.Function(casadi_name(name), [q], [ca.reshape(expr, expr.numel(), 1)])
     return TaskMap(
         q, expr, {"map": "custom", "name": name, "casadi": f.serialize(), "expression": str(expr)}, name
     )
 
 
-def _safe(name: str) -> str:
-    # CasADi names allow letters, digits and non-consecutive underscores only.
+def casadi_name(name: str, prefix: str = "f") -> str:
+    """``name`` made a valid CasADi function name (``prefix_`` added if it does not start with a letter).
+
+    CasADi names allow letters, digits and non-consecutive underscores only.
+    """
     out = "".join(c if c.isalnum() or c == "_" else "_" for c in name)
     out = re.sub("_+", "_", out).strip("_")
-    return out if out and out[0].isalpha() else "f_" + out
+    return out if out and out[0].isalpha() else f"{prefix}_{out}".rstrip("_")
 
 
 def _as_offset(value, dim: int, name: str) -> np.ndarray:

@@ -96,3 +96,18 @@ def test_problem_dict_is_json_and_complete(name):
         assert kinds == ["sphere", "sphere"]
         margins = d["constraints"][1]["margins"]
         assert margins["wrist_upper"] == 0.17 and margins["palm"] == 0.0
+
+
+def test_any_problem_and_term_name_builds(robot):
+    """Names become CasADi function names: spaces, runs of underscores and digits first are fine."""
+    import casadi as ca
+
+    from symmo.terms.general import FunctionTerm
+
+    term = FunctionTerm(robot.identity(), (1,), lambda y: ca.sumsqr(y), label="my  term__1")
+    prob = _problem(robot, terms=[term], name="2nd  try__ ")
+    nlp = prob.build()
+    x = nlp.x0 + 0.1
+    # Every q_t is shifted by the same 0.1: only the first velocity (q_1 - q_0)/dt is nonzero.
+    qd = (x[: robot.nq] - prob.q0) / prob.dt
+    assert nlp.objective(x) == pytest.approx(float(qd @ qd) * prob.dt, rel=1e-12)

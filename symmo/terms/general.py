@@ -16,7 +16,7 @@ import casadi as ca
 
 from symmo import times as _times
 from symmo.errors import SpecError
-from symmo.task_map import TaskMap
+from symmo.task_map import TaskMap, casadi_name
 from symmo.terms.base import Term
 
 
@@ -55,7 +55,7 @@ class FunctionTerm(Term):
             ) from exc
         if value.numel() != 1:
             raise SpecError(f'Term "{label}": f must return a scalar; got shape {value.shape}.')
-        self._fn = ca.Function("f_" + "".join(c if c.isalnum() else "_" for c in label), [y], [value])
+        self._fn = ca.Function(casadi_name("f_" + label), [y], [value])
 
     def cost(self, y: ca.SX) -> ca.SX:
         """f(y)."""
