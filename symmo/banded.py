@@ -11,7 +11,8 @@ storage
     \text{ab}[i - j, j] = H_{ij}, \qquad 0 \le i - j \le b,
 
 an array of shape ``(b + 1, n)``, and solve :math:`(H + \lambda I)\,\Delta = r`
-with LAPACK's banded Cholesky ``dpbsv`` in :math:`O(n b^2)`.
+with LAPACK's banded Cholesky ``dpbsv`` in :math:`O(n b^2)` (or the same algorithm
+compiled from :mod:`symmo.native`, about twice as fast at the bands of this library).
 
 The sparsity of a CasADi Hessian is static, known once the function is built, so
 :class:`BandedMatrix` precomputes where each structural nonzero lands in ``ab``:
@@ -26,6 +27,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 from scipy.linalg import lapack
+
+from symmo import native as native_kernels
 
 
 class NotPositiveDefiniteError(np.linalg.LinAlgError):
@@ -68,14 +71,24 @@ class BandedMatrix:
             must satisfy :math:`0 \le i - j \le` ``bandwidth``.
         bandwidth: lower half-bandwidth :math:`b`; defaults to the smallest that holds
             the sparsity (``max(i - j)``).
+        native: solve with the compiled kernel of :mod:`symmo.native` instead of LAPACK's
+            ``dpbsv`` (falls back to LAPACK, with a warning, when it cannot be compiled).
+        cache_dir: folder of the compiled-code cache for ``native`` (None: the default).
 
     Attributes:
         n: matrix order.
         bandwidth: lower half-bandwidth b.
         ab: the assembled, undamped band storage, shape (b + 1, n).
+        native: whether :meth:`solve` runs the compiled kernel.
     """
 
-    def __init__(self, sparsity: ca.Sparsity, bandwidth: int | None = None):
+    def __init__(
+        self,
+        sparsity: ca.Sparsity,
+        bandwidth: int | None = None,
+        native: bool = False,
+        cache_dir: str | None = None,
+    ):
         if sparsity.size1() != sparsity.size2():
             raise ValueError(f"Hessian sparsity must be square; got {sparsity.size1()}x{sparsity.size2()}")
         self.n = int(sparsity.size1())
@@ -102,6 +115,9 @@ class BandedMatrix:
         self._work = np.zeros((self.bandwidth + 1, self.n), order="F")
         self._rhs = np.zeros((self.n, 1), order="F")
         (self._pbsv,) = lapack.get_lapack_funcs(("pbsv",), (self._work,))
+        lib = native_kernels.load(cache_dir) if native else None
+        self._native = None if lib is None else native_kernels.BandSolver(lib, self.ab)
+        self.native = self._native is not None
 
     @property
     def nnz(self) -> int:
@@ -139,6 +155,13 @@ class BandedMatrix:
             NotPositiveDefiniteError: when :math:`H + \lambda I` is not positive definite
                 (or holds NaN); raise the damping and call again.
         """
+        if self._native is not None:
+            solver = self._native
+            solver.rhs[:] = rhs
+            info = solver(damping)
+            if info:
+                raise NotPositiveDefiniteError(min(info, self.n), damping)
+            return solver.x.copy()
         work = self._work
         work[...] = self.ab
         work[0] += damping

@@ -45,8 +45,9 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from symmo import native as native_kernels
 from symmo.banded import BandedMatrix
-from symmo.compiled import DEFAULT_FLAGS, CompileError, bind_buffer, compile_function
+from symmo.compiled import FAST_FLAGS, CompileError, bind_buffer, compile_function
 from symmo.emit import _check_window, map_key
 from symmo.errors import SpecError
 from symmo.task_map import casadi_name
@@ -97,6 +98,8 @@ class CliqueGroup:
         positions: their positions in ``problem.constraints``.
         newton: per-step (c, lam_t, kappa_t, mu) -> (L_t, f_t, g_t, h_t, grad_t, tril H_t).
         merit: per-step (c, lam_t, kappa_t, mu) -> L_t.
+        curvature: one step's (c, nu_t) -> tril sum_i nu_i Hess g_i, evaluated on the active
+            steps only (None: the group has no such term, or ``newton`` includes it).
         gather: flat indices into Q of the mapped clique input, shape (S * W * d,).
         g_index: rows of g of the mapped g_t, shape (S * m_g,).
         h_index: rows of h of the mapped h_t, shape (S * m_h,).
@@ -112,6 +115,7 @@ class CliqueGroup:
     positions: list
     newton: ca.Function | None = None
     merit: ca.Function | None = None
+    curvature: ca.Function | None = None
     gather: np.ndarray | None = None
     g_index: np.ndarray | None = None
     h_index: np.ndarray | None = None
@@ -153,7 +157,7 @@ class CliqueOracle:
         hessian: Literal["gauss_newton", "exact"] = "gauss_newton",
         constraint_curvature: bool = True,
         compile: bool = True,
-        compile_flags: tuple[str, ...] = DEFAULT_FLAGS,
+        compile_flags: tuple[str, ...] = FAST_FLAGS,
         compile_cache_dir: str | None = None,
     ):
         if hessian not in ("gauss_newton", "exact"):
@@ -170,6 +174,7 @@ class CliqueOracle:
             )
         built = cache[key]
         self.groups, self.m_g, self.m_h, self.bandwidth, self.compiled = built
+        self._cache_dir = compile_cache_dir
         self._allocate(np.asarray(problem.q0, float))
 
     # --- buffers ---------------------------------------------------------------------------
@@ -182,68 +187,103 @@ class CliqueOracle:
         self.lam, self.kappa, self.mu = np.zeros(self.m_g), np.zeros(self.m_h), np.ones(1)
         self.L, self.L_trial, self.f = np.zeros(1), np.zeros(1), np.zeros(1)
         self.g, self.h, self.grad = np.zeros(self.m_g), np.zeros(self.m_h), np.zeros(n)
-        self.banded = BandedMatrix(band_sparsity(n, b), b)
+        self.banded = BandedMatrix(band_sparsity(n, b), b, native=self.compiled, cache_dir=self._cache_dir)
         self._ab_flat = self.banded.ab.reshape(-1)
-        n_grad = sum(grp.grad_target.size for grp in self.groups)
-        n_hess = sum(grp.hess_target.size for grp in self.groups)
-        self._grad_all, self._hess_all = np.zeros(n_grad), np.zeros(n_hess)
-        self._grad_target = np.concatenate([grp.grad_target for grp in self.groups] or [np.zeros(0, int)])
-        self._hess_target = np.concatenate([grp.hess_target for grp in self.groups] or [np.zeros(0, int)])
+        groups = self.groups
+
+        def joined(arrays, dtype=float):
+            return np.concatenate(arrays) if arrays else np.zeros(0, dtype)
+
+        # every group's inputs and outputs are views into one array each, so a gather or a
+        # scatter is one NumPy call for all groups
+        self._gather = joined([grp.gather for grp in groups], np.int64)
+        self._g_index = joined([grp.g_index for grp in groups], np.int64)
+        self._h_index = joined([grp.h_index for grp in groups], np.int64)
+        self._g_order = np.argsort(self._g_index)  # g = g_out[g_order]: each row has one owner
+        self._h_order = np.argsort(self._h_index)
+        self._grad_target = joined([grp.grad_target for grp in groups], np.int64)
+        self._hess_target = joined([grp.hess_target for grp in groups], np.int64)
+        steps = [len(grp.steps) for grp in groups]
+        sizes = {
+            "qc": [grp.gather.size for grp in groups],
+            "lam": [grp.g_index.size for grp in groups],
+            "kappa": [grp.h_index.size for grp in groups],
+            "grad": [grp.grad_target.size for grp in groups],
+            "hess": [grp.hess_target.size for grp in groups],
+        }
+        views = {}
+        for key, parts in [*sizes.items(), ("steps", steps)]:
+            names = {"lam": ("lam", "g_out"), "kappa": ("kappa", "h_out"), "qc": ("qc", "qc_trial")}
+            names.update(grad=("grad_all",), hess=("hess_all",), steps=("mu", "L", "f", "L_trial"))
+            bounds = np.cumsum([0, *parts])
+            for name in names[key]:
+                whole = np.zeros(int(bounds[-1]))
+                setattr(self, f"_{name}", whole)
+                views[name] = [whole[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         self._calls, self._buffers = [], []
-        og = oh = 0
-        for grp in self.groups:
-            qc, qc_trial = np.zeros(grp.gather.size), np.zeros(grp.gather.size)
-            lam, kap = np.zeros(grp.g_index.size), np.zeros(grp.h_index.size)
-            L, f, L_trial = np.zeros(1), np.zeros(1), np.zeros(1)
-            g, h = np.zeros(grp.g_index.size), np.zeros(grp.h_index.size)
-            grad = self._grad_all[og : og + grp.grad_target.size]
-            hess = self._hess_all[oh : oh + grp.hess_target.size]
-            og += grp.grad_target.size
-            oh += grp.hess_target.size
-            newton_buf, newton = bind_buffer(grp.newton, [qc, lam, kap, self.mu], [L, f, g, h, grad, hess])
-            merit_buf, merit = bind_buffer(grp.merit, [qc_trial, lam, kap, self.mu], [L_trial])
+        for k, grp in enumerate(groups):
+            v = {name: views[name][k] for name in views}
+            newton_buf, newton = bind_buffer(
+                grp.newton,
+                [v["qc"], v["lam"], v["kappa"], v["mu"]],
+                [v["L"], v["f"], v["g_out"], v["h_out"], v["grad_all"], v["hess_all"]],
+            )
+            merit_buf, merit = bind_buffer(
+                grp.merit, [v["qc_trial"], v["lam"], v["kappa"], v["mu"]], [v["L_trial"]]
+            )
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
-            self._calls.append((grp, qc, qc_trial, lam, kap, L, f, g, h, L_trial, newton, merit))
+            curvature = None
+            if grp.curvature is not None:
+                curvature = _ActiveCurvature(grp, v["qc"], v["lam"], v["g_out"], v["hess_all"], self.mu)
+            self._calls.append((newton, merit, curvature))
+        self._merits = [merit for _, merit, _ in self._calls]
+        lib = native_kernels.load(self._cache_dir) if self.compiled else None
+        self._scatter = None
+        if lib is not None:  # compiled scatter-add; np.bincount otherwise
+            self._scatter = (
+                native_kernels.ScatterAdd(lib, self._grad_target, self._grad_all, self.grad),
+                native_kernels.ScatterAdd(lib, self._hess_target, self._hess_all, self._ab_flat),
+            )
 
     # --- hot path ----------------------------------------------------------------------------
+    def _multipliers(self) -> None:
+        if self.m_g:
+            np.take(self.lam, self._g_index, out=self._lam)
+        if self.m_h:
+            np.take(self.kappa, self._h_index, out=self._kappa)
+        self._mu.fill(self.mu[0])
+
     def evaluate(self) -> None:
         """Evaluate every group at ``x``: L, f, g, h, and the per-step gradients and Hessians."""
-        Q, lam_all, kappa_all, g_all, h_all = self._Q, self.lam, self.kappa, self.g, self.h
-        L = f = 0.0
-        for grp, qc, _, lam, kap, Lg, fg, g, h, _, newton, _ in self._calls:
-            np.take(Q, grp.gather, out=qc)
-            if lam.size:
-                np.take(lam_all, grp.g_index, out=lam)
-            if kap.size:
-                np.take(kappa_all, grp.h_index, out=kap)
+        np.take(self._Q, self._gather, out=self._qc)
+        self._multipliers()
+        for newton, _, curvature in self._calls:
             newton()
-            L += Lg[0]
-            f += fg[0]
-            if g.size:
-                g_all[grp.g_index] = g
-            if h.size:
-                h_all[grp.h_index] = h
-        self.L[0], self.f[0] = L, f
+            if curvature is not None:
+                curvature.add()
+        self.L[0], self.f[0] = self._L.sum(), self._f.sum()
+        if self.m_g:
+            np.take(self._g_out, self._g_order, out=self.g)
+        if self.m_h:
+            np.take(self._h_out, self._h_order, out=self.h)
 
     def assemble(self) -> None:
         """Scatter the last :meth:`evaluate`'s per-step gradients and Hessians into ``grad`` and ``ab``."""
+        if self._scatter is not None:
+            self._scatter[0]()
+            self._scatter[1]()
+            return
         n, ab = self.n, self._ab_flat
         self.grad[:] = np.bincount(self._grad_target, weights=self._grad_all, minlength=n + 1)[:n]
         ab[:] = np.bincount(self._hess_target, weights=self._hess_all, minlength=ab.size + 1)[: ab.size]
 
     def merit(self) -> None:
         """L at ``x_trial`` (into ``L_trial``) with the current ``lam``, ``kappa``, ``mu``."""
-        Q, lam_all, kappa_all = self._Q_trial, self.lam, self.kappa
-        total = 0.0
-        for grp, _, qc, lam, kap, _, _, _, _, Lt, _, merit in self._calls:
-            np.take(Q, grp.gather, out=qc)
-            if lam.size:
-                np.take(lam_all, grp.g_index, out=lam)
-            if kap.size:
-                np.take(kappa_all, grp.h_index, out=kap)
+        np.take(self._Q_trial, self._gather, out=self._qc_trial)
+        self._multipliers()
+        for merit in self._merits:
             merit()
-            total += Lt[0]
-        self.L_trial[0] = total
+        self.L_trial[0] = self._L_trial.sum()
 
     # --- conveniences (tests, not hot loops) ------------------------------------------------
     def __call__(self, x, lam, kappa, mu: float) -> dict:
@@ -269,6 +309,62 @@ class CliqueOracle:
     def hessian_dense(self) -> np.ndarray:
         """The full symmetric H_L of the last :meth:`assemble`, shape (n, n)."""
         return self.banded.to_dense()
+
+
+class _ActiveCurvature:
+    r"""Adds :math:`\sum_i \nu_i \nabla^2 g_i` to a group's per-step Hessians on its active steps.
+
+    A step is active when one of its rows has :math:`\nu_i = \max(0, \lambda_i + 2\mu g_i) > 0`.
+    The active steps' cliques and multipliers are packed into the inputs of the per-step
+    curvature function mapped over the smallest power of two (at most S) that holds them,
+    the padding repeating the first active clique with :math:`\nu = 0` (which adds 0), and
+    the results are added to those steps' lower Hessian triangles. The maps and their
+    buffers are made on first use of each size.
+
+    Args:
+        grp: the group (``grp.curvature`` set).
+        qc, lam, g, hess: the group's mapped clique input, multipliers, rows and Hessians.
+        mu: the oracle's penalty array, shape (1,).
+    """
+
+    def __init__(self, grp: CliqueGroup, qc, lam, g, hess, mu):
+        S = len(grp.steps)
+        self._fn, self._S = grp.curvature, S
+        self._qc, self._lam, self._g, self._mu = qc.reshape(S, -1), lam, g, mu
+        self._hess = hess.reshape(S, -1)
+        self._nu = np.zeros(g.size)
+        self._nu_steps = self._nu.reshape(S, -1)
+        self._sizes: dict = {}
+
+    def _buffers(self, size: int):
+        if size not in self._sizes:
+            fn = self._fn.map(size, "serial")
+            qc = np.zeros((size, self._qc.shape[1]))
+            nu = np.zeros((size, self._nu_steps.shape[1]))
+            out = np.zeros((size, self._hess.shape[1]))
+            buf, evaluate = bind_buffer(fn, [qc.reshape(-1), nu.reshape(-1)], [out.reshape(-1)])
+            self._sizes[size] = (qc, nu, out, evaluate, buf)
+        return self._sizes[size]
+
+    def add(self) -> None:
+        """Evaluate on the active steps (after the group's Newton call) and add into its Hessians."""
+        nu = self._nu
+        np.multiply(self._g, 2.0 * self._mu[0], out=nu)
+        nu += self._lam
+        np.maximum(nu, 0.0, out=nu)
+        active = np.flatnonzero(self._nu_steps.any(axis=1))
+        k = active.size
+        if not k:
+            return
+        size = min(1 << (k - 1).bit_length(), self._S)
+        qc, nu_in, out, evaluate, _ = self._buffers(size)
+        qc[:k] = self._qc[active]
+        nu_in[:k] = self._nu_steps[active]
+        if k < size:
+            qc[k:] = qc[0]
+            nu_in[k:] = 0.0
+        evaluate()
+        self._hess[active] += out[:k]
 
 
 def band_sparsity(n: int, bandwidth: int) -> ca.Sparsity:
@@ -300,17 +396,17 @@ def _build(problem, hessian, curvature, compile, flags, cache_dir):
     name = casadi_name(problem.name, "p")
     compiled = bool(compile)
     for i, grp in enumerate(groups):
-        newton, merit = _step_functions(pieces[id(grp)], f"{name}_clique_{hessian}_{int(curvature)}_{i}")
+        fns = _step_functions(pieces[id(grp)], f"{name}_clique_{hessian}_{int(curvature)}_{i}")
         if compiled:
             try:
                 kw = {"flags": tuple(flags), "cache_dir": cache_dir}
-                newton, merit = compile_function(newton, **kw), compile_function(merit, **kw)
+                fns = tuple(None if fn is None else compile_function(fn, **kw) for fn in fns)
             except (CompileError, OSError) as exc:
                 warnings.warn(f"{exc}; evaluating with CasADi's virtual machine instead", stacklevel=4)
                 compiled = False
+        newton, merit, grp.curvature = fns
         S = len(grp.steps)
-        grp.newton = newton.map(f"{newton.name()}_map", "serial", S, [3], [0, 1])
-        grp.merit = merit.map(f"{merit.name()}_map", "serial", S, [3], [0])
+        grp.newton, grp.merit = newton.map(S, "serial"), merit.map(S, "serial")
         _clique_indices(grp, d, n, bandwidth)
     return groups, m_g, m_h, bandwidth, compiled
 
@@ -440,8 +536,13 @@ def _row_indices(problem, groups, pieces) -> tuple[int, int]:
     return g_pos, h_pos
 
 
-def _step_functions(pc: dict, name: str) -> tuple[ca.Function, ca.Function]:
-    """Per-step (c, lam, kappa, mu) -> (L, f, g, h, grad, tril H) and -> L."""
+def _step_functions(pc: dict, name: str) -> tuple[ca.Function, ca.Function, ca.Function | None]:
+    """Per-step (c, lam, kappa, mu) -> (L, f, g, h, grad, tril H), -> L, and the curvature.
+
+    The third function, (c, nu_g) -> tril sum_i nu_i Hess g_i, is returned (and left out
+    of the first) only for a group whose rows are all inequalities with curvature;
+    otherwise it is None and the first function holds everything.
+    """
     c = pc["c"]
     g_parts = [rows for parts in pc["blocks"] for sense, rows in parts if sense == "ineq"]
     h_parts = [rows for parts in pc["blocks"] for sense, rows in parts if sense != "ineq"]
@@ -457,24 +558,43 @@ def _step_functions(pc: dict, name: str) -> tuple[ca.Function, ca.Function]:
     grad = pc["grad_f"] + ca.mtimes(jg.T, nu_g) + ca.mtimes(jh.T, nu_h)
     active = ca.if_else(lam + 2 * mu * g > 0, 2 * mu, 0)
     hess = pc["hess_f"] + ca.mtimes([jg.T, ca.diag(active), jg]) + 2 * mu * ca.mtimes(jh.T, jh)
+    wd = c.numel()
+    lower = ca.Sparsity.lower(wd)
+    inputs, in_names = [c, lam, kappa, mu], ["clique", "lam", "kappa", "mu"]
+    out_names = ["L", "f", "g", "h", "grad_L", "tril_H_L"]
+    opts = {"cse": True}
+    values = [merit, pc["f"], ca.densify(g), ca.densify(h), ca.densify(grad)]
+    merit_fn = ca.Function(f"{name}_merit", inputs, [merit], in_names, ["L"], opts)
+    curvature = None
     if pc["curvature"] and g.numel() + h.numel():
         w_g, w_h = ca.SX.sym("w_g", g.numel()), ca.SX.sym("w_h", h.numel())
-        curv = ca.hessian(ca.dot(w_g, g) + ca.dot(w_h, h), c)[0]
-        hess = hess + ca.substitute(curv, ca.vertcat(w_g, w_h), ca.vertcat(nu_g, nu_h))
-    wd = c.numel()
-    tril = ca.project(ca.tril(hess), ca.Sparsity.lower(wd))
-    inputs, in_names = [c, lam, kappa, mu], ["clique", "lam", "kappa", "mu"]
-    opts = {"cse": True}
-    newton = ca.Function(
-        f"{name}_newton",
-        inputs,
-        [merit, pc["f"], ca.densify(g), ca.densify(h), ca.densify(grad), tril],
-        in_names,
-        ["L", "f", "g", "h", "grad_L", "tril_H_L"],
+        curvature = ca.hessian(ca.dot(w_g, g) + ca.dot(w_h, h), c)[0]
+        if curvature.nnz() == 0:  # rows linear in the clique (joint limits): nothing to add
+            curvature = None
+    if curvature is None:
+        tril = ca.project(ca.tril(hess), lower)
+        newton = ca.Function(f"{name}_newton", inputs, [*values, tril], in_names, out_names, opts)
+        return newton, merit_fn, None
+    if h.numel():  # equality multipliers are never all zero: the curvature is always needed
+        hess = hess + ca.substitute(curvature, ca.vertcat(w_g, w_h), ca.vertcat(nu_g, nu_h))
+        tril = ca.project(ca.tril(hess), lower)
+        newton = ca.Function(f"{name}_newton", inputs, [*values, tril], in_names, out_names, opts)
+        return newton, merit_fn, None
+    # Inequality rows only: sum_i nu_i Hess g_i vanishes on a step with no active row (nu = 0),
+    # which is most steps of an obstacle constraint, so it is a separate function that the
+    # oracle evaluates on the active steps only (the second derivatives of the kinematics
+    # cost as much as everything else of the step).
+    tril = ca.project(ca.tril(hess), lower)
+    newton = ca.Function(f"{name}_newton", inputs, [*values, tril], in_names, out_names, opts)
+    curv = ca.Function(
+        f"{name}_curvature",
+        [c, w_g],
+        [ca.project(ca.tril(curvature), lower)],
+        ["clique", "nu_g"],
+        ["tril_curvature"],
         opts,
     )
-    merit_fn = ca.Function(f"{name}_merit", inputs, [merit], in_names, ["L"], opts)
-    return newton, merit_fn
+    return newton, merit_fn, curv
 
 
 def _clique_indices(grp: CliqueGroup, d: int, n: int, bandwidth: int) -> None:

@@ -5,7 +5,8 @@ by gcc-compiled C instead of CasADi's SX virtual machine:
 
 1. generate C with ``casadi.CodeGenerator`` (in memory, under a fixed file name so
    the text depends only on the function's symbolic content);
-2. key it by ``sha256(C source, compiler, flags, casadi version, machine)``;
+2. key it by ``sha256(C source, compiler, flags, casadi version, machine, CPU model and
+   flags)``;
 3. on a hit, check the ``.so`` against its sidecar (size and sha256 of the bytes),
    ``dlopen`` it with ``casadi.external`` and check its signature (names, input and
    output sparsities) against the original; on a miss, or if any of those checks
@@ -36,6 +37,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -45,6 +47,13 @@ from symmo.errors import SymmoError
 
 #: gcc flags of :func:`compile_function` (see the module doc for the measurements).
 DEFAULT_FLAGS = ("-O1",)
+
+#: gcc flags of small functions evaluated many times (the per-step clique functions of
+#: :mod:`symmo.clique_oracle`): on the cylinder grasp's largest clique function (17k
+#: instructions) ``-O2 -march=native`` ran in 68 us per 30 steps against 92-104 us at
+#: ``-O1``, for 1.2-2.2 s of gcc against 0.8-1.6 s. ``-march=native`` is safe in this
+#: cache because its key holds the CPU's identity (:func:`cpu_identity`).
+FAST_FLAGS = ("-O2", "-march=native")
 
 #: Name of the generated C file; fixed so the source depends only on the function.
 _SOURCE_NAME = "symmo_kernel"
@@ -67,10 +76,25 @@ def generate_source(fn: ca.Function) -> str:
     return cg.dump()
 
 
+@lru_cache(maxsize=1)
+def cpu_identity() -> str:
+    """The CPU's model name and feature flags (Linux ``/proc/cpuinfo``), else ``platform.processor()``.
+
+    Part of every cache key, so code built with ``-march=native`` on one CPU is never loaded
+    on another that may lack its instructions (a cache folder shared between machines).
+    """
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor()
+    keep = [line for line in text.splitlines() if line.split(":")[0].strip() in ("model name", "flags")]
+    return "\n".join(sorted(set(keep))) or platform.processor()
+
+
 def cache_key(source: str, compiler: str, flags) -> str:
-    """Hex digest identifying one compiled library: source, compiler, flags, casadi, machine."""
+    """Hex digest identifying one compiled library: source, compiler, flags, casadi, machine, CPU."""
     h = hashlib.sha256()
-    for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine()):
+    for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine(), cpu_identity()):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:32]
@@ -105,23 +129,52 @@ def compile_function(
         source = generate_source(fn)
     except RuntimeError as exc:
         raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
-    so = _entry(folder, fn.name(), cache_key(source, compiler, flags))
-    loaded = _load_verified(fn, so)
+    loaded = _cached(source, fn.name(), folder, compiler, flags, lambda so: _load_verified(fn, so))
+    if loaded is None:
+        raise CompileError(
+            f"The library compiled for {fn.name()!r} in {folder} does not load or does not match the "
+            "function's signature; delete the cache folder and retry."
+        )
+    return loaded
+
+
+def compile_library(
+    source: str, name: str, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc"
+) -> Path:
+    """Path of the shared library compiled from a C ``source``, from the same cache.
+
+    Args:
+        source: the C source text (part of the cache key).
+        name: a readable prefix of the cached file's name.
+        cache_dir, flags, compiler: as for :func:`compile_function`.
+
+    Raises:
+        CompileError: when the compiler fails.
+    """
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+
+    def verified(so: Path) -> Path | None:
+        return so if _verified_bytes(so) else None
+
+    path = _cached(source, name, folder, compiler, tuple(flags), verified)
+    if path is None:
+        raise CompileError(f"The library compiled for {name!r} in {folder} does not verify; delete it.")
+    return path
+
+
+def _cached(source: str, name: str, folder: Path, compiler: str, flags: tuple, load):
+    """``load(so)`` of the cached library of ``source``, compiling it under a lock on a miss."""
+    so = _entry(folder, name, cache_key(source, compiler, flags))
+    loaded = load(so)
     if loaded is not None:
         return loaded
     folder.mkdir(parents=True, exist_ok=True)
     with FileLock(str(so) + ".lock"):
-        loaded = _load_verified(fn, so)  # another process may have built it while we waited
+        loaded = load(so)  # another process may have built it while we waited
         if loaded is not None:
             return loaded
         _build(source, so, compiler, flags)
-        loaded = _load_verified(fn, so)
-    if loaded is None:
-        raise CompileError(
-            f"The library compiled for {fn.name()!r} at {so} does not load or does not match the "
-            "function's signature; delete the cache folder and retry."
-        )
-    return loaded
+        return load(so)
 
 
 # --- internals ---------------------------------------------------------------------------
@@ -142,12 +195,20 @@ def _digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def _load_verified(fn: ca.Function, so: Path) -> ca.Function | None:
-    """The loaded library if its bytes match the sidecar and its signature matches ``fn``."""
+def _verified_bytes(so: Path) -> bool:
+    """Whether ``so`` exists and its size and sha256 match its sidecar."""
     try:
         meta = json.loads(_sidecar(so).read_text())
-        if so.stat().st_size != meta["size"] or _digest(so) != meta["sha256"]:
-            return None
+        return so.stat().st_size == meta["size"] and _digest(so) == meta["sha256"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def _load_verified(fn: ca.Function, so: Path) -> ca.Function | None:
+    """The loaded library if its bytes match the sidecar and its signature matches ``fn``."""
+    if not _verified_bytes(so):
+        return None
+    try:
         loaded = ca.external(fn.name(), str(so))
     except (OSError, ValueError, KeyError, TypeError, RuntimeError):
         return None

@@ -77,7 +77,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.banded import BandedMatrix, NotPositiveDefiniteError
-from symmo.compiled import DEFAULT_FLAGS, CompileError, bind_buffer, compile_function
+from symmo.compiled import DEFAULT_FLAGS, FAST_FLAGS, CompileError, bind_buffer, compile_function
 from symmo.errors import SolverError
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
@@ -123,7 +123,9 @@ class ALNewtonOptions:
             never waits on gcc; ``symmo bench`` measures both. Falls back to CasADi's
             virtual machine, with a warning, when compilation fails; ``SYMMO_COMPILE=0`` in
             the environment turns it off everywhere.
-        compile_flags: C compiler flags of the compiled functions.
+        compile_flags: C compiler flags of the compiled functions (None: ``-O1`` for the
+            whole-trajectory function, ``-O2 -march=native`` for the small clique functions;
+            see :mod:`symmo.compiled`).
         compile_cache_dir: folder of the compiled-code cache (None: ``$SYMMO_CACHE_DIR``
             or ``~/.cache/symmo``).
         evaluator: "trajectory" (default): the one whole-trajectory function above;
@@ -157,7 +159,7 @@ class ALNewtonOptions:
     min_step: float = 1e-10
     stall_outer: int = 3
     compile: bool = False
-    compile_flags: tuple[str, ...] = DEFAULT_FLAGS
+    compile_flags: tuple[str, ...] | None = None
     compile_cache_dir: str | None = None
     evaluator: Literal["trajectory", "cliques"] = "trajectory"
 
@@ -288,7 +290,12 @@ class ALNewtonSolver:
         self.compiled = False
         if self.options.compile and os.environ.get("SYMMO_COMPILE", "1") != "0":
             newton, merit, self.compiled = _compiled(fns, self.options)
-        self.banded = BandedMatrix(fns.hessian_sparsity, fns.bandwidth)
+        self.banded = BandedMatrix(
+            fns.hessian_sparsity,
+            fns.bandwidth,
+            native=self.compiled,
+            cache_dir=self.options.compile_cache_dir,
+        )
         n, m_g, m_h = nlp.n, nlp.m_g, nlp.m_h
         self._x = np.zeros(n)
         self._x_trial = np.zeros(n)
@@ -326,7 +333,7 @@ class ALNewtonSolver:
             hessian=opt.hessian,
             constraint_curvature=opt.constraint_curvature,
             compile=opt.compile and os.environ.get("SYMMO_COMPILE", "1") != "0",
-            compile_flags=tuple(opt.compile_flags),
+            compile_flags=FAST_FLAGS if opt.compile_flags is None else tuple(opt.compile_flags),
             compile_cache_dir=opt.compile_cache_dir,
         )
         self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
@@ -363,6 +370,8 @@ class ALNewtonSolver:
         self._kappa[:] = 0.0
         self._mu[0] = opt.mu0
         self._state = {"damping": opt.damping_init, "total": 0, "last_step": math.inf}
+        self._saved = {"x": np.zeros(self._x.size), "grad": np.zeros(self._grad.size)}
+        self._saved.update(g=np.zeros(self._g.size), h=np.zeros(self._h.size))
         self._timings = dict.fromkeys(("evaluation", "assembly", "factorisation", "line_search"), 0.0)
         self._counts = dict.fromkeys(("evaluations", "factorisations", "merit_evaluations"), 0)
         self._history = {
@@ -436,18 +445,20 @@ class ALNewtonSolver:
         perf = time.perf_counter
         last_step, step_length = math.inf, 0.0
         inner_iterations = 0
+        evaluated = False  # True when the accepted full step already evaluated everything at x
         while True:
-            t0 = perf()
-            self._newton_eval()
             t1 = perf()
+            if not evaluated:
+                self._newton_eval()
+                counts["evaluations"] += 1
+                timings["evaluation"] += perf() - t1
+                t1 = perf()
+            evaluated = False
             if oracle is None:
                 banded.assemble(self._hess)
             else:  # evaluator="cliques": scatter the per-step gradients and Hessians
                 oracle.assemble()
-            t2 = perf()
-            timings["evaluation"] += t1 - t0
-            timings["assembly"] += t2 - t1
-            counts["evaluations"] += 1
+            timings["assembly"] += perf() - t1
             merit = float(self._L[0])
             hist["objective"].append(float(self._f[0]))
             violation = self._violation()
@@ -500,15 +511,19 @@ class ALNewtonSolver:
                 alpha = 1.0
                 accepted = False
                 if slope < 0:
-                    while alpha >= opt.min_step:
+                    np.add(x, dx, out=x_trial)
+                    accepted = self._try_full_step(merit + opt.armijo_c1 * slope)
+                    t2 = perf()
+                    timings["evaluation"] += t2 - t1
+                    t1 = t2
+                    evaluated = accepted
+                    while not accepted and alpha * opt.backtracking_factor >= opt.min_step:
+                        alpha *= opt.backtracking_factor
                         np.multiply(dx, alpha, out=x_trial)
                         x_trial += x
                         self._merit_eval()
                         counts["merit_evaluations"] += 1
-                        if self._L_trial[0] <= merit + opt.armijo_c1 * alpha * slope:
-                            accepted = True
-                            break
-                        alpha *= opt.backtracking_factor
+                        accepted = self._L_trial[0] <= merit + opt.armijo_c1 * alpha * slope
                 timings["line_search"] += perf() - t1
                 if accepted:
                     break
@@ -519,13 +534,42 @@ class ALNewtonSolver:
             if alpha == 1.0:
                 st["damping"] = max(damping * opt.damping_decrease, opt.damping_min)
 
+    def _try_full_step(self, threshold: float) -> bool:
+        """Evaluate everything at the full step ``x_trial``; keep it if L <= threshold.
+
+        Nearly every accepted step is a full one, and the next iteration needs L, its
+        gradient and Hessian there, so the Armijo test of the full step evaluates all of
+        them at once (one evaluation instead of a merit and a Newton evaluation). When the
+        test fails, x, f, g, h and the assembled gradient are restored (the assembled band
+        is untouched: evaluation only writes the per-step pieces).
+        """
+        x, saved = self._x, self._saved
+        saved["x"][:] = x
+        saved["grad"][:] = self._grad
+        saved["g"][:] = self._g
+        saved["h"][:] = self._h
+        L, f = self._L[0], self._f[0]
+        x[:] = self._x_trial
+        self._newton_eval()
+        self._counts["evaluations"] += 1
+        if self._L[0] <= threshold:  # False for NaN
+            self._L_trial[0] = self._L[0]
+            return True
+        x[:] = saved["x"]
+        self._grad[:] = saved["grad"]
+        self._g[:] = saved["g"]
+        self._h[:] = saved["h"]
+        self._L[0], self._f[0] = L, f
+        return False
+
 
 def _compiled(fns: ALFunctions, opt: ALNewtonOptions):
     """(newton, merit, True) compiled (cached on ``fns``), or the VM's (newton, merit, False)."""
     cache = fns.__dict__.setdefault("_compiled", {})
-    key = (tuple(opt.compile_flags), opt.compile_cache_dir)
+    flags = DEFAULT_FLAGS if opt.compile_flags is None else tuple(opt.compile_flags)
+    key = (flags, opt.compile_cache_dir)
     if key not in cache:
-        kw = {"flags": tuple(opt.compile_flags), "cache_dir": opt.compile_cache_dir}
+        kw = {"flags": flags, "cache_dir": opt.compile_cache_dir}
         try:
             cache[key] = (compile_function(fns.newton, **kw), compile_function(fns.merit, **kw), True)
         except (CompileError, OSError) as exc:  # OSError: e.g. an unwritable cache folder
