@@ -21,14 +21,22 @@ with :math:`\nu_t = \max(0, \lambda_t + 2\mu g_t)` and :math:`H_{f,t}` the Gauss
 Hessian of the group's terms. Summed over the steps these are exactly the whole-trajectory
 L, its gradient and Hessian, because each step's pieces depend on its clique only.
 
-Each group's function is mapped over its steps (``Function.map(S, "serial")``, the scalars
-summed inside the map) and called once through ``Function.buffer()``; clique inputs are
-gathered from the full trajectory :math:`Q = [q_0; x]` with precomputed indices (indices
-before 0 read :math:`q_0`), and the gradients and lower Hessian triangles are scattered
-into ``grad`` and LAPACK's lower band storage with one ``np.bincount`` each (entries of
-the fixed :math:`q_0` go to a discarded bin). With ``compile=True`` the per-step functions
-are compiled by :mod:`symmo.compiled` (seconds, independent of T) and the compiled ones
-mapped.
+Each group's function is mapped over its steps (a plain ``Function.map(S, "serial")``:
+one call, no MX wrapper copying its outputs) and called through ``Function.buffer()``.
+All groups' inputs and outputs are views into one array each, so one ``np.take``
+gathers every clique input from the full trajectory :math:`Q = [q_0; x]` (indices
+before 0 read :math:`q_0`) and the per-step scalars are summed with one ``sum``. The
+gradients and lower Hessian triangles are scattered into ``grad`` and LAPACK's lower
+band storage by a scatter-add (:mod:`symmo.native` when compiled, ``np.bincount``
+otherwise; entries of the fixed :math:`q_0` go to a discarded bin). With
+``compile=True`` the per-step functions are compiled by :mod:`symmo.compiled`
+(seconds, independent of T) and the compiled ones mapped.
+
+The constraints' curvature :math:`\sum_i \nu_i \nabla^2 g_i` of a group of inequality
+rows (obstacles) vanishes on every step without an active row, which is most of them,
+and costs as much as the rest of the step (second derivatives of the kinematics); it is
+a separate per-step function evaluated on the active steps only (:class:`_ActiveCurvature`).
+Groups with equality rows, whose multipliers are rarely zero, keep it inline.
 
 Rows of ``g`` and ``h`` are placed in :func:`symmo.emit.emit_nlp`'s order (constraints in
 problem order, steps ascending, side rows after each step's rows), so multipliers line up

@@ -174,3 +174,30 @@ def test_bad_options_are_rejected_with_a_message():
         ALNewtonOptions(mu0=0.0)
     with pytest.raises(SolverError, match="Unknown option"):
         make_solver("al-gn", {"mu_zero": 1.0})
+
+
+@pytest.mark.parametrize("evaluator", ["trajectory", "cliques"])
+def test_rejected_full_step_restores_the_evaluated_state(evaluator):
+    """A full step is tested with a whole evaluation there; a rejection restores x, L, f, g, h, grad."""
+    from problems import build_problem  # the cliques evaluator needs an NLP emitted from a problem
+
+    nlp = chain_nlp(T=6) if evaluator == "trajectory" else build_problem("reach_obstacles", T=6).build()
+    solver = make_solver("al-gn", {"evaluator": evaluator}).setup(nlp)
+    solver.run()  # allocates the solve state
+    rng = np.random.default_rng(0)
+    solver._x[:] = nlp.x0 + 0.05 * rng.standard_normal(nlp.n)
+    solver._lam[:] = np.abs(rng.standard_normal(nlp.m_g))
+    solver._kappa[:] = rng.standard_normal(nlp.m_h)
+    solver._mu[0] = 3.0
+    solver._newton_eval()
+    if evaluator == "cliques":
+        solver._oracle.assemble()
+    before = {k: getattr(solver, k).copy() for k in ("_x", "_L", "_f", "_g", "_h", "_grad")}
+    solver._x_trial[:] = before["_x"] + 0.3 * rng.standard_normal(nlp.n)
+    assert solver._try_full_step(-np.inf) is False
+    for key, value in before.items():
+        np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
+    threshold = float(before["_L"][0]) + 1e9  # accepted: everything is the trial point's
+    assert solver._try_full_step(threshold) is True
+    np.testing.assert_array_equal(solver._x, solver._x_trial)
+    assert solver._L_trial[0] == solver._L[0] != before["_L"][0]

@@ -156,3 +156,30 @@ def test_hand_built_nlp_has_no_clique_factory():
     nlp = chain_nlp()
     with pytest.raises(SolverError, match="clique_factory"):
         make_solver("al-gn", {"evaluator": "cliques"}).setup(nlp)
+
+
+@pytest.mark.parametrize("n_active", [0, 1, 3, 5, "all"])
+def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
+    """The obstacle group's curvature runs only on steps with an active row (padded maps)."""
+    problem = _problem(problems, "reach_obstacles")
+    nlp = problem.build()
+    oracle = CliqueOracle(problem, "gauss_newton", compile=False)
+    k, grp = next((k, g) for k, g in enumerate(oracle.groups) if g.curvature is not None)
+    S = len(grp.steps)
+    x, mu = nlp.x0.copy(), 1.0
+    oracle(x, np.zeros(nlp.m_g), np.zeros(nlp.m_h), mu)
+    rows = grp.g_index.reshape(S, -1)
+    assert np.all(oracle.g[rows] < 0)  # zero motion clears the obstacles: nothing active by itself
+    chosen = np.arange(S) if n_active == "all" else np.linspace(0, S - 1, n_active).astype(int)
+    lam = np.zeros(nlp.m_g)
+    lam[rows[chosen, 0]] = 50.0  # one row of each chosen step active
+    ref = _reference(nlp, "gauss_newton", True, x, lam, np.zeros(nlp.m_h), mu)
+    oracle(x, lam, np.zeros(nlp.m_h), mu)
+    assert _rel(oracle.hessian_dense(), ref["H"]) <= TOLERANCES["oracle"]
+    sizes = set(oracle._calls[k][2]._sizes)
+    expected = {min(1 << (len(chosen) - 1).bit_length(), S)} if len(chosen) else set()
+    assert sizes == expected
+    if len(chosen):  # the curvature is really added: without it the Hessian differs
+        flat = CliqueOracle(problem, "gauss_newton", constraint_curvature=False, compile=False)
+        flat(x, lam, np.zeros(nlp.m_h), mu)
+        assert _rel(flat.hessian_dense(), ref["H"]) > 1e-6

@@ -62,6 +62,14 @@ tril(H_L), f, g, h) evaluating the whole trajectory in one call, and a cheap
 zero-copy ``Function.buffer()`` on preallocated arrays. With ``compile=True`` both are
 gcc-compiled C loaded from :mod:`symmo.compiled`'s cache; ``ALFunctions`` keeps the
 uncompiled (VM) functions as the reference they are tested against.
+
+**Line search.** Nearly every accepted step is a full one, and the next iteration needs
+L, its gradient and Hessian at the new point anyway, so the Armijo test of the full step
+evaluates all of them there (one evaluation per accepted step instead of a merit and a
+Newton evaluation); only the backtracking steps use the cheap merit function. A rejected
+full step restores x, f, g, h and the gradient (the assembled band is untouched).
+With ``compile=True`` the damped system is solved by the compiled band Cholesky of
+:mod:`symmo.native` (LAPACK's ``dpbsv`` otherwise).
 """
 
 from __future__ import annotations
