@@ -55,7 +55,7 @@ import numpy as np
 
 from symmo import native as native_kernels
 from symmo.banded import BandedMatrix
-from symmo.compiled import FAST_FLAGS, CompileError, bind_buffer, compile_function
+from symmo.compiled import FAST_FLAGS, CompileError, bind_buffer, compile_functions
 from symmo.emit import _check_window, map_key
 from symmo.errors import SpecError
 from symmo.task_map import casadi_name
@@ -402,18 +402,22 @@ def _build(problem, hessian, curvature, compile, flags, cache_dir):
     pieces = {id(grp): _group_expressions(grp, d, dt, hessian, curvature) for grp in groups}
     m_g, m_h = _row_indices(problem, groups, pieces)
     name = casadi_name(problem.name, "p")
+    per_group = [
+        _step_functions(pieces[id(grp)], f"{name}_clique_{hessian}_{int(curvature)}_{i}")
+        for i, grp in enumerate(groups)
+    ]
     compiled = bool(compile)
-    for i, grp in enumerate(groups):
-        fns = _step_functions(pieces[id(grp)], f"{name}_clique_{hessian}_{int(curvature)}_{i}")
-        if compiled:
-            try:
-                kw = {"flags": tuple(flags), "cache_dir": cache_dir}
-                fns = tuple(None if fn is None else compile_function(fn, **kw) for fn in fns)
-            except (CompileError, OSError) as exc:
-                warnings.warn(f"{exc}; evaluating with CasADi's virtual machine instead", stacklevel=4)
-                compiled = False
-        newton, merit, grp.curvature = fns
+    if compiled:  # all groups' functions at once: gcc runs on every core
+        flat = [fn for fns in per_group for fn in fns if fn is not None]
+        try:
+            done = iter(compile_functions(flat, flags=tuple(flags), cache_dir=cache_dir))
+            per_group = [tuple(None if fn is None else next(done) for fn in fns) for fns in per_group]
+        except (CompileError, OSError) as exc:
+            warnings.warn(f"{exc}; evaluating with CasADi's virtual machine instead", stacklevel=4)
+            compiled = False
+    for grp, (newton, merit, curvature_fn) in zip(groups, per_group, strict=True):
         S = len(grp.steps)
+        grp.curvature = curvature_fn
         grp.newton, grp.merit = newton.map(S, "serial"), merit.map(S, "serial")
         _clique_indices(grp, d, n, bandwidth)
     return groups, m_g, m_h, bandwidth, compiled

@@ -37,6 +37,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 from pathlib import Path
 
@@ -136,6 +137,51 @@ def compile_function(
             "function's signature; delete the cache folder and retry."
         )
     return loaded
+
+
+def compile_functions(
+    fns, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc", jobs: int | None = None
+) -> list[ca.Function]:
+    """:func:`compile_function` of each of ``fns``, the cache misses compiled in parallel.
+
+    The C sources are generated and the libraries loaded in the calling thread; only the
+    compiler processes run concurrently (``jobs`` of them, default the number of CPUs),
+    each under its entry's file lock, so the cache stays safe for other processes.
+
+    Raises:
+        CompileError: when code generation, a compiler run or loading fails.
+    """
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    flags = tuple(flags)
+    entries = []
+    for fn in fns:
+        try:
+            source = generate_source(fn)
+        except RuntimeError as exc:
+            raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
+        entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, flags))))
+    missing = [(source, so) for fn, source, so in entries if _load_verified(fn, so) is None]
+    if missing:
+        folder.mkdir(parents=True, exist_ok=True)
+
+        def build(item):
+            source, so = item
+            with FileLock(str(so) + ".lock"):
+                if not _verified_bytes(so):  # another process may have built it meanwhile
+                    _build(source, so, compiler, flags)
+
+        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+            list(pool.map(build, missing))
+    out = []
+    for fn, _, so in entries:
+        loaded = _load_verified(fn, so)
+        if loaded is None:
+            raise CompileError(
+                f"The library compiled for {fn.name()!r} at {so} does not load or does not match the "
+                "function's signature; delete the cache folder and retry."
+            )
+        out.append(loaded)
+    return out
 
 
 def compile_library(

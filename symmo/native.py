@@ -4,10 +4,14 @@ At T = 30, d = 8, k = 2 the damped Newton system has n = 248 and half-bandwidth
 b = 23. LAPACK's ``dpbsv`` handles a band that narrow with its unblocked ``dpbtf2``,
 one BLAS ``dsyr`` call (and, inside OpenBLAS, one ``daxpy`` per column of it) per
 column: about 450k instructions per solve, for 68k multiply-adds. :func:`band_solve`
-does the same right-looking band Cholesky :math:`H + \delta I = L L^T` and the two
-triangular solves in straight C loops over contiguous columns (about a third of the
-instructions); :func:`scatter_add` replaces ``np.bincount`` for summing the per-step
-clique Hessians into band storage.
+does the same right-looking band Cholesky and the two triangular solves in straight C
+loops over contiguous columns (about a third of the instructions, 22 us against 36 us
+here), on the reversed ordering :math:`P (H + \delta I) P = L L^T`: a trajectory's
+Hessian is most often made indefinite by its terminal constraints, which the reversed
+order meets first, so a failed attempt costs a few columns instead of all of them
+(on the cylinder grasp every failure was in the last 13 of 248 columns).
+:func:`scatter_add` replaces ``np.bincount`` for summing the per-step clique Hessians
+into band storage.
 
 The source is compiled once by gcc through :func:`symmo.compiled.compile_library`
 (the same content-addressed, lock-protected cache as the CasADi functions) and called
@@ -44,17 +48,21 @@ static inline void symmo_axpy(int len, double f, const double *restrict src, dou
 }
 
 /* (H + damping I) x = rhs for symmetric H in LAPACK lower band storage, C order:
-   ab[k * n + j] = H[j + k, j], 0 <= k <= b. w: workspace of (b + 1) n doubles, the
-   factor in column-major band storage w[j (b + 1) + k] = L[j + k, j].
-   Returns 0, or j + 1 when the pivot of column j is not positive (or not finite),
-   or n + 1 when the solution is not finite. */
+   ab[k * n + j] = H[j + k, j], 0 <= k <= b, factorised in reversed order: the factor is
+   that of P H P (P the reversal, which keeps the band), so the trailing blocks are the
+   first pivots and a matrix made indefinite by the terminal constraints of a trajectory
+   (goals at T) is rejected after a few columns instead of after all of them.
+   w: workspace of (b + 1) n doubles, the factor of P H P in column-major band storage.
+   Returns 0; or j + 1 when pivot j (the trailing minor of order j + 1 of H + damping I)
+   is not positive or not finite; or n + 1 when the solution is not finite. */
 SYMMO_CLONES
 int symmo_band_solve(int n, int b, const double *restrict ab, double damping,
                      const double *restrict rhs, double *restrict w, double *restrict x) {
     const int ld = b + 1;
-    for (int j = 0; j < n; ++j) {
+    for (int j = 0; j < n; ++j) { /* (P H P)[j + k, j] = H[n - 1 - j, n - 1 - j - k] */
         double *cj = w + (long)j * ld;
-        for (int k = 0; k <= b; ++k) cj[k] = ab[(long)k * n + j];
+        int m = n - 1 - j < b ? n - 1 - j : b;
+        for (int k = 0; k <= m; ++k) cj[k] = ab[(long)k * n + (n - 1 - j - k)];
     }
     for (int j = 0; j < n; ++j) {
         double *cj = w + (long)j * ld;
@@ -67,7 +75,7 @@ int symmo_band_solve(int n, int b, const double *restrict ab, double damping,
         /* column j + k, rows j + k .. j + m: w[(j + k) ld + (i - k)] -= L[j + i, j] L[j + k, j] */
         for (int k = 1; k <= m; ++k) symmo_axpy(m - k + 1, cj[k], cj + k, w + (long)(j + k) * ld);
     }
-    memcpy(x, rhs, sizeof(double) * n);
+    for (int j = 0; j < n; ++j) x[j] = rhs[n - 1 - j];
     for (int j = 0; j < n; ++j) {
         const double *cj = w + (long)j * ld;
         int m = n - 1 - j < b ? n - 1 - j : b;
@@ -81,6 +89,11 @@ int symmo_band_solve(int n, int b, const double *restrict ab, double damping,
         double s = 0.0;
         for (int i = 1; i <= m; ++i) s += cj[i] * x[j + i];
         x[j] = (x[j] - s) / cj[0];
+    }
+    for (int j = 0; j < n / 2; ++j) {
+        double t = x[j];
+        x[j] = x[n - 1 - j];
+        x[n - 1 - j] = t;
     }
     for (int j = 0; j < n; ++j)
         if (!isfinite(x[j])) return n + 1;

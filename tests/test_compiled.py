@@ -169,3 +169,21 @@ def test_compiled_solver_matches_vm_solver(reach_nlp, shared_cache):
     assert a.status == b.status == "converged"
     assert a.iterations == b.iterations
     np.testing.assert_allclose(a.x, b.x, atol=1e-7)
+
+
+def test_compile_functions_builds_misses_in_parallel_and_equals_vm(tmp_path, monkeypatch):
+    calls = _count_compiler(monkeypatch)
+    fns = [_toy_function(f"toy_many_{k}", size=3 + k) for k in range(3)]
+    cached = compile_function(fns[0], cache_dir=tmp_path)  # one hit, two misses
+    assert len(calls) == 1
+    out = compiled.compile_functions(fns, cache_dir=tmp_path, jobs=2)
+    assert len(calls) == 3 and [f.name() for f in out] == [f.name() for f in fns]
+    assert entry_path(fns[0], cache_dir=tmp_path).exists() and cached.name() == out[0].name()
+    for fn, fast in zip(fns, out, strict=True):
+        x = np.linspace(-1.0, 2.0, fn.size1_in(0))
+        for a, b in zip(fn(x), fast(x), strict=True):
+            np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=TOLERANCE, atol=TOLERANCE)
+    compiled.compile_functions(fns, cache_dir=tmp_path)
+    assert len(calls) == 3  # all hits now
+    with pytest.raises(CompileError, match="not found"):
+        compiled.compile_functions([_toy_function("toy_missing_cc")], cache_dir=tmp_path, compiler="no-cc")

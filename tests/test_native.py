@@ -44,16 +44,26 @@ def test_band_solve_matches_dense_and_lapack(lib, n, b, damping):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_not_positive_definite_reports_the_same_column_as_lapack(lib, seed):
+def test_not_positive_definite_reports_the_trailing_minor_lapack_finds_reversed(lib, seed):
     n, b = 30, 4
     dense = random_banded_spd(n, b, seed)
     k = 5 + 6 * seed
-    dense[k, k] = -dense[k, k]  # the leading minor of order <= k + 1 is the first to fail
+    dense[k, k] = -dense[k, k]  # the trailing minor of order <= n - k is the first to fail
     ab = band_from_dense(dense, b)
     _, info = native.band_solve(ab, np.ones(n), 0.0, lib=lib)
-    _, _, lapack_info = lapack.dpbsv(np.asfortranarray(ab), np.ones((n, 1), order="F"), lower=1)
+    reversed_ab = np.asfortranarray(band_from_dense(dense[::-1, ::-1], b))
+    _, _, lapack_info = lapack.dpbsv(reversed_ab, np.ones((n, 1), order="F"), lower=1)
     assert info == lapack_info > 0
-    assert info <= k + 1
+    assert info <= n - k
+
+
+def test_indefinite_terminal_block_fails_within_its_columns(lib):
+    """The reversed order meets a trajectory's terminal constraints first."""
+    n, b = 248, 23
+    dense = random_banded_spd(n, b, 1)
+    dense[-8:, -8:] -= 1e3 * np.eye(8)  # the last configuration's block is indefinite
+    _, info = native.band_solve(band_from_dense(dense, b), np.ones(n), 0.0, lib=lib)
+    assert 0 < info <= 8
 
 
 def test_nan_and_inf_are_not_positive_definite(lib):
