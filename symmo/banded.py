@@ -12,7 +12,7 @@ storage
 
 an array of shape ``(b + 1, n)``, and solve :math:`(H + \lambda I)\,\Delta = r`
 with LAPACK's banded Cholesky ``dpbsv`` in :math:`O(n b^2)` (or the same algorithm
-compiled from :mod:`symmo.native`, about twice as fast at the bands of this library).
+compiled from :mod:`symmo.native`, 1.6 times as fast at the bands of this library).
 
 The sparsity of a CasADi Hessian is static, known once the function is built, so
 :class:`BandedMatrix` precomputes where each structural nonzero lands in ``ab``:

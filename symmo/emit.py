@@ -127,21 +127,21 @@ class GramAccumulator:
     def matrix(self) -> ca.SX:
         """The symmetric (n, n) SX matrix of the accumulated blocks."""
         d = self.d
+        i_vec, j_vec = np.tile(np.arange(d), d), np.repeat(np.arange(d), d)  # ca.vec's column order
         rows, cols, vals = [], [], []
         for (u, v), blk in self.blocks().items():
-            blk = ca.densify(blk)
+            vec = ca.vec(ca.densify(blk))
             r0, c0 = (u - 1) * d, (v - 1) * d
-            for i in range(d):
-                for j in range(d):
-                    rows.append(r0 + i)
-                    cols.append(c0 + j)
-                    vals.append(blk[i, j])
-                    if u != v:
-                        rows.append(c0 + j)
-                        cols.append(r0 + i)
-                        vals.append(blk[i, j])
+            rows.append(r0 + i_vec)
+            cols.append(c0 + j_vec)
+            vals.append(vec)
+            if u != v:
+                rows.append(c0 + j_vec)
+                cols.append(r0 + i_vec)
+                vals.append(vec)
         if not rows:
             return ca.SX(self.n, self.n)
+        rows, cols = np.concatenate(rows).tolist(), np.concatenate(cols).tolist()
         return ca.SX.triplet(rows, cols, ca.vertcat(*vals), self.n, self.n)
 
 
