@@ -35,16 +35,25 @@ class NotPositiveDefiniteError(np.linalg.LinAlgError):
     """The damped matrix is not positive definite; the caller should raise the damping.
 
     Attributes:
-        minor: order of the leading minor that is not positive (LAPACK's ``info``).
+        minor: order of the first minor found not positive (LAPACK's ``info``), 0 when
+            the factorisation went through but the solution is not finite, -1 when unknown
+            (the dense reference).
         damping: the diagonal damping that was tried.
+        order: "leading" (LAPACK factorises from the first column) or "trailing" (the
+            native kernel factorises the reversed matrix, see :mod:`symmo.native`).
     """
 
-    def __init__(self, minor: int, damping: float):
-        self.minor = minor
-        self.damping = damping
+    def __init__(self, minor: int, damping: float, order: str = "leading"):
+        self.minor, self.damping, self.order = minor, damping, order
+        if minor > 0:
+            where = f"the {order} minor of order {minor} is not positive"
+        elif minor == 0:
+            where = "the solution is not finite"
+        else:
+            where = "its Cholesky factorisation failed"
         super().__init__(
-            f"Matrix + {damping:.3g} I is not positive definite (leading minor of order {minor} "
-            "is not positive); increase the damping and solve again."
+            f"Matrix + {damping:.3g} I is not positive definite ({where}); "
+            "increase the damping and solve again."
         )
 
 
@@ -160,7 +169,7 @@ class BandedMatrix:
             solver.rhs[:] = rhs
             info = solver(damping)
             if info:
-                raise NotPositiveDefiniteError(min(info, self.n), damping)
+                raise NotPositiveDefiniteError(info if info <= self.n else 0, damping, "trailing")
             return solver.x.copy()
         work = self._work
         work[...] = self.ab

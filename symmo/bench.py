@@ -19,7 +19,7 @@ problem in the same run (ipopt-exact is always measured).
 
 Every AL solver gets one row per evaluator of :data:`AL_EVALUATORS` (default "vm",
 the whole-trajectory reference in CasADi's virtual machine, and "compiled", the
-per-step clique functions of :mod:`symmo.clique_oracle` compiled once by gcc).
+per-step clique functions of :mod:`symmo.clique_functions` compiled once by gcc).
 
 The scaling run solves ``reach`` with al-gn at each T with the compiled clique
 evaluator, whose compiled code does not depend on T (the whole-trajectory function

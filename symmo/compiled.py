@@ -5,8 +5,8 @@ by gcc-compiled C instead of CasADi's SX virtual machine:
 
 1. generate C with ``casadi.CodeGenerator`` (in memory, under a fixed file name so
    the text depends only on the function's symbolic content);
-2. key it by ``sha256(C source, compiler, flags, casadi version, machine, CPU model and
-   flags)``;
+2. key it by ``sha256(C source, compiler, flags, casadi version, machine)``, plus, for
+   ``-march=native`` code, what that resolves to on this CPU (:func:`native_target`);
 3. on a hit, check the ``.so`` against its sidecar (size and sha256 of the bytes),
    ``dlopen`` it with ``casadi.external`` and check its signature (names, input and
    output sparsities) against the original; on a miss, or if any of those checks
@@ -50,10 +50,10 @@ from symmo.errors import SymmoError
 DEFAULT_FLAGS = ("-O1",)
 
 #: gcc flags of small functions evaluated many times (the per-step clique functions of
-#: :mod:`symmo.clique_oracle`): on the cylinder grasp's largest clique function (17k
+#: :mod:`symmo.clique_functions`): on the cylinder grasp's largest clique function (17k
 #: instructions) ``-O2 -march=native`` ran in 68 us per 30 steps against 92-104 us at
 #: ``-O1``, for 1.2-2.2 s of gcc against 0.8-1.6 s. ``-march=native`` is safe in this
-#: cache because its key holds the CPU's identity (:func:`cpu_identity`).
+#: cache because the key of such code holds what it resolves to (:func:`native_target`).
 FAST_FLAGS = ("-O2", "-march=native")
 
 #: Name of the generated C file; fixed so the source depends only on the function.
@@ -77,25 +77,43 @@ def generate_source(fn: ca.Function) -> str:
     return cg.dump()
 
 
-@lru_cache(maxsize=1)
-def cpu_identity() -> str:
-    """The CPU's model name and feature flags (Linux ``/proc/cpuinfo``), else ``platform.processor()``.
+@lru_cache(maxsize=8)
+def native_target(compiler: str = "gcc") -> str:
+    """What ``-march=native`` means here: the compiler's resolved target options and the CPU.
 
-    Part of every cache key, so code built with ``-march=native`` on one CPU is never loaded
-    on another that may lack its instructions (a cache folder shared between machines).
+    Part of the cache key of code built with a ``native`` flag, so such code is never loaded
+    on another CPU that may lack its instructions (a cache folder shared between machines):
+    gcc's own answer (``gcc -march=native -Q --help=target``), the CPU lines of
+    ``/proc/cpuinfo`` (x86 model name and flags; Arm implementer, part and features), and,
+    when neither can be read, the host name (no sharing between hosts at all).
     """
+    parts = []
+    exe = shutil.which(compiler)
+    if exe is not None:
+        try:
+            done = subprocess.run(
+                [exe, "-march=native", "-Q", "--help=target"], capture_output=True, text=True, timeout=60
+            )
+            if done.returncode == 0:
+                parts.append(done.stdout)
+        except (OSError, subprocess.SubprocessError):
+            pass
     try:
         text = Path("/proc/cpuinfo").read_text()
+        keys = ("model name", "flags", "Features", "CPU implementer", "CPU part", "CPU variant")
+        parts += sorted({ln for ln in text.splitlines() if ln.split(":")[0].strip() in keys})
     except OSError:
-        return platform.processor()
-    keep = [line for line in text.splitlines() if line.split(":")[0].strip() in ("model name", "flags")]
-    return "\n".join(sorted(set(keep))) or platform.processor()
+        pass
+    if not any(p.strip() for p in parts):
+        parts.append(platform.node())
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
 def cache_key(source: str, compiler: str, flags) -> str:
-    """Hex digest identifying one compiled library: source, compiler, flags, casadi, machine, CPU."""
+    """Hex digest of one library: source, compiler, flags, casadi, machine (and the CPU, for native flags)."""
     h = hashlib.sha256()
-    for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine(), cpu_identity()):
+    target = native_target(compiler) if any("native" in f for f in flags) else ""
+    for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine(), target):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:32]
@@ -145,7 +163,7 @@ def compile_functions(
     """:func:`compile_function` of each of ``fns``, the cache misses compiled in parallel.
 
     The C sources are generated and the libraries loaded in the calling thread; only the
-    compiler processes run concurrently (``jobs`` of them, default the number of CPUs),
+    compiler processes run concurrently (``jobs`` of them, default the usable CPUs),
     each under its entry's file lock, so the cache stays safe for other processes.
 
     Raises:
@@ -160,28 +178,42 @@ def compile_functions(
         except RuntimeError as exc:
             raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
         entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, flags))))
-    missing = [(source, so) for fn, source, so in entries if _load_verified(fn, so) is None]
+    loaded = [_load_verified(fn, so) for fn, _, so in entries]
+    # an entry whose bytes verify but which does not load is rebuilt, as compile_function does
+    missing = [
+        (source, so, _verified_bytes(so))
+        for (_, source, so), done in zip(entries, loaded, strict=True)
+        if done is None
+    ]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
 
         def build(item):
-            source, so = item
+            source, so, broken = item
             with FileLock(str(so) + ".lock"):
-                if not _verified_bytes(so):  # another process may have built it meanwhile
+                if broken or not _verified_bytes(so):  # another process may have built it meanwhile
                     _build(source, so, compiler, flags)
 
-        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
             list(pool.map(build, missing))
     out = []
-    for fn, _, so in entries:
-        loaded = _load_verified(fn, so)
-        if loaded is None:
+    for (fn, _, so), done in zip(entries, loaded, strict=True):
+        done = done if done is not None else _load_verified(fn, so)
+        if done is None:
             raise CompileError(
                 f"The library compiled for {fn.name()!r} at {so} does not load or does not match the "
                 "function's signature; delete the cache folder and retry."
             )
-        out.append(loaded)
+        out.append(done)
     return out
+
+
+def _usable_cpus() -> int:
+    """CPUs this process may run on (affinity and cgroup-aware where the OS says so)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
 
 
 def compile_library(

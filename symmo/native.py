@@ -34,9 +34,10 @@ from symmo.compiled import CompileError, compile_library
 #: C source of the kernels (part of the cache key).
 SOURCE = r"""
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#if defined(__GNUC__) && __GNUC__ >= 11 && defined(__x86_64__) && !defined(__clang__)
 #define SYMMO_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define SYMMO_CLONES
@@ -100,14 +101,14 @@ int symmo_band_solve(int n, int b, const double *restrict ab, double damping,
     return 0;
 }
 
-/* out[0:size] = 0, then out[target[i]] += values[i] for every i with target[i] < size
-   (targets >= size are discarded). */
-void symmo_scatter_add(long count, const long *restrict target, const double *restrict values,
-                       long size, double *restrict out) {
-    memset(out, 0, sizeof(double) * size);
-    for (long i = 0; i < count; ++i) {
-        long t = target[i];
-        if (t < size) out[t] += values[i];
+/* out[0:size] = 0, then out[target[i]] += values[i] for every i with 0 <= target[i] < size
+   (other targets, such as the discard bin size, are dropped). */
+void symmo_scatter_add(int64_t count, const int64_t *restrict target, const double *restrict values,
+                       int64_t size, double *restrict out) {
+    memset(out, 0, sizeof(double) * (size_t)size);
+    for (int64_t i = 0; i < count; ++i) {
+        uint64_t t = (uint64_t)target[i];
+        if (t < (uint64_t)size) out[t] += values[i];
     }
 }
 """
@@ -115,9 +116,6 @@ void symmo_scatter_add(long count, const long *restrict target, const double *re
 #: gcc flags of the kernels: the inner loops vectorise at -O3; the solve is built twice
 #: (AVX2 and baseline x86-64, chosen when the library loads), so no -march is needed.
 FLAGS = ("-O3",)
-
-_double_p = ctypes.POINTER(ctypes.c_double)
-_long_p = ctypes.POINTER(ctypes.c_long)
 
 
 @cache
@@ -143,12 +141,19 @@ def load(cache_dir: str | None = None):
     ]
     lib.symmo_scatter_add.restype = None
     lib.symmo_scatter_add.argtypes = [
-        ctypes.c_long,
+        ctypes.c_int64,
         ctypes.c_void_p,
         ctypes.c_void_p,
-        ctypes.c_long,
+        ctypes.c_int64,
         ctypes.c_void_p,
     ]
+    return lib
+
+
+def _required():
+    lib = load()
+    if lib is None:
+        raise CompileError("the native kernels are not available (no C compiler, or SYMMO_COMPILE=0)")
     return lib
 
 
@@ -210,7 +215,7 @@ class ScatterAdd:
 
 def band_solve(ab: np.ndarray, rhs: np.ndarray, damping: float = 0.0, lib=None) -> tuple[np.ndarray, int]:
     """(x, info) of (H + damping I) x = rhs for H in lower band storage ``ab`` (b + 1, n) (tests)."""
-    lib = lib or load()
+    lib = lib or _required()
     solver = BandSolver(lib, np.ascontiguousarray(ab, dtype=float))
     solver.rhs[:] = rhs
     info = solver(float(damping))
@@ -219,7 +224,7 @@ def band_solve(ab: np.ndarray, rhs: np.ndarray, damping: float = 0.0, lib=None) 
 
 def scatter_add(target: np.ndarray, values: np.ndarray, size: int, lib=None) -> np.ndarray:
     """``np.bincount(target, values, minlength=size + 1)[:size]`` in C (tests)."""
-    lib = lib or load()
+    lib = lib or _required()
     out = np.zeros(size)
     ScatterAdd(lib, np.ascontiguousarray(target, dtype=np.int64), np.ascontiguousarray(values, float), out)()
     return out

@@ -198,6 +198,16 @@ def test_rejected_full_step_restores_the_evaluated_state(evaluator):
     for key, value in before.items():
         np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
     threshold = float(before["_L"][0]) + 1e9  # accepted: everything is the trial point's
+    trial = solver._x_trial.copy()
     assert solver._try_full_step(threshold) is True
-    np.testing.assert_array_equal(solver._x, solver._x_trial)
+    np.testing.assert_array_equal(solver._x, trial)
     assert solver._L_trial[0] == solver._L[0] != before["_L"][0]
+    if evaluator == "cliques":
+        solver._oracle.assemble()
+    got = {k: getattr(solver, k).copy() for k in ("_L", "_f", "_g", "_h", "_grad")}
+    solver._newton_eval()  # a fresh evaluation at the trial point gives the same values
+    if evaluator == "cliques":
+        solver._oracle.assemble()
+    for key, value in got.items():
+        np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
+    assert np.any(got["_grad"] != before["_grad"])

@@ -183,3 +183,20 @@ def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
         flat = CliqueOracle(problem, "gauss_newton", constraint_curvature=False, compile=False)
         flat(x, lam, np.zeros(nlp.m_h), mu)
         assert _rel(flat.hessian_dense(), ref["H"]) > 1e-6
+
+
+def test_compiled_active_curvature_equals_vm(problems, tmp_path):
+    """The compiled curvature maps (several padded sizes) against the VM oracle."""
+    problem = _problem(problems, "reach_obstacles")
+    nlp = problem.build()
+    vm = CliqueOracle(problem, "gauss_newton", compile=False)
+    fast = CliqueOracle(problem, "gauss_newton", compile=True, compile_cache_dir=str(tmp_path))
+    assert fast.compiled and any(grp.curvature is not None for grp in fast.groups)
+    grp = next(g for g in fast.groups if g.curvature is not None)
+    rows = grp.g_index.reshape(len(grp.steps), -1)
+    for chosen in ([3], [0, 7, 20], list(range(0, len(grp.steps), 2))):
+        lam = np.zeros(nlp.m_g)
+        lam[rows[chosen, 0]] = 30.0
+        a, b = vm(nlp.x0, lam, np.zeros(nlp.m_h), 2.0), fast(nlp.x0, lam, np.zeros(nlp.m_h), 2.0)
+        for key in ("L", "grad", "ab", "f", "g", "h"):
+            assert _rel(b[key], a[key]) <= TOLERANCES["compiled"], (chosen, key)

@@ -171,7 +171,7 @@ def test_compiled_solver_matches_vm_solver(reach_nlp, shared_cache):
     np.testing.assert_allclose(a.x, b.x, atol=1e-7)
 
 
-def test_compile_functions_builds_misses_in_parallel_and_equals_vm(tmp_path, monkeypatch):
+def test_compile_functions_builds_only_the_misses_and_equals_vm(tmp_path, monkeypatch):
     calls = _count_compiler(monkeypatch)
     fns = [_toy_function(f"toy_many_{k}", size=3 + k) for k in range(3)]
     cached = compile_function(fns[0], cache_dir=tmp_path)  # one hit, two misses
@@ -187,3 +187,48 @@ def test_compile_functions_builds_misses_in_parallel_and_equals_vm(tmp_path, mon
     assert len(calls) == 3  # all hits now
     with pytest.raises(CompileError, match="not found"):
         compiled.compile_functions([_toy_function("toy_missing_cc")], cache_dir=tmp_path, compiler="no-cc")
+
+
+def test_native_flags_are_keyed_by_what_they_resolve_to(monkeypatch, tmp_path):
+    fn = _toy_function("toy_native")
+    native_flags, portable = compiled.FAST_FLAGS, ("-O1",)
+    assert "native" in " ".join(native_flags)
+    here = compiled.native_target()
+    assert here == compiled.native_target() and len(here) == 64  # stable digest
+    before = {f: entry_path(fn, cache_dir=tmp_path, flags=f) for f in (native_flags, portable)}
+    monkeypatch.setattr(compiled, "native_target", lambda compiler="gcc": "another cpu")
+    assert entry_path(fn, cache_dir=tmp_path, flags=native_flags) != before[native_flags]
+    assert entry_path(fn, cache_dir=tmp_path, flags=portable) == before[portable]  # CPU-independent code
+
+
+def test_native_target_without_compiler_or_cpuinfo_falls_back_to_the_host(monkeypatch):
+    compiled.native_target.cache_clear()
+    try:
+        monkeypatch.setattr(compiled.shutil, "which", lambda name: None)
+        monkeypatch.setattr(compiled.Path, "read_text", lambda self: "processor\t: 0\n")
+        monkeypatch.setattr(compiled.platform, "node", lambda: "host-a")
+        a = compiled.native_target()
+        compiled.native_target.cache_clear()
+        monkeypatch.setattr(compiled.platform, "node", lambda: "host-b")
+        assert compiled.native_target() != a
+    finally:
+        compiled.native_target.cache_clear()
+
+
+@pytest.mark.parametrize("compile_many", [False, True])
+def test_entry_whose_bytes_verify_but_do_not_load_is_rebuilt(tmp_path, monkeypatch, compile_many):
+    fn = _toy_function("toy_unloadable")
+    compile_function(fn, cache_dir=tmp_path)
+    so = entry_path(fn, cache_dir=tmp_path)
+    so.write_bytes(b"not a shared library")  # and a sidecar that vouches for these bytes
+    meta = {"size": so.stat().st_size, "sha256": compiled._digest(so)}
+    so.with_suffix(".json").write_text(compiled.json.dumps(meta))
+    assert compiled._verified_bytes(so) and compiled._load_verified(fn, so) is None
+    calls = _count_compiler(monkeypatch)
+    if compile_many:
+        (rebuilt,) = compiled.compile_functions([fn], cache_dir=tmp_path)
+    else:
+        rebuilt = compile_function(fn, cache_dir=tmp_path)
+    assert len(calls) == 1
+    x = [1.0, 2.0, -3.0, 0.5]
+    np.testing.assert_allclose(np.asarray(rebuilt(x)[0]), np.asarray(fn(x)[0]), atol=1e-12)

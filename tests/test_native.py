@@ -14,14 +14,21 @@ from symmo.compiled import CompileError
 
 pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None, reason="needs gcc")
 
-#: Same algorithm as LAPACK's dpbtf2 in another summation order.
-TOLERANCE = 1e-10
+TOLERANCES = {
+    "solve": 1e-10,  # same algorithm as LAPACK's dpbtf2, another ordering and summation order
+    "shifted": 1e-9,  # a solve with a large shift against np.linalg.solve (relative)
+    "scatter": 1e-12,  # scatter-add against np.bincount (summation order)
+}
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    folder = str(tmp_path_factory.mktemp("native-cache"))
-    out = native.load(folder)
+def native_cache(tmp_path_factory):
+    return str(tmp_path_factory.mktemp("native-cache"))
+
+
+@pytest.fixture(scope="module")
+def lib(native_cache):
+    out = native.load(native_cache)
     assert out is not None
     return out
 
@@ -35,12 +42,12 @@ def test_band_solve_matches_dense_and_lapack(lib, n, b, damping):
     x, info = native.band_solve(ab, rhs, damping, lib=lib)
     assert info == 0
     ref = dense_damped_solve(dense, rhs, damping)
-    np.testing.assert_allclose(x, ref, rtol=TOLERANCE, atol=TOLERANCE)
+    np.testing.assert_allclose(x, ref, rtol=TOLERANCES["solve"], atol=TOLERANCES["solve"])
     work = np.asfortranarray(ab.copy())
     work[0] += damping
     _, lapack_x, lapack_info = lapack.dpbsv(work, rhs[:, None].copy(order="F"), lower=1)
     assert lapack_info == 0
-    np.testing.assert_allclose(x, lapack_x[:, 0], rtol=TOLERANCE, atol=TOLERANCE)
+    np.testing.assert_allclose(x, lapack_x[:, 0], rtol=TOLERANCES["solve"], atol=TOLERANCES["solve"])
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -76,37 +83,41 @@ def test_nan_and_inf_are_not_positive_definite(lib):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_banded_matrix_native_equals_lapack(seed):
+def test_banded_matrix_native_equals_lapack(lib, native_cache, seed):
     n, b = 60, 9
     dense = random_banded_spd(n, b, seed)
     low = casadi_lower(dense)
     nz = np.asarray(low.nonzeros())
-    fast, ref = BandedMatrix(low.sparsity(), b, native=True), BandedMatrix(low.sparsity(), b)
+    fast = BandedMatrix(low.sparsity(), b, native=True, cache_dir=native_cache)
+    ref = BandedMatrix(low.sparsity(), b)
     assert fast.native and not ref.native
     fast.assemble(nz)
     ref.assemble(nz)
     rhs = np.random.default_rng(seed).standard_normal(n)
-    np.testing.assert_allclose(fast.solve(rhs, 0.3), ref.solve(rhs, 0.3), rtol=TOLERANCE, atol=TOLERANCE)
+    np.testing.assert_allclose(
+        fast.solve(rhs, 0.3), ref.solve(rhs, 0.3), rtol=TOLERANCES["solve"], atol=TOLERANCES["solve"]
+    )
     indefinite = -dense
     fast.assemble(np.asarray(casadi_lower(indefinite).nonzeros()))
     with pytest.raises(NotPositiveDefiniteError):
         fast.solve(rhs, 0.0)
     shifted = np.linalg.solve(indefinite + 1e6 * np.eye(n), rhs)
-    np.testing.assert_allclose(fast.solve(rhs, 1e6), shifted, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(fast.solve(rhs, 1e6), shifted, rtol=TOLERANCES["shifted"], atol=1e-15)
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_scatter_add_equals_bincount_and_drops_the_discard_bin(lib, seed):
     rng = np.random.default_rng(seed)
     size = 50
-    target = rng.integers(0, size + 1, 400)  # size is the discard bin
+    target = rng.integers(-1, size + 2, 400)  # -1 and size + 1 are dropped, size is the discard bin
     values = rng.standard_normal(400)
-    ref = np.bincount(target, weights=values, minlength=size + 1)[:size]
+    kept = (target >= 0) & (target < size)
+    ref = np.bincount(target[kept], weights=values[kept], minlength=size)
     out = native.scatter_add(target, values, size, lib=lib)
-    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out, ref, rtol=TOLERANCES["scatter"], atol=TOLERANCES["scatter"])
     bound_out = np.full(size, 7.0)  # stale contents are cleared
     native.ScatterAdd(lib, target.astype(np.int64), values, bound_out)()
-    np.testing.assert_allclose(bound_out, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(bound_out, ref, rtol=TOLERANCES["scatter"], atol=TOLERANCES["scatter"])
 
 
 def test_bound_kernels_refuse_wrong_arrays(lib):
@@ -136,13 +147,16 @@ def test_load_falls_back_to_none_with_a_warning(monkeypatch, tmp_path):
         native.load.cache_clear()
 
 
-def test_library_is_cached_and_keyed_by_cpu(monkeypatch, tmp_path):
+def test_library_is_compiled_once_then_loaded_from_the_cache(monkeypatch, tmp_path):
     calls = []
     real = compiled._run_compiler
     monkeypatch.setattr(compiled, "_run_compiler", lambda command: calls.append(command) or real(command))
     first = compiled.compile_library(native.SOURCE, "symmo_native", cache_dir=tmp_path, flags=native.FLAGS)
     again = compiled.compile_library(native.SOURCE, "symmo_native", cache_dir=tmp_path, flags=native.FLAGS)
     assert first == again and len(calls) == 1
-    monkeypatch.setattr(compiled, "cpu_identity", lambda: "another cpu")
-    other = compiled.compile_library(native.SOURCE, "symmo_native", cache_dir=tmp_path, flags=native.FLAGS)
-    assert other != first and len(calls) == 2
+
+
+def test_helpers_without_the_library_raise_a_compile_error(monkeypatch):
+    monkeypatch.setattr(native, "load", lambda cache_dir=None: None)
+    with pytest.raises(CompileError, match="not available"):
+        native.band_solve(np.eye(1), np.ones(1))
