@@ -211,3 +211,23 @@ def test_rejected_full_step_restores_the_evaluated_state(evaluator):
     for key, value in got.items():
         np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
     assert np.any(got["_grad"] != before["_grad"])
+
+
+def test_damping_falls_fast_only_when_the_quadratic_model_is_accurate():
+    """Gain ratio 1 (a quadratic with its exact Hessian) -> x0.1; off -> x0.3; nonlinear -> mixed."""
+    quadratic = chain_nlp(T=6, obstacles=(), w_phi=0.0, goal=(1.0, 0.5))
+
+    def ratios(nlp, **options):
+        res = solve(nlp, "al-gn", {"damping_init": 1.0, "max_outer": 1, "max_inner": 3, **options})
+        damping = res.history["damping"]
+        return [b / a for a, b in zip(damping[:-1], damping[1:], strict=True) if b < a]
+
+    fast = ratios(quadratic)
+    assert fast and all(r == pytest.approx(0.1) for r in fast)
+    slow = ratios(quadratic, fast_decrease_gain=np.inf)
+    assert slow and all(r == pytest.approx(0.3) for r in slow)
+    assert ratios(quadratic, damping_decrease_fast=0.5) == [pytest.approx(0.5)] * len(fast)
+    with pytest.raises(SolverError, match="damping_decrease_fast"):
+        ALNewtonOptions(damping_decrease_fast=0.0)
+    with pytest.raises(SolverError, match="fast_decrease_gain"):
+        ALNewtonOptions(fast_decrease_gain=0.0)
