@@ -1,6 +1,6 @@
 r"""The per-step clique functions of a problem: groups, their SX pieces and gather/scatter indices.
 
-:func:`symmo.solvers.al_newton.augmented_lagrangian_functions` builds one SX function of
+:func:`symmo.solvers.augmented_lagrangian.augmented_lagrangian_functions` builds one SX function of
 the whole trajectory; its size, and gcc's time on it, grow with T. Here the same
 quantities come from *per-step* functions of the clique configurations
 :math:`q_t^c = (q_{t+a}, \ldots, q_{t+b})`, whose size does not depend on T. The terms and

@@ -2,7 +2,7 @@ r"""The augmented Lagrangian of a problem evaluated clique by clique, into bande
 
 A :class:`CliqueOracle` evaluates L, its gradient and the band of its Hessian from the
 per-step clique functions of :mod:`symmo.clique_functions`, equal to the
-whole-trajectory function of :mod:`symmo.solvers.al_newton` (to 1e-10 in the tests).
+whole-trajectory function of :mod:`symmo.solvers.augmented_lagrangian` (to 1e-10 in the tests).
 
 Each group's function is mapped over its steps (a plain ``Function.map(S, "serial")``:
 one call, no MX wrapper copying its outputs) and called through ``Function.buffer()``.

@@ -7,7 +7,8 @@ from toy_nlp import chain_nlp, infeasible_chain_nlp
 
 from symmo.errors import SolverError
 from symmo.solvers import make_solver, solve
-from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver, augmented_lagrangian_functions
+from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
+from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 
 TOL = {
     "derivative": 1e-6,  # AL gradient / Hessian vs references

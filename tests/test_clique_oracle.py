@@ -14,7 +14,8 @@ from symmo.errors import SolverError, SpecError
 from symmo.problem import Problem
 from symmo.robot import load_robot
 from symmo.solvers import make_solver
-from symmo.solvers.al_newton import ALNewtonOptions, augmented_lagrangian_functions
+from symmo.solvers.al_newton import ALNewtonOptions
+from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy
 from symmo.terms.general import FunctionTerm

@@ -14,7 +14,7 @@ import symmo.compiled as compiled
 from problems import build_problem
 from symmo.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
-from symmo.solvers.al_newton import augmented_lagrangian_functions
+from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 
 pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None, reason="needs gcc")
 
