@@ -16,6 +16,7 @@ def rows():
     return bench.rows_for(["reach"], ["al-gn"], repeat=2, scaling=[5, 10], T=5, evaluators=("vm", "compiled"))
 
 
+@pytest.mark.gcc
 def test_rows_have_every_key_and_sane_values(rows):
     assert [(r["solver"], r["T"], r["evaluator"]) for r in rows] == [
         ("al-gn", 5, "vm"),

@@ -209,6 +209,7 @@ def test_unknown_experiment_exits_2(capsys, tmp_path):
     assert code == 2 and 'Unknown experiment "nope"' in err
 
 
+@pytest.mark.gcc
 def test_compare_compile_matches_the_reference_path(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("SYMMO_CACHE_DIR", str(tmp_path / "cache"))
     argv = ["compare", "reach", "--solvers", "al-gn", "--json"]

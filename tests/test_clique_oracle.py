@@ -119,6 +119,7 @@ def test_rows_follow_emit_order_with_side_rows_and_repeated_constraints():
         _check_against_reference(problem, kind, seeds=(0,))
 
 
+@pytest.mark.gcc
 def test_compiled_equals_vm(problems, tmp_path):
     problem = _problem(problems, "reach_orientation")
     nlp = problem.build()
@@ -186,6 +187,7 @@ def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
         assert _rel(flat.hessian_dense(), ref["H"]) > 1e-6
 
 
+@pytest.mark.gcc
 def test_compiled_active_curvature_equals_vm(problems, tmp_path):
     """The compiled curvature maps (several padded sizes) against the VM oracle."""
     problem = _problem(problems, "reach_obstacles")

@@ -16,7 +16,7 @@ from symmo.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
 from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 
-pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = pytest.mark.gcc
 
 #: Compiled vs VM agreement (same arithmetic; only instruction order and FMA may differ).
 TOLERANCE = 1e-10

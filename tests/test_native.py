@@ -12,7 +12,7 @@ from symmo import native
 from symmo.banded import BandedMatrix, NotPositiveDefiniteError, band_from_dense, dense_damped_solve
 from symmo.compiled import CompileError
 
-pytestmark = pytest.mark.skipif(compiled.shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = pytest.mark.gcc
 
 TOLERANCES = {
     "solve": 1e-10,  # same algorithm as LAPACK's dpbtf2, another ordering and summation order
