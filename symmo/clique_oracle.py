@@ -142,7 +142,6 @@ class CliqueOracle:
             if grp.curvature is not None:
                 curvature = _ActiveCurvature(grp, qc[k], lam[k], g_out[k], hess_all[k], self.mu)
             self._calls.append((newton, merit, curvature))
-        self._merits = [merit for _, merit, _ in self._calls]
         lib = native_kernels.load(self._cache_dir) if self.compiled else None
         self._scatter = None
         if lib is not None:  # compiled scatter-add; np.bincount otherwise
@@ -187,7 +186,7 @@ class CliqueOracle:
         """L at ``x_trial`` (into ``L_trial``) with the current ``lam``, ``kappa``, ``mu``."""
         np.take(self._Q_trial, self._gather, out=self._qc_trial)
         self._multipliers()
-        for merit in self._merits:
+        for _, merit, _ in self._calls:
             merit()
         self.L_trial[0] = self._L_trial.sum()
 

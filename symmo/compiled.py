@@ -64,6 +64,11 @@ class CompileError(SymmoError):
     """Code generation, the C compiler or loading the compiled library failed."""
 
 
+def compilation_enabled() -> bool:
+    """False when ``SYMMO_COMPILE=0`` in the environment turns compiled code off everywhere."""
+    return os.environ.get("SYMMO_COMPILE", "1") != "0"
+
+
 def default_cache_dir() -> Path:
     """``$SYMMO_CACHE_DIR`` if set, else ``~/.cache/symmo``."""
     env = os.environ.get("SYMMO_CACHE_DIR")
@@ -122,7 +127,7 @@ def cache_key(source: str, compiler: str, flags) -> str:
 def entry_path(fn: ca.Function, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc") -> Path:
     """Path of the cached ``.so`` that :func:`compile_function` uses for ``fn``."""
     key = cache_key(generate_source(fn), compiler, tuple(flags))
-    return _entry(Path(cache_dir) if cache_dir is not None else default_cache_dir(), fn.name(), key)
+    return _entry(_folder(cache_dir), fn.name(), key)
 
 
 def compile_function(
@@ -142,19 +147,7 @@ def compile_function(
     Raises:
         CompileError: when code generation, the compiler or loading fails.
     """
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    flags = tuple(flags)
-    try:
-        source = generate_source(fn)
-    except RuntimeError as exc:
-        raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
-    loaded = _cached(source, fn.name(), folder, compiler, flags, lambda so: _load_verified(fn, so))
-    if loaded is None:
-        raise CompileError(
-            f"The library compiled for {fn.name()!r} in {folder} does not load or does not match the "
-            "function's signature; delete the cache folder and retry."
-        )
-    return loaded
+    return compile_functions([fn], cache_dir=cache_dir, flags=flags, compiler=compiler, jobs=1)[0]
 
 
 def compile_functions(
@@ -164,13 +157,13 @@ def compile_functions(
 
     The C sources are generated and the libraries loaded in the calling thread; only the
     compiler processes run concurrently (``jobs`` of them, default the usable CPUs),
-    each under its entry's file lock, so the cache stays safe for other processes.
+    each under its entry's file lock, so the cache stays safe for other processes. An
+    entry whose bytes match its sidecar but which does not load is rebuilt.
 
     Raises:
         CompileError: when code generation, a compiler run or loading fails.
     """
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    flags = tuple(flags)
+    folder, flags = _folder(cache_dir), tuple(flags)
     entries = []
     for fn in fns:
         try:
@@ -179,7 +172,6 @@ def compile_functions(
             raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
         entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, flags))))
     loaded = [_load_verified(fn, so) for fn, _, so in entries]
-    # an entry whose bytes verify but which does not load is rebuilt, as compile_function does
     missing = [
         (source, so, _verified_bytes(so))
         for (_, source, so), done in zip(entries, loaded, strict=True)
@@ -187,15 +179,8 @@ def compile_functions(
     ]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
-
-        def build(item):
-            source, so, broken = item
-            with FileLock(str(so) + ".lock"):
-                if broken or not _verified_bytes(so):  # another process may have built it meanwhile
-                    _build(source, so, compiler, flags)
-
         with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
-            list(pool.map(build, missing))
+            list(pool.map(lambda item: _build_locked(*item, compiler, flags), missing))
     out = []
     for (fn, _, so), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
@@ -229,33 +214,21 @@ def compile_library(
     Raises:
         CompileError: when the compiler fails.
     """
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-
-    def verified(so: Path) -> Path | None:
-        return so if _verified_bytes(so) else None
-
-    path = _cached(source, name, folder, compiler, tuple(flags), verified)
-    if path is None:
-        raise CompileError(f"The library compiled for {name!r} in {folder} does not verify; delete it.")
-    return path
-
-
-def _cached(source: str, name: str, folder: Path, compiler: str, flags: tuple, load):
-    """``load(so)`` of the cached library of ``source``, compiling it under a lock on a miss."""
+    folder, flags = _folder(cache_dir), tuple(flags)
     so = _entry(folder, name, cache_key(source, compiler, flags))
-    loaded = load(so)
-    if loaded is not None:
-        return loaded
-    folder.mkdir(parents=True, exist_ok=True)
-    with FileLock(str(so) + ".lock"):
-        loaded = load(so)  # another process may have built it while we waited
-        if loaded is not None:
-            return loaded
-        _build(source, so, compiler, flags)
-        return load(so)
+    if not _verified_bytes(so):
+        folder.mkdir(parents=True, exist_ok=True)
+        _build_locked(source, so, False, compiler, flags)
+    if not _verified_bytes(so):
+        raise CompileError(f"The library compiled for {name!r} at {so} does not verify; delete it.")
+    return so
 
 
 # --- internals ---------------------------------------------------------------------------
+def _folder(cache_dir) -> Path:
+    return Path(cache_dir) if cache_dir is not None else default_cache_dir()
+
+
 def _entry(folder: Path, name: str, key: str) -> Path:
     safe = "".join(c if c.isalnum() or c == "_" else "_" for c in name)[:80]
     return folder / f"{safe}-{key}.so"
@@ -305,6 +278,13 @@ def _same_signature(a: ca.Function, b: ca.Function) -> bool:
 def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
     """Run the C compiler (one place, so tests can count or forbid calls)."""
     return subprocess.run(command, capture_output=True, text=True, check=False)
+
+
+def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tuple) -> None:
+    """Under the entry's file lock, build ``so`` unless another process has meanwhile (``broken``: always)."""
+    with FileLock(str(so) + ".lock"):
+        if broken or not _verified_bytes(so):
+            _build(source, so, compiler, flags)
 
 
 def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:

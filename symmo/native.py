@@ -23,13 +23,12 @@ compare these kernels against (tests/test_native.py).
 from __future__ import annotations
 
 import ctypes
-import os
 import warnings
 from functools import cache
 
 import numpy as np
 
-from symmo.compiled import CompileError, compile_library
+from symmo.compiled import CompileError, compilation_enabled, compile_library
 
 #: C source of the kernels (part of the cache key).
 SOURCE = r"""
@@ -121,7 +120,7 @@ FLAGS = ("-O3",)
 @cache
 def load(cache_dir: str | None = None):
     """The compiled library (ctypes), or None when compilation is off or fails (warned)."""
-    if os.environ.get("SYMMO_COMPILE", "1") == "0":
+    if not compilation_enabled():
         return None
     try:
         path = compile_library(SOURCE, "symmo_native", cache_dir=cache_dir, flags=FLAGS)

@@ -50,7 +50,6 @@ With ``compile=True`` the damped system is solved by the compiled band Cholesky 
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass
 from typing import Literal
@@ -58,7 +57,7 @@ from typing import Literal
 import numpy as np
 
 from symmo.banded import BandedMatrix, NotPositiveDefiniteError
-from symmo.compiled import DEFAULT_FLAGS, FAST_FLAGS, bind_buffer
+from symmo.compiled import DEFAULT_FLAGS, FAST_FLAGS, bind_buffer, compilation_enabled
 from symmo.errors import SolverError
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
@@ -209,7 +208,7 @@ class ALNewtonSolver:
         fns = augmented_lagrangian_functions(nlp, self.options.hessian, self.options.constraint_curvature)
         newton, merit = fns.newton, fns.merit
         self.compiled = False
-        if self.options.compile and os.environ.get("SYMMO_COMPILE", "1") != "0":
+        if self.options.compile and compilation_enabled():
             flags = DEFAULT_FLAGS if self.options.compile_flags is None else tuple(self.options.compile_flags)
             newton, merit, self.compiled = compiled_functions(fns, flags, self.options.compile_cache_dir)
         self.banded = BandedMatrix(
@@ -254,7 +253,7 @@ class ALNewtonSolver:
         oracle = nlp.clique_factory(
             hessian=opt.hessian,
             constraint_curvature=opt.constraint_curvature,
-            compile=opt.compile and os.environ.get("SYMMO_COMPILE", "1") != "0",
+            compile=opt.compile and compilation_enabled(),
             compile_flags=FAST_FLAGS if opt.compile_flags is None else tuple(opt.compile_flags),
             compile_cache_dir=opt.compile_cache_dir,
         )
