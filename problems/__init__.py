@@ -14,6 +14,7 @@ from symmo.errors import SpecError, UnknownNameError
 #: name -> module (relative to this package).
 PROBLEMS = {
     "reach": "reach",
+    "reach_min_torque": "reach_min_torque",
     "reach_obstacles": "reach_obstacles",
     "reach_orientation": "reach_orientation",
     "grasp_cylinder": "grasp_cylinder",

@@ -62,4 +62,5 @@ def build(robot=None, T: int = _apollo.T, dt: float = _apollo.DT) -> Problem:
         name="grasp_cylinder",
         description=DESCRIPTION,
         trail_frames=["palm", *_apollo.FINGERTIPS],
+        parameter_aliases={"can.center": ["object.center", "goal.center", "preshape.center"]},
     )

@@ -1,32 +1,28 @@
-"""``symmo bench``: solve times, setup times, per-iteration splits and scaling in T.
+"""``symmo bench``: solve, setup, instance and replanning times, and scaling in T.
 
-Every row is measured in its own child process (``python -m symmo.bench --row``), so
+Every row is measured in fresh child processes (``python -m symmo.bench --row``) sharing
+one temporary compiled-code cache folder, so its setup figures are honest:
 
-* the cold setup is honest: a fresh interpreter builds the problem and its NLP and
-  sets the solver up with an *empty* compiled-code cache folder (a temporary one);
-* the cached setup then rebuilds the problem, the NLP and the solver in the same
-  child with the now warm cache (generate C, hash, ``dlopen``; no compiler);
-* the peak memory is the child's ``VmHWM`` (``/proc/self/status``), which, unlike
-  ``tracemalloc``, sees CasADi's C++ allocations; ``base_memory_mb`` is its resident
-  size after imports, before any problem is built.
+* ``setup_cold_s``: a first child builds the problem's NLP (the SX of the structure, gcc)
+  and sets the solver up with an *empty* cache;
+* ``setup_cached_s``: a second child, a new process with the warm cache, times
+  ``Problem.build()`` plus the solver's setup (no SX is emitted for a known structure);
+  ``problem_s`` is the time to construct the :class:`~symmo.Problem` itself (robot, maps);
+* ``setup_instance_s``: in that child, a new instance (a moved parameter) and its setup;
+  ``instance_compiles`` counts the compiler runs it caused (0 is the point);
+* ``peak_memory_mb``: the second child's ``VmHWM`` (CasADi's C++ allocations included).
 
-Then the solver solves once as a warm-up and ``repeat`` times more from the NLP's
-initial guess; the row reports the median, min and max solve time, the last solve's
-iterations, objective and worst violation, and its time per iteration split into
-evaluation, Hessian assembly, factorisation and line search (``Result.timings``).
-``ratio_to_ipopt_exact`` divides the median by ipopt-exact's median on the same
-problem in the same run (ipopt-exact is always measured).
+The second child then solves once as a warm-up and ``repeat`` times more; the row holds the
+median, min and max solve time, iterations, the residuals the result recomputes
+(``converged``, ``stationarity``, ``max_violation``), and the time per iteration split into
+evaluation, assembly, factorisation and line search. ``ratio_to_ipopt_exact`` divides the
+median by ipopt-exact's on the same problem and evaluator, and only when both rows are
+converged by their residuals (None otherwise). Rows carry their ``evaluator``: every solver
+runs on the same per-step functions, compiled by default.
 
-Every AL solver gets one row per evaluator of :data:`AL_EVALUATORS` (default "vm",
-the whole-trajectory reference in CasADi's virtual machine, and "compiled", the
-per-step clique functions of :mod:`symmo.clique_functions` compiled once by gcc).
-
-The scaling run solves ``reach`` with al-gn at each T with the compiled clique
-evaluator, whose compiled code does not depend on T (the whole-trajectory function
-grows linearly in T, and gcc's time with it: 25 s at T=30).
-
-Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object
-per row. Nothing is written to disk but the temporary cache folders, removed after.
+A replan row (``"kind": "replan"``) replans the cylinder grasp while its can moves 1 cm per
+replan (:mod:`symmo.replan`). The scaling rows solve ``reach`` with al-gn at each T.
+Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object per row.
 """
 
 from __future__ import annotations
@@ -50,46 +46,17 @@ REFERENCE_SOLVER = "ipopt-exact"
 #: Solver of the scaling run and the problem it scales.
 SCALING_SOLVER, SCALING_PROBLEM = "al-gn", "reach"
 
+#: The replan row: problem, solver, replans, the moving parameter and its step per replan.
+REPLAN = ("grasp_cylinder", "al-gn", 50, "can.center", (0.01, 0.0, 0.0))
+
+#: The parameter a row's instance measurement moves, per problem (default: the start q0).
+INSTANCE_MOVES = {"grasp_cylinder": ("can.center", (0.01, 0.0, 0.0))}
+
 #: Per-iteration splits, from ``Result.timings``.
 SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
 
-#: How AL solvers evaluate: name -> (``ALNewtonOptions.evaluator``, ``compile``).
-#: "vm" is the slow, obviously-correct reference (one whole-trajectory function in
-#: CasADi's virtual machine); "compiled" is the fast path (per-step clique functions,
-#: gcc-compiled once, mapped over the steps); "trajectory-compiled" compiles the
-#: whole-trajectory function (gcc time grows with T: 25 s for the reach, 104 s for
-#: the cylinder grasp).
-AL_EVALUATORS = {
-    "vm": ("trajectory", False),
-    "compiled": ("cliques", True),
-    "trajectory-compiled": ("trajectory", True),
-}
-#: AL evaluators measured when none are named.
-DEFAULT_AL_EVALUATORS = ("vm", "compiled")
-
-#: Keys of every JSON row, in table order.
-ROW_KEYS = (
-    "problem",
-    "solver",
-    "T",
-    "evaluator",
-    "al_evaluator",
-    "repeats",
-    "median_solve_s",
-    "min_solve_s",
-    "max_solve_s",
-    "setup_cold_s",
-    "setup_cached_s",
-    "iterations",
-    "per_iteration_s",
-    "per_iteration_split_s",
-    "ratio_to_ipopt_exact",
-    "status",
-    "objective",
-    "max_violation",
-    "peak_memory_mb",
-    "base_memory_mb",
-)
+#: Evaluators measured when none are named.
+DEFAULT_EVALUATORS = ("compiled",)
 
 
 def _proc_status_mb(field: str) -> float | None:
@@ -104,68 +71,84 @@ def _proc_status_mb(field: str) -> float | None:
     return None
 
 
-def _build_and_setup(problem: str, solver: str, T: int | None, options: dict | None):
+def _problem(problem: str, T: int | None):
     from problems import build_problem
+
+    return build_problem(problem, **({} if T is None else {"T": T}))
+
+
+def _moved(nlp, problem: str) -> dict:
+    import numpy as np
+
+    label, step = INSTANCE_MOVES.get(problem, ("q0", None))
+    if step is None:  # the start, moved a little inside the limits
+        return {"q0": np.asarray(nlp.q0) + 0.01}
+    current = nlp.parameters.get(label)
+    if current is None:
+        current = nlp.parameters[nlp.problem.parameter_aliases[label][0]]
+    return {label: np.asarray(current) + np.asarray(step)}
+
+
+def measure_cold(problem: str, solver: str, T: int | None, evaluator: str, cache: str) -> dict:
+    """Build and set up with an empty cache (run it in a fresh process)."""
     from symmo.solvers import make_solver
 
-    kwargs = {} if T is None else {"T": T}
+    prob = _problem(problem, T)
     start = time.perf_counter()
-    nlp = build_problem(problem, **kwargs).build()
-    solver_obj = make_solver(solver, options).setup(nlp)
-    return nlp, solver_obj, time.perf_counter() - start
+    nlp = prob.build(evaluator=evaluator, cache_dir=cache)
+    make_solver(solver).setup(nlp)
+    nlp.kkt(nlp.x0)  # the result's self-check functions are part of a first solve
+    return {"setup_cold_s": time.perf_counter() - start}
 
 
-def measure_row(
-    problem: str,
-    solver: str,
-    repeat: int,
-    T: int | None = None,
-    compile: bool = True,
-    al_evaluator: str = "trajectory",
-) -> dict:
-    """Measure one (problem, solver, T) row in this process (see the module doc).
+def measure_row(problem: str, solver: str, repeat: int, T: int | None, evaluator: str, cache: str) -> dict:
+    """Measure one row in this process with a warm ``cache`` (see the module doc)."""
+    from symmo import compiled as _compiled
+    from symmo.solvers import make_solver
 
-    Run it in a fresh process for honest cold setup and memory figures; :func:`main`
-    does. ``ratio_to_ipopt_exact`` is left None (it needs the reference's row).
-
-    Args:
-        problem: registered problem name.
-        solver: registered solver name.
-        repeat: timed solves after one warm-up (>= 1).
-        T: the problem's horizon (None: its default).
-        compile: AL solvers evaluate compiled C (else CasADi's VM).
-        al_evaluator: AL solvers' ``ALNewtonOptions.evaluator`` ("trajectory" or "cliques").
-    """
     base = _proc_status_mb("VmRSS")
-    al = solver.startswith("al-")
-    with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
-        options = {"compile": compile, "compile_cache_dir": cache, "evaluator": al_evaluator} if al else None
-        _, _, cold = _build_and_setup(problem, solver, T, options)
-        nlp, solver_obj, cached = _build_and_setup(problem, solver, T, options)
-        compiled = bool(getattr(solver_obj, "compiled", False))
-        solver_obj.run(nlp.x0)  # warm-up
-        times, result = [], None
-        for _ in range(int(repeat)):
-            result = solver_obj.run(nlp.x0)
-            times.append(result.solve_s)
+    t0 = time.perf_counter()
+    prob = _problem(problem, T)
+    t1 = time.perf_counter()
+    nlp = prob.build(evaluator=evaluator, cache_dir=cache)
+    engine = make_solver(solver).setup(nlp)
+    cached = time.perf_counter() - t1
+    before = _compiled.compiler_runs()
+    t2 = time.perf_counter()
+    engine.setup(nlp.with_parameters(_moved(nlp, problem)))
+    instance = time.perf_counter() - t2
+    instance_compiles = _compiled.compiler_runs() - before
+    engine.setup(nlp)
+    engine.run(nlp.x0)  # warm-up
+    times, result = [], None
+    for _ in range(int(repeat)):
+        result = engine.run(nlp.x0)
+        times.append(result.solve_s)
+    check = time.perf_counter()
+    type(result)(**_result_fields(result))  # the self-check alone
+    check_s = time.perf_counter() - check
     its = max(int(result.iterations), 1)
     return {
+        "kind": "solve",
         "problem": problem,
         "solver": solver,
+        "evaluator": evaluator if getattr(engine, "compiled", evaluator == "compiled") else "reference",
         "T": int(nlp.n_blocks - 1),
-        "evaluator": ("compiled" if compiled else "vm") if al else "ipopt",
-        "al_evaluator": al_evaluator if al else "-",
         "repeats": len(times),
         "median_solve_s": statistics.median(times),
         "min_solve_s": min(times),
         "max_solve_s": max(times),
-        "setup_cold_s": cold,
+        "problem_s": t1 - t0,
         "setup_cached_s": cached,
+        "setup_instance_s": instance,
+        "instance_compiles": instance_compiles,
+        "self_check_s": check_s,
         "iterations": int(result.iterations),
         "per_iteration_s": statistics.median(times) / its,
         "per_iteration_split_s": {k: result.timings[k] / its for k in SPLITS if k in result.timings},
-        "ratio_to_ipopt_exact": None,
         "status": result.status,
+        "converged": bool(result.converged),
+        "stationarity": float(result.stationarity),
         "objective": float(result.objective),
         "max_violation": float(result.max_violation),
         "peak_memory_mb": _proc_status_mb("VmHWM"),
@@ -173,26 +156,50 @@ def measure_row(
     }
 
 
-def run_row_in_child(
-    problem: str,
-    solver: str,
-    repeat: int,
-    T: int | None = None,
-    compile: bool = True,
-    al_evaluator: str = "trajectory",
+def _result_fields(result) -> dict:
+    keys = ("nlp", "solver", "status", "x", "lam_g", "lam_h", "iterations", "outer_iterations")
+    return {k: getattr(result, k) for k in keys}
+
+
+def measure_replan(
+    problem: str, solver: str, replans: int, label: str, step, evaluator: str, cache: str
 ) -> dict:
-    """:func:`measure_row` in a fresh ``python -m symmo.bench --row`` process."""
-    spec = {"problem": problem, "solver": solver, "repeat": repeat, "T": T, "compile": compile}
-    if al_evaluator != "trajectory":
-        spec["al_evaluator"] = al_evaluator
-    spec = json.dumps(spec)
+    """The replan row: ``replans`` instances while ``label`` moves by ``step`` each time."""
+    import numpy as np
+
+    from symmo.replan import replan
+
+    nlp = _problem(problem, None).build(evaluator=evaluator, cache_dir=cache)
+    run = replan(nlp, solver, replans, {label: np.asarray(step, float)}, shift=1)
+    row = run.summary(problem, solver)
+    row.update(evaluator=evaluator, move={label: list(step)})
+    return row
+
+
+def run_child(spec: dict) -> dict:
+    """One measurement in a fresh ``python -m symmo.bench --row`` process."""
     done = subprocess.run(
-        [sys.executable, "-m", "symmo.bench", "--row", spec], capture_output=True, text=True, check=False
+        [sys.executable, "-m", "symmo.bench", "--row", json.dumps(spec)],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     if done.returncode != 0:
         tail = " | ".join(done.stderr.strip().splitlines()[-3:])
-        raise RuntimeError(f"bench row {problem}/{solver}/T={T} failed (exit {done.returncode}): {tail}")
+        raise RuntimeError(f"bench child {spec} failed (exit {done.returncode}): {tail}")
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def run_row(
+    problem: str, solver: str, repeat: int, T: int | None = None, evaluator: str = "compiled"
+) -> dict:
+    """A solve row: a cold child, then a warm child on the same (temporary) cache."""
+    with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
+        base = {"problem": problem, "solver": solver, "T": T, "evaluator": evaluator, "cache": cache}
+        cold = run_child({**base, "what": "cold"})
+        row = run_child({**base, "what": "row", "repeat": repeat})
+    row.update(cold)
+    return row
 
 
 def _names(text: str | None, default, known, kind: str) -> list[str]:
@@ -206,73 +213,56 @@ def _names(text: str | None, default, known, kind: str) -> list[str]:
 
 
 def _scaling(text: str | None) -> list[int]:
+    from symmo.problem import MAX_STEPS
+
     if not text:
         return []
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError as exc:
-        raise SpecError(f"--scaling takes comma-separated integers like 30,100,300; got {text!r}") from exc
-    if any(v < 1 for v in values):
-        raise SpecError(f"--scaling values must be >= 1; got {text!r}")
+    except ValueError:
+        raise SpecError(f"--scaling takes comma-separated integers like 30,100,300; got {text!r}") from None
+    if any(v < 1 or v > MAX_STEPS for v in values):
+        raise SpecError(f"--scaling values must be in 1..{MAX_STEPS}; got {text!r}")
     return values
 
 
 def rows_for(
-    problems,
-    solvers,
-    repeat: int,
-    scaling,
-    progress=None,
-    T: int | None = None,
-    evaluators=DEFAULT_AL_EVALUATORS,
-) -> list[dict]:
-    """Every row of a bench run: each problem x solver (plus ipopt-exact), then the scaling rows.
-
-    Args:
-        problems: problem names.
-        solvers: solver names.
-        repeat: timed solves per row (>= 1).
-        scaling: the T values of the al-gn scaling run (may be empty).
-        progress: a text stream for progress lines (default: none).
-        T: horizon of the problem rows (None: each problem's default).
-        evaluators: names from :data:`AL_EVALUATORS`, one row each per AL solver.
-    """
-    if int(repeat) < 1:
-        raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
+    problems, solvers, repeat: int, scaling, progress=None, evaluators=DEFAULT_EVALUATORS, replans=True
+):
+    """Every row of a bench run: problem x solver (with ipopt-exact) x evaluator, replan, scaling."""
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise SpecError(f"--repeat must be an integer >= 1; got {repeat!r}.")
     if REFERENCE_SOLVER not in solvers:
         solvers = [*solvers, REFERENCE_SOLVER]
     rows = []
     for problem in problems:
-        block = []
-        for solver in solvers:
-            for ev in evaluators if solver.startswith("al-") else ("vm",):
-                _say(
-                    progress,
-                    f"{problem} / {solver}" + (f" ({ev})" if solver.startswith("al-") else "") + " ...",
-                )
-                evaluator, compile = AL_EVALUATORS[ev]
-                block.append(
-                    run_row_in_child(problem, solver, repeat, T=T, compile=compile, al_evaluator=evaluator)
-                )
-        _set_ratios(block)
-        rows += block
-    scale_block = []
+        for evaluator in evaluators:
+            block = []
+            for solver in solvers:
+                _say(progress, f"{problem} / {solver} ({evaluator}) ...")
+                block.append(run_row(problem, solver, repeat, evaluator=evaluator))
+            set_ratios(block)
+            rows += block
+    if replans:
+        problem, solver, count, label, step = REPLAN
+        _say(progress, f"replan {problem} / {solver}: {count} replans, {label} += {list(step)} ...")
+        with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
+            spec = {"what": "replan", "problem": problem, "solver": solver, "replans": count}
+            spec.update(label=label, step=list(step), evaluator="compiled", cache=cache)
+            run_child({**spec, "replans": 1})  # compiles the structure
+            rows.append(run_child(spec))
     for T in scaling:
-        _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} (compiled cliques) ...")
-        scale_block.append(
-            run_row_in_child(
-                SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, compile=True, al_evaluator="cliques"
-            )
-        )
-    rows += scale_block
+        _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} ...")
+        rows.append(run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T))
     return rows
 
 
-def _set_ratios(block: list[dict]) -> None:
-    ref = [r for r in block if r["solver"] == REFERENCE_SOLVER]
-    if ref and ref[0]["median_solve_s"] > 0:
-        for r in block:
-            r["ratio_to_ipopt_exact"] = r["median_solve_s"] / ref[0]["median_solve_s"]
+def set_ratios(block: list[dict]) -> None:
+    """``ratio_to_ipopt_exact`` of each row: only between converged rows of the same evaluator."""
+    for r in block:
+        ref = [x for x in block if x["solver"] == REFERENCE_SOLVER and x["evaluator"] == r["evaluator"]]
+        ok = ref and ref[0]["converged"] and r["converged"] and ref[0]["median_solve_s"] > 0
+        r["ratio_to_ipopt_exact"] = r["median_solve_s"] / ref[0]["median_solve_s"] if ok else None
 
 
 def _say(progress, text: str) -> None:
@@ -282,54 +272,75 @@ def _say(progress, text: str) -> None:
 
 def format_table(rows: list[dict]) -> str:
     """An aligned text table of bench rows (times in ms, memory in MB)."""
-    header = ["problem", "solver", "T", "eval", "al eval", "median ms", "min ms", "max ms"]
-    header += ["cold s", "cached s"]
-    header += ["iters", "ms/iter", "eval", "asm", "fact", "ls", "x ipopt", "objective", "viol", "peak MB"]
+    solve = [r for r in rows if r.get("kind") == "solve"]
+    header = [
+        "problem",
+        "solver",
+        "T",
+        "evaluator",
+        "median ms",
+        "min ms",
+        "cold s",
+        "cached s",
+        "instance ms",
+    ]
+    header += ["iters", "ms/iter", "x ipopt", "converged", "objective", "viol", "peak MB"]
 
     def ms(v):
         return "-" if v is None else f"{1e3 * v:.3f}"
 
-    body = []
+    body = [
+        [
+            r["problem"],
+            r["solver"],
+            str(r["T"]),
+            r["evaluator"],
+            ms(r["median_solve_s"]),
+            ms(r["min_solve_s"]),
+        ]
+        + [f"{r['setup_cold_s']:.2f}", f"{r['setup_cached_s']:.3f}", ms(r["setup_instance_s"])]
+        + [str(r["iterations"]), ms(r["per_iteration_s"])]
+        + ["-" if r["ratio_to_ipopt_exact"] is None else f"{r['ratio_to_ipopt_exact']:.3f}"]
+        + ["yes" if r["converged"] else "no", f"{r['objective']:.6g}", f"{r['max_violation']:.1e}"]
+        + ["-" if r["peak_memory_mb"] is None else f"{r['peak_memory_mb']:.0f}"]
+        for r in solve
+    ]
+    lines = []
+    if body:
+        widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
+        lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
+        lines.append("  ".join("-" * w for w in widths))
+        lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths, strict=True)) for b in body]
     for r in rows:
-        split = r["per_iteration_split_s"]
-        body.append(
-            [r["problem"], r["solver"], str(r["T"]), r["evaluator"], str(r.get("al_evaluator", "-"))]
-            + [ms(r["median_solve_s"])]
-            + [
-                ms(r["min_solve_s"]),
-                ms(r["max_solve_s"]),
-                f"{r['setup_cold_s']:.2f}",
-                f"{r['setup_cached_s']:.2f}",
-            ]
-            + [str(r["iterations"]), ms(r["per_iteration_s"])]
-            + [ms(split.get(k)) for k in SPLITS]
-            + ["-" if r["ratio_to_ipopt_exact"] is None else f"{r['ratio_to_ipopt_exact']:.2f}"]
-            + [f"{r['objective']:.6g}", f"{r['max_violation']:.1e}"]
-            + ["-" if r["peak_memory_mb"] is None else f"{r['peak_memory_mb']:.0f}"]
-        )
-    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
-    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths, strict=True)) for b in body]
+        if r.get("kind") == "replan":
+            lines.append(
+                f"replan {r['problem']} / {r['solver']}: {r['replans']} replans, median setup "
+                f"{1e3 * r['median_setup_s']:.3f} ms, solve {1e3 * r['median_solve_s']:.2f} ms, total "
+                f"{1e3 * r['median_total_s']:.2f} ms; compiles {r['compiles']}; converged "
+                f"{r['converged_fraction']:.0%}"
+            )
     return "\n".join(lines) + "\n"
 
 
 def main(args) -> int:
-    """``symmo bench``: ``args`` has json, repeat, problems, solvers, scaling (see symmo.cli).
-
-    An optional ``args.evaluators`` ("trajectory,cliques") adds rows per AL evaluator.
-    """
+    """``symmo bench``: ``args`` has json, repeat, problems, solvers, scaling, evaluators, no_replan."""
     from problems import PROBLEMS
+    from symmo.evaluators.structure import EVALUATORS
     from symmo.solvers import solver_names
 
     defaults = [p for p in DEFAULT_PROBLEMS if p in PROBLEMS]
     problems = _names(args.problems, defaults, PROBLEMS, "problem")
     solvers = _names(args.solvers, solver_names(), solver_names(), "solver")
-    evaluators = _names(
-        getattr(args, "evaluators", None), DEFAULT_AL_EVALUATORS, AL_EVALUATORS, "AL evaluator"
-    )
+    evaluators = _names(getattr(args, "evaluators", None), DEFAULT_EVALUATORS, EVALUATORS, "evaluator")
+    scaling = _scaling(args.scaling)
     rows = rows_for(
-        problems, solvers, args.repeat, _scaling(args.scaling), progress=sys.stderr, evaluators=evaluators
+        problems,
+        solvers,
+        args.repeat,
+        scaling,
+        progress=sys.stderr,
+        evaluators=evaluators,
+        replans=not getattr(args, "no_replan", False),
     )
     if args.json:
         for row in rows:
@@ -341,18 +352,25 @@ def main(args) -> int:
 
 def _child(argv) -> int:
     parser = argparse.ArgumentParser(prog="python -m symmo.bench")
-    parser.add_argument(
-        "--row", required=True, help="JSON {problem, solver, repeat, T, compile[, al_evaluator]}"
-    )
+    parser.add_argument("--row", required=True, help="JSON {what, problem, solver, ...}")
     spec = json.loads(parser.parse_args(argv).row)
-    row = measure_row(
-        spec["problem"],
-        spec["solver"],
-        spec["repeat"],
-        spec["T"],
-        spec["compile"],
-        spec.get("al_evaluator", "trajectory"),
-    )
+    what = spec["what"]
+    if what == "cold":
+        row = measure_cold(spec["problem"], spec["solver"], spec["T"], spec["evaluator"], spec["cache"])
+    elif what == "row":
+        row = measure_row(
+            spec["problem"], spec["solver"], spec["repeat"], spec["T"], spec["evaluator"], spec["cache"]
+        )
+    else:
+        row = measure_replan(
+            spec["problem"],
+            spec["solver"],
+            spec["replans"],
+            spec["label"],
+            spec["step"],
+            spec["evaluator"],
+            spec["cache"],
+        )
     print(json.dumps(row))
     return 0
 

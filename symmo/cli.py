@@ -1,7 +1,8 @@
-"""The ``symmo`` command line: list, info, solve, compare, render, experiment, bench.
+"""The ``symmo`` command line: list, info, solve, compare, replan, render, experiment, bench, export.
 
 Bad input (an unknown problem or solver, a bad spec, a missing file) is printed as
-one line on stderr, without a traceback, and exits with code 2.
+one line on stderr, without a traceback, and exits with code 2; Ctrl-C prints
+``symmo: interrupted`` and exits with code 130.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 from symmo.errors import OutputPathError, SymmoError
 
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 
 def _problem(name: str):
@@ -30,7 +32,7 @@ def _save_result(path, problem, result) -> None:
         q=result.q,
         dt=problem.dt,
         urdf=problem.robot.urdf_text,
-        spec=problem.to_dict(),
+        spec=result.nlp.problem.to_dict(),  # the instance solved (its parameter values)
         history=result.history,
         meta={k: v for k, v in result.to_dict(problem.name, include_trajectory=False).items()},
     )
@@ -61,17 +63,15 @@ def cmd_info(args) -> int:
 
 def cmd_solve(args) -> int:
     """Solve one problem with one solver."""
-    from symmo.compare import FAST_AL_OPTIONS
     from symmo.solvers import make_solver
 
     problem = _problem(args.problem)
-    fast = args.compile and args.solver.startswith("al-")
-    solver = make_solver(args.solver, FAST_AL_OPTIONS if fast else None)
+    solver = make_solver(args.solver)
     if args.output:
         from symmo.output import check_output_path
 
         check_output_path(args.output)
-    result = solver.solve(problem.build(), None)
+    result = solver.solve(problem.build(evaluator=_evaluator(args)), None)
     if args.output:
         _save_result(args.output, problem, result)
     summary = result.to_dict(problem.name, include_trajectory=False)
@@ -112,8 +112,8 @@ def cmd_compare(args) -> int:
             )
 
     problem = _problem(args.problem)
-    nlp = problem.build()
-    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr, fast=args.compile)
+    nlp = problem.build(evaluator=_evaluator(args))
+    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr)
     table = format_table(rows, problem.name)
     if args.json:
         for row in rows:
@@ -149,6 +149,60 @@ def _write_html(folder: Path, problem, rows, overlay: bool) -> None:
             render_html(files, folder / "overlay.html", robot=problem.robot, overlay=True)
 
 
+def _evaluator(args) -> str:
+    return "reference" if getattr(args, "reference", False) else "compiled"
+
+
+def cmd_replan(args) -> int:
+    """Re-solve a problem while parameters move; print per-replan times; write the executed motion."""
+    from symmo.replan import parse_moves, replan
+
+    problem = _problem(args.problem)
+    if args.output:
+        from symmo.output import check_output_path
+
+        check_output_path(args.output)
+    nlp = problem.build(evaluator=_evaluator(args))
+    run = replan(nlp, args.solver, args.steps, parse_moves(args.move, nlp), shift=args.shift)
+    summary = run.summary(problem.name, args.solver)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for i, (r, a, b) in enumerate(zip(run.results, run.setup_s, run.solve_s, strict=True)):
+            print(
+                f"replan {i:3d}: setup {1e3 * a:8.3f} ms  solve {1e3 * b:8.2f} ms  "
+                f"iterations {r.iterations:4d}  converged {'yes' if r.converged else 'no'}  "
+                f"objective {r.objective:.6g}"
+            )
+        print(
+            f"median setup {1e3 * summary['median_setup_s']:.3f} ms, "
+            f"solve {1e3 * summary['median_solve_s']:.2f} ms, "
+            f"total {1e3 * summary['median_total_s']:.2f} ms; "
+            f"compiles {summary['compiles']}; converged {summary['converged_fraction']:.0%}"
+        )
+    if args.output:
+        _write_motion(args.output, run)
+    return 0
+
+
+def _write_motion(path, run) -> None:
+    """The executed motion as one meshcat page (scene: the last replan's instance)."""
+    import tempfile
+
+    from symmo.result_file import load_result_file, save_result_file
+    from viz import render_html
+
+    last = run.results[-1]
+    problem = last.nlp.problem
+    with tempfile.TemporaryDirectory() as tmp:
+        npz = Path(tmp) / "motion.npz"
+        save_result_file(
+            npz, q=run.executed, dt=problem.dt, urdf=problem.robot.urdf_text, spec=problem.to_dict()
+        )
+        render_html(load_result_file(npz), path, robot=problem.robot)
+    print(path)
+
+
 def cmd_render(args) -> int:
     """Render a result file to a self-contained HTML page."""
     from viz import render_result_file
@@ -177,6 +231,9 @@ def cmd_bench(args) -> int:
     return bench_main(args)
 
 
+REFERENCE_HELP = "evaluate with CasADi's VM (the reference path) instead of compiled code"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     from problems import DEFAULT_PROBLEM
@@ -200,9 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="al-gn")
     p.add_argument("-o", "--output", help="write the result file (.npz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--compile", action="store_true", help="AL solvers: gcc-compiled clique functions (cached)"
-    )
+    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("compare", help="compare solvers on one built problem")
@@ -217,10 +272,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overlay", action="store_true", help="also draw every solver's trail in one page")
     p.add_argument("--table", help="write the table (text)")
     p.add_argument("--out", help="folder for table, plot and HTML (compare.txt, convergence.png, html/)")
-    p.add_argument(
-        "--compile", action="store_true", help="AL solvers: gcc-compiled clique functions (cached)"
-    )
+    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("replan", help="re-solve while parameters move, warm-started (receding horizon)")
+    p.add_argument("problem", help="a name from `symmo list`, or a spec file path/to/spec.py")
+    p.add_argument("--steps", type=int, default=10, help="number of replans (default 10)")
+    p.add_argument(
+        "--move",
+        action="append",
+        default=[],
+        help="LABEL=dx,dy,... added per replan (repeatable); see nlp.parameters",
+    )
+    p.add_argument(
+        "--shift", type=int, default=1, help="steps executed per replan (default 1; 0: the start stays)"
+    )
+    p.add_argument("--solver", default="al-gn")
+    p.add_argument("-o", "--output", help="write the executed motion as one meshcat page (.html)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the bench replan row)")
+    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.set_defaults(func=cmd_replan)
 
     p = sub.add_parser("render", help="render a result file to HTML")
     p.add_argument("result")
@@ -243,8 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)"
     )
-    p.add_argument("--evaluators", help="AL evaluators: vm (reference), compiled (default: vm,compiled)")
+    p.add_argument("--evaluators", help="compiled, reference (default: compiled)")
+    p.add_argument("--no-replan", action="store_true", help="leave out the replan row")
     p.set_defaults(func=cmd_bench)
+
+    from symmo.export_cli import add_export_parser
+
+    add_export_parser(sub)
     return parser
 
 
@@ -257,6 +333,9 @@ def main(argv=None) -> int:
     except SymmoError as exc:
         print(f"symmo: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("symmo: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -59,20 +59,14 @@ def parse_solvers(text: str | None) -> list[str]:
     return names
 
 
-#: Options for the AL solvers' fast path: per-step clique functions, compiled once.
-FAST_AL_OPTIONS = {"compile": True, "evaluator": "cliques"}
-
-
-def compare(nlp, solvers, repeat: int = 1, progress=None, fast: bool = False) -> list[Comparison]:
-    """Solve ``nlp`` with each solver ``repeat`` times.
+def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
+    """Solve ``nlp`` with each solver ``repeat`` times, every solver on the NLP's own evaluator.
 
     Args:
-        nlp: the built problem.
+        nlp: the built problem (its ``evaluator``, compiled by default, serves every solver).
         solvers: solver names.
         repeat: solves per solver (>= 1); the first one's setup is the cold setup.
         progress: a text stream for progress lines (default: none).
-        fast: AL solvers use :data:`FAST_AL_OPTIONS` (gcc-compiled clique functions; the
-            first solve of a new problem compiles for a few seconds, later ones load them).
     """
     if int(repeat) < 1:
         raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
@@ -80,7 +74,7 @@ def compare(nlp, solvers, repeat: int = 1, progress=None, fast: bool = False) ->
     for name in solvers:
         if progress is not None:
             print(f"[compare] {name} ...", file=progress, flush=True)
-        solver = make_solver(name, FAST_AL_OPTIONS if fast and name.startswith("al-") else None)
+        solver = make_solver(name)
         times, setup, result = [], None, None
         for _ in range(int(repeat)):
             result = solver.solve(nlp, nlp.x0)

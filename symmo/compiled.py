@@ -56,6 +56,22 @@ DEFAULT_FLAGS = ("-O1",)
 #: cache because the key of such code holds what it resolves to (:func:`native_target`).
 FAST_FLAGS = ("-O2", "-march=native")
 
+#: Instruction counts (``Function.n_instructions``) above which a per-step function is
+#: compiled at ``-O1`` (gcc's time grows with the optimisation level), and above which it
+#: stays in CasADi's VM: gcc takes about 0.15 ms per instruction at ``-O1``, so the exact
+#: Hessian of a torque term through the RNEA (about a million instructions) would cost
+#: minutes of compiling for one evaluation's worth of speed.
+FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
+
+
+def flags_for(fn: ca.Function) -> tuple[str, ...] | None:
+    """The gcc flags of a per-step function by its size (None: too large, keep it in the VM)."""
+    size = fn.n_instructions() if fn.is_a("SXFunction") else 0
+    if size > MAX_INSTRUCTIONS:
+        return None
+    return FAST_FLAGS if size <= FAST_INSTRUCTIONS else DEFAULT_FLAGS
+
+
 #: Name of the generated C file; fixed so the source depends only on the function.
 _SOURCE_NAME = "symmo_kernel"
 
@@ -193,6 +209,16 @@ def compile_functions(
     return out
 
 
+def load_library(name: str, so: Path) -> ca.Function | None:
+    """The function ``name`` from a cached library whose bytes match its sidecar, or None."""
+    if not _verified_bytes(Path(so)):
+        return None
+    try:
+        return ca.external(name, str(so))
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError):
+        return None
+
+
 def _usable_cpus() -> int:
     """CPUs this process may run on (affinity and cgroup-aware where the OS says so)."""
     try:
@@ -275,8 +301,17 @@ def _same_signature(a: ca.Function, b: ca.Function) -> bool:
     return ins and all(a.sparsity_out(i) == b.sparsity_out(i) for i in range(a.n_out()))
 
 
+_COMPILER_RUNS = [0]
+
+
+def compiler_runs() -> int:
+    """How many times this process has run the C compiler (for counts in tests and benchmarks)."""
+    return _COMPILER_RUNS[0]
+
+
 def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
     """Run the C compiler (one place, so tests can count or forbid calls)."""
+    _COMPILER_RUNS[0] += 1
     return subprocess.run(command, capture_output=True, text=True, check=False)
 
 

@@ -75,6 +75,22 @@ class OutputPathError(SymmoError):
     """An output path that cannot be written (for example, a missing folder)."""
 
 
+class ExportError(SymmoError):
+    """A motion export that cannot be made: bad rate, unknown format, limits no retiming meets."""
+
+
+class CollisionModelError(RobotModelError):
+    """Collision geometry that cannot be loaded (a mesh not found or unreadable) or a link without any."""
+
+
+class SrdfError(RobotModelError):
+    """An SRDF that is not well-formed or names links the robot does not have."""
+
+
+class RobotDataMissingError(RobotModelError):
+    """A named robot whose description package (example-robot-data) is not installed."""
+
+
 def check_finite_vector(value, size: int, what: str):
     """Return ``value`` as a float vector of ``size`` entries, or raise.
 

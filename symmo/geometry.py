@@ -7,12 +7,15 @@ its ``scene`` dict, the form ``viz`` draws and the problem spec stores.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from symmo.errors import SpecError
+from symmo.parameters import ParametricShape
+from symmo.parameters import as_casadi as _m
 
 
 def _vec(value, n: int, what: str) -> np.ndarray:
@@ -57,8 +60,17 @@ def _smooth_norm(v: ca.SX) -> ca.SX:
     return ca.sqrt(ca.sumsqr(v) + eps**2) - eps
 
 
-class Shape:
-    """Base: ``distance(p)`` for p an SX (3, 1), ``scene(role)`` and ``to_spec()``."""
+class Shape(ParametricShape):
+    """Base: ``distance(p)`` for p an SX (3, 1), ``scene(role)`` and ``to_spec()``.
+
+    Every numeric field is a runtime parameter (:mod:`symmo.parameters`): ``distance`` is
+    written so that it holds when the fields are SX symbols.
+    """
+
+    @property
+    def parameter_fields(self) -> tuple[str, ...]:
+        """Every dataclass field (a finite cylinder's length too; an infinite one has none)."""
+        return tuple(f.name for f in dataclasses.fields(self) if getattr(self, f.name) is not None)
 
     kind = "shape"
 
@@ -94,7 +106,7 @@ class Sphere(Shape):
 
     def distance(self, p):
         """|p - c| - r."""
-        return _smooth_norm(p - self.center) - self.radius
+        return _smooth_norm(p - _m(self.center)) - self.radius
 
     def to_spec(self):
         """Sphere spec."""
@@ -119,9 +131,9 @@ class Capsule(Shape):
 
     def distance(self, p):
         """Distance to the segment minus r (the clamp is smooth almost everywhere)."""
-        ab = self.b - self.a
-        s = ca.fmin(1, ca.fmax(0, ca.dot(p - self.a, ab) / float(ab @ ab)))
-        return _smooth_norm(p - (self.a + s * ab)) - self.radius
+        ab = _m(self.b) - _m(self.a)
+        s = ca.fmin(1, ca.fmax(0, ca.dot(p - self.a, ab) / ca.dot(ab, ab)))
+        return _smooth_norm(p - (_m(self.a) + s * ab)) - self.radius
 
     def to_spec(self):
         """Capsule spec."""
@@ -151,9 +163,10 @@ class Cylinder(Shape):
 
     def distance(self, p):
         """Radial distance minus r, or max with the axial distance for a finite cylinder."""
-        d = p - self.center
-        along = ca.dot(d, self.axis)
-        radial = _smooth_norm(d - along * self.axis) - self.radius
+        d = p - _m(self.center)
+        axis = _m(self.axis)
+        along = ca.dot(d, axis)
+        radial = _smooth_norm(d - along * axis) - self.radius
         if self.length is None:
             return radial
         axial = ca.fabs(along) - self.length / 2
@@ -186,8 +199,8 @@ class Box(Shape):
 
     def distance(self, p):
         """Exact box signed distance (outside: norm of the excess; inside: the largest excess)."""
-        local = ca.mtimes(ca.DM(self.rotation.T), p - self.center)
-        q = ca.fabs(local) - self.half_extents
+        local = ca.mtimes(_m(self.rotation).T, p - _m(self.center))
+        q = ca.fabs(local) - _m(self.half_extents)
         outside = _smooth_norm(ca.fmax(q, 0))
         inside = ca.fmin(ca.fmax(q[0], ca.fmax(q[1], q[2])), 0)
         return outside + inside
@@ -220,7 +233,7 @@ class HalfSpace(Shape):
 
     def distance(self, p):
         """n^T p - d."""
-        return ca.dot(ca.DM(self.normal), p) - self.offset
+        return ca.dot(_m(self.normal), p) - self.offset
 
     def to_spec(self):
         """Half-space spec."""
@@ -247,8 +260,9 @@ class Ellipsoid(Shape):
 
     def distance(self, p):
         """Scaled level-set distance."""
-        local = ca.mtimes(ca.DM(self.rotation.T), p - self.center) / self.radii
-        return float(self.radii.min()) * (_smooth_norm(local) - 1.0)
+        radii = _m(self.radii)
+        local = ca.mtimes(_m(self.rotation).T, p - _m(self.center)) / radii
+        return ca.mmin(radii) * (_smooth_norm(local) - 1.0)
 
     def to_spec(self):
         """Ellipsoid spec."""

@@ -1,251 +1,198 @@
-r"""The built nonlinear program that every solver consumes.
+r"""The built nonlinear program that every solver consumes: one structure, one instance.
 
-A :class:`TrajectoryNLP` is emitted once from a :class:`symmo.problem.Problem`:
+A :class:`TrajectoryNLP` is :meth:`symmo.problem.Problem.build`'s product:
 
 .. math::
 
-    \min_x f(x) \quad \text{s.t.} \quad g(x) \le 0,\; h(x) = 0,
+    \min_x f(x; p) \quad \text{s.t.} \quad g(x; p) \le 0,\; h(x; p) = 0,
 
-with :math:`x = (q_1; \ldots; q_T; q_{T+1})` the free trajectory (the fixed prefix
-:math:`q_0` enters as the parameter vector ``p``). It holds the SX expressions and
-builds from them, once and lazily, CasADi functions that evaluate the whole
-trajectory in one call: objective, gradient, the exact Hessian and the
-Gauss-Newton Hessian of the objective, constraint values and Jacobians, and the
-Hessian of the Lagrangian for Ipopt. The Hessians are block-banded: block size
-``d`` (the configuration dimension) and ``block_bandwidth`` blocks off the
-diagonal, which comes from the largest clique span of the problem's terms and
-constraints.
+with :math:`x = (q_1; \ldots; q_T; q_{T+1})` the free trajectory and :math:`p` the instance's
+parameters: the fixed start :math:`q_0` and every labelled value of :attr:`parameters`
+(obstacle poses and sizes, goals, surfaces, margins, targets, weights). The functions
+come from the problem's :class:`~symmo.evaluators.structure.Structure`, shared by every
+instance of the same structure (compiled once); :meth:`TrajectoryNLP.with_parameters`
+makes a new instance on it in microseconds. The Hessians are block-banded: block size
+``d`` and ``block_bandwidth`` blocks off the diagonal.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Literal
 
-import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
 from symmo.errors import SpecError
+from symmo.evaluators.structure import EVALUATORS, Structure
+from symmo.evaluators.trajectory import TrajectoryEvaluator
 
 HessianKind = Literal["exact", "gauss_newton"]
+Evaluator = Literal["compiled", "reference"]
 
 
 @dataclass(eq=False)
 class TrajectoryNLP:
-    r"""Whole-trajectory NLP in CasADi SX.
+    """One instance of a problem structure.
 
     Attributes:
-        x: decision symbol, SX (n, 1), n = n_blocks * block_size, q_t contiguous.
-        p: parameter symbol, SX (n_p, 1) (holds q_0).
-        p_value: numeric parameters, shape (n_p,).
-        f: objective, SX scalar.
-        g: inequality constraints, SX (m_g, 1), feasible when g <= 0.
-        h: equality constraints, SX (m_h, 1), feasible when h == 0.
-        hess_gn_expr: Gauss-Newton Hessian of ``f``, SX (n, n), symmetric PSD by
-            construction: :math:`\sum J_y^T \nabla^2 f(y) J_y` over the terms.
-        x0: initial guess, shape (n,).
-        q0: the fixed prefix configuration, shape (d,) (also inside ``p_value``).
-        block_size: d, the configuration dimension.
-        n_blocks: number of free configurations (T + 1).
-        block_bandwidth: Hessian blocks off the diagonal (largest clique span).
-        g_labels: one label per row of ``g`` ("obstacle sphere0 @palm t=12").
-        h_labels: one label per row of ``h``.
-        function_options: options for every CasADi Function built here (e.g. JIT).
-        name: the problem's name (prefix of CasADi function names).
-        grad_override: a gradient to use instead of AD of ``f`` (terms with their own
-            oracle, e.g. the Cholesky kinetic energy); such an NLP has no exact Hessian.
-        residual: the stacked, weighted residuals r of every squared-norm term, so that
-            those terms sum to 1/2 |r|^2 (the reference for J_r^T J_r in tests).
-        clique_factory: ``factory(hessian=..., constraint_curvature=..., compile=...)`` ->
-            a :class:`symmo.clique_oracle.CliqueOracle` of the same problem (set by
-            :func:`symmo.emit.emit_nlp`; None for NLPs built by hand). Called only by
-            solvers asked for the clique evaluator.
+        structure: the shared :class:`~symmo.evaluators.structure.Structure`.
+        problem: the :class:`~symmo.problem.Problem` of this instance (its record is the
+            result's problem record).
+        evaluator: "compiled" (gcc-compiled per-step functions, the default; the VM with
+            one warning when there is no C compiler) or "reference" (CasADi's VM).
     """
 
-    x: ca.SX
-    p: ca.SX
-    p_value: np.ndarray
-    f: ca.SX
-    g: ca.SX
-    h: ca.SX
-    hess_gn_expr: ca.SX
-    x0: np.ndarray
-    q0: np.ndarray
-    block_size: int
-    n_blocks: int
-    block_bandwidth: int
-    g_labels: list[str] = field(default_factory=list)
-    h_labels: list[str] = field(default_factory=list)
-    function_options: dict = field(default_factory=dict)
-    name: str = "nlp"
-    grad_override: ca.SX | None = None
-    residual: ca.SX | None = None
-    clique_factory: Callable | None = field(default=None, repr=False)
+    structure: Structure
+    problem: object
+    evaluator: Evaluator = "compiled"
+    _P: np.ndarray = field(init=False, repr=False)
 
-    # --- sizes ----------------------------------------------------------------------
+    def __post_init__(self):
+        if self.evaluator not in EVALUATORS:
+            raise SpecError(f"evaluator must be one of {list(EVALUATORS)}; got {self.evaluator!r}")
+        self._P = self.structure.layout.vector(self.problem.parameter_items(include_start=False))
+
+    # --- the instance ----------------------------------------------------------------------
     @property
-    def n(self) -> int:
-        """Number of decision variables."""
-        return int(self.x.numel())
+    def name(self) -> str:
+        """The problem's name."""
+        return self.problem.name
 
     @property
-    def m_g(self) -> int:
-        """Number of inequality rows."""
-        return int(self.g.numel())
+    def parameters(self) -> dict[str, np.ndarray]:
+        """Label -> current value: ``"q0"`` first, then every term's and constraint's fields."""
+        return self.problem.parameter_items(include_start=True)
 
     @property
-    def m_h(self) -> int:
-        """Number of equality rows."""
-        return int(self.h.numel())
+    def P(self) -> np.ndarray:
+        """The flat parameter vector of the per-step functions, shape (n_p,) (q_0 not included)."""
+        return self._P
 
     @property
-    def bandwidth(self) -> int:
-        """Scalar half-bandwidth (lower) of every Hessian: (k + 1) d - 1."""
-        return (self.block_bandwidth + 1) * self.block_size - 1
+    def q0(self) -> np.ndarray:
+        """The fixed prefix configuration, shape (d,)."""
+        return np.asarray(self.problem.q0, dtype=float)
+
+    @property
+    def x0(self) -> np.ndarray:
+        """The initial guess (the problem's initial trajectory), shape (n,)."""
+        return self.problem.initial_trajectory().reshape(-1)
+
+    def with_parameters(self, params: dict | None) -> TrajectoryNLP:
+        """A new instance on the same structure (no emission, no compile).
+
+        Args:
+            params: label -> new value, a subset of :attr:`parameters`.
+
+        Raises:
+            SpecError: for an unknown label, a wrong shape, a NaN or inf, or a value out of range.
+        """
+        if not params:
+            return self
+        return TrajectoryNLP(self.structure, self.problem.with_parameters(params), self.evaluator)
+
+    def with_evaluator(self, evaluator: Evaluator | None) -> TrajectoryNLP:
+        """The same instance evaluated by ``evaluator`` (None keeps this one's)."""
+        if evaluator is None or evaluator == self.evaluator:
+            return self
+        return TrajectoryNLP(self.structure, self.problem, evaluator)
+
+    # --- sizes -----------------------------------------------------------------------------
+    n = property(lambda self: self.structure.n, doc="Number of decision variables.")
+    m_g = property(lambda self: self.structure.m_g, doc="Number of inequality rows.")
+    m_h = property(lambda self: self.structure.m_h, doc="Number of equality rows.")
+    block_size = property(lambda self: self.structure.d, doc="d, the configuration dimension.")
+    n_blocks = property(lambda self: self.structure.T + 1, doc="Free configurations (T + 1).")
+    block_bandwidth = property(lambda self: self.structure.block_bandwidth, doc="Blocks off the diagonal.")
+    bandwidth = property(
+        lambda self: self.structure.bandwidth, doc="Scalar lower half-bandwidth (k+1) d - 1."
+    )
+    g_labels = property(lambda self: self.structure.g_labels, doc="One label per row of g.")
+    h_labels = property(lambda self: self.structure.h_labels, doc="One label per row of h.")
+    has_exact_hessian = property(
+        lambda self: self.structure.has_exact_hessian,
+        doc="False when a term supplies its own approximate gradient (no exact Hessian exists).",
+    )
 
     def trajectory(self, x) -> np.ndarray:
         """Reshape a decision vector (n,) into configurations (n_blocks, d): q_1 .. q_{T+1}."""
-        return np.asarray(x, dtype=float).reshape(self.n_blocks, self.block_size)
+        return self.check_x(x).reshape(self.n_blocks, self.block_size)
 
     def full_trajectory(self, x) -> np.ndarray:
         """The whole motion q_0 .. q_{T+1}, shape (n_blocks + 1, d)."""
-        return np.vstack([np.asarray(self.q0, dtype=float).reshape(1, -1), self.trajectory(x)])
+        return np.vstack([self.q0.reshape(1, -1), self.trajectory(x)])
 
-    # --- symbolic pieces, built lazily ---------------------------------------------------
-    @property
-    def has_exact_hessian(self) -> bool:
-        """False when a term supplies its own approximate gradient (no exact Hessian exists)."""
-        return self.grad_override is None
-
-    @cached_property
-    def grad_expr(self) -> ca.SX:
-        """Gradient of the objective, SX (n, 1) (AD of ``f`` unless overridden)."""
-        if self.grad_override is not None:
-            return self.grad_override
-        return ca.gradient(self.f, self.x)
-
-    @cached_property
-    def hess_exact_expr(self) -> ca.SX:
-        """Exact Hessian of the objective, SX (n, n), by CasADi's AD."""
-        if not self.has_exact_hessian:
+    def check_x(self, x) -> np.ndarray:
+        """``x`` as a finite float vector of size n, or a SpecError saying what is expected."""
+        try:
+            arr = np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
             raise SpecError(
-                f"NLP {self.name!r} holds a term with its own approximate gradient (e.g. the Cholesky "
-                "kinetic energy), so it has no exact Hessian; use a Gauss-Newton solver (al-gn, ipopt-gn)."
-            )
-        return ca.hessian(self.f, self.x)[0]
-
-    def hess_expr(self, kind: HessianKind) -> ca.SX:
-        """The objective Hessian of the given kind, SX (n, n)."""
-        if kind == "exact":
-            return self.hess_exact_expr
-        if kind == "gauss_newton":
-            return self.hess_gn_expr
-        raise ValueError(f"Hessian kind must be 'exact' or 'gauss_newton'; got {kind!r}")
-
-    @cached_property
-    def jac_g_expr(self) -> ca.SX:
-        """Jacobian of ``g``, SX (m_g, n)."""
-        return ca.jacobian(self.g, self.x)
-
-    @cached_property
-    def jac_h_expr(self) -> ca.SX:
-        """Jacobian of ``h``, SX (m_h, n)."""
-        return ca.jacobian(self.h, self.x)
-
-    def _function(self, name, inputs, outputs, in_names, out_names) -> ca.Function:
-        return ca.Function(f"{self.name}_{name}", inputs, outputs, in_names, out_names, self.function_options)
-
-    # --- whole-trajectory functions (one call each) ---------------------------------------
-    @cached_property
-    def objective_function(self) -> ca.Function:
-        """(x, p) -> f."""
-        return self._function("f", [self.x, self.p], [self.f], ["x", "p"], ["f"])
-
-    @cached_property
-    def gradient_function(self) -> ca.Function:
-        """(x, p) -> (f, grad f)."""
-        return self._function("grad", [self.x, self.p], [self.f, self.grad_expr], ["x", "p"], ["f", "grad"])
-
-    @cached_property
-    def constraint_function(self) -> ca.Function:
-        """(x, p) -> (g, h)."""
-        return self._function("gh", [self.x, self.p], [self.g, self.h], ["x", "p"], ["g", "h"])
-
-    @cached_property
-    def constraint_jacobian_function(self) -> ca.Function:
-        """(x, p) -> (g, Jg, h, Jh)."""
-        return self._function(
-            "jac_gh",
-            [self.x, self.p],
-            [self.g, self.jac_g_expr, self.h, self.jac_h_expr],
-            ["x", "p"],
-            ["g", "Jg", "h", "Jh"],
-        )
-
-    def hessian_function(self, kind: HessianKind) -> ca.Function:
-        """(x, p) -> objective Hessian of ``kind`` (full symmetric, sparse)."""
-        cache = self.__dict__.setdefault("_hess_functions", {})
-        if kind not in cache:
-            cache[kind] = self._function(
-                f"hess_{kind}", [self.x, self.p], [self.hess_expr(kind)], ["x", "p"], ["H"]
-            )
-        return cache[kind]
-
-    def lagrangian_hessian_function(self, kind: HessianKind) -> ca.Function:
-        r"""Ipopt's ``hess_lag``: (x, p, lam_f, lam_g) -> triu of the Lagrangian's Hessian.
-
-        That is :math:`\sigma \nabla^2 f + \sum_i \lambda_i \nabla^2 c_i` with :math:`c = [g; h]`.
-
-        The objective's curvature is of ``kind``; the constraints' curvature is always exact.
-        """
-        cache = self.__dict__.setdefault("_hess_lag_functions", {})
-        if kind not in cache:
-            lam_f = ca.SX.sym("lam_f")
-            lam_g = ca.SX.sym("lam_g", self.m_g + self.m_h)
-            c = ca.vertcat(self.g, self.h)
-            hc = ca.hessian(ca.dot(lam_g, c), self.x)[0] if c.numel() else ca.SX(self.n, self.n)
-            hl = lam_f * self.hess_expr(kind) + hc
-            cache[kind] = ca.Function(
-                f"{self.name}_hess_lag_{kind}",
-                [self.x, self.p, lam_f, lam_g],
-                [ca.triu(hl)],
-                ["x", "p", "lam_f", "lam_g"],
-                ["triu_hess_gamma_x_x"],
-                self.function_options,
-            )
-        return cache[kind]
-
-    # --- numeric conveniences (used by results and tests; not by hot loops) -----------------
-    def _x(self, x) -> np.ndarray:
-        arr = np.asarray(x, dtype=float).reshape(-1)
+                f"x0 must be numbers: {self.n} = (T+1) * nq of them; got {type(x).__name__}."
+            ) from None
         if arr.size != self.n:
-            raise ValueError(f"decision vector must have {self.n} entries; got {arr.size}")
+            raise SpecError(
+                f"x0 must have {self.n} = (T+1) * nq = {self.n_blocks} * {self.block_size} entries "
+                f"(q_1 .. q_{{T+1}}); got {arr.size}."
+            )
+        if not np.all(np.isfinite(arr)):
+            raise SpecError("x0 must be finite; it holds NaN or inf.")
         return arr
+
+    # --- numeric evaluation (results, tests, diagnostics; not the solvers' hot loops) -------
+    def _trajectory_evaluator(self) -> TrajectoryEvaluator:
+        key = ("trajectory", self.structure.effective(self.evaluator))
+        ev = self.structure.cache.get(key)
+        if ev is None:
+            ev = self.structure.cache[key] = TrajectoryEvaluator(self.structure, self.evaluator)
+        ev.set_instance(self.q0, self._P)
+        return ev
+
+    def kkt(self, x, lam_g=None, lam_h=None) -> dict:
+        r"""f, grad f, g, h and, given multipliers, :math:`\nabla f + J_g^T \lambda + J_h^T \kappa`."""
+        ev = self._trajectory_evaluator()
+        out = ev.first_order(self.check_x(x))
+        if lam_g is not None or lam_h is not None:
+            lam_g = np.zeros(self.m_g) if lam_g is None else np.asarray(lam_g, float)
+            lam_h = np.zeros(self.m_h) if lam_h is None else np.asarray(lam_h, float)
+            out["grad_lagrangian"] = out["grad_f"] + ev.transposed_jacobian_product(lam_g, lam_h)
+        return out
 
     def objective(self, x) -> float:
         """Objective value at x (n,)."""
-        return float(self.objective_function(self._x(x), self.p_value))
+        return self.kkt(x)["f"]
 
     def gradient(self, x) -> np.ndarray:
         """Objective gradient at x, shape (n,)."""
-        return np.asarray(self.gradient_function(self._x(x), self.p_value)[1]).reshape(-1)
-
-    def hessian(self, x, kind: HessianKind = "exact") -> sp.csc_matrix:
-        """Objective Hessian of ``kind`` at x, sparse (n, n)."""
-        return dm_to_csc(self.hessian_function(kind)(self._x(x), self.p_value))
+        return self.kkt(x)["grad_f"]
 
     def constraints(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(g, h) at x, shapes (m_g,), (m_h,)."""
-        g, h = self.constraint_function(self._x(x), self.p_value)
-        return np.asarray(g).reshape(-1), np.asarray(h).reshape(-1)
+        out = self.kkt(x)
+        return out["g"], out["h"]
 
-    def constraint_jacobians(self, x) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+    def constraint_jacobians(self, x) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """(Jg, Jh) at x, sparse (m_g, n) and (m_h, n)."""
-        _, jg, _, jh = self.constraint_jacobian_function(self._x(x), self.p_value)
-        return dm_to_csc(jg), dm_to_csc(jh)
+        return self._trajectory_evaluator().jacobians(self.check_x(x))
+
+    def hessian(self, x, kind: HessianKind = "exact") -> sp.csc_matrix:
+        """Objective Hessian of ``kind`` at x, sparse symmetric (n, n)."""
+        if kind not in ("exact", "gauss_newton"):
+            raise SpecError(f"Hessian kind must be 'exact' or 'gauss_newton'; got {kind!r}")
+        return self._trajectory_evaluator().hessian(self.check_x(x), kind)
+
+    def constraint_curvature(self, x, w_g, w_h) -> sp.csc_matrix:
+        r""":math:`\sum_i w_i \nabla^2 c_i` over [g; h] at x, sparse symmetric (n, n)."""
+        return self._trajectory_evaluator().curvature(self.check_x(x), w_g, w_h)
+
+    def residual(self, x) -> np.ndarray:
+        """The stacked weighted residuals r of every squared-norm term (they sum to 1/2 |r|^2)."""
+        return self._trajectory_evaluator().residual(self.check_x(x))[0]
+
+    def residual_jacobian(self, x) -> sp.csr_matrix:
+        """J_r = dr/dx, sparse (m_r, n), so that the Gauss-Newton Hessian of those terms is J_r^T J_r."""
+        return self._trajectory_evaluator().residual(self.check_x(x))[1]
 
     def violations(self, x) -> np.ndarray:
         """Per-row violation [max(g, 0); |h|], shape (m_g + m_h,)."""
@@ -259,29 +206,17 @@ class TrajectoryNLP:
 
     def worst_constraint(self, x) -> str:
         """Label of the most violated constraint row at x ("" if none)."""
-        v = self.violations(x)
-        if not v.size:
-            return ""
-        labels = list(self.g_labels) + list(self.h_labels)
-        i = int(np.argmax(v))
-        return labels[i] if i < len(labels) else f"row {i}"
+        return worst_label(self.violations(x), self.g_labels, self.h_labels)
 
     def lagrangian_gradient(self, x, lam_g, lam_h) -> np.ndarray:
         r""":math:`\nabla f + J_g^T \lambda + J_h^T \kappa` at x, shape (n,)."""
-        grad = self.gradient(x)
-        jg, jh = self.constraint_jacobians(x)
-        out = grad.copy()
-        if self.m_g:
-            out += jg.T @ np.asarray(lam_g, dtype=float).reshape(-1)
-        if self.m_h:
-            out += jh.T @ np.asarray(lam_h, dtype=float).reshape(-1)
-        return out
+        return self.kkt(x, lam_g, lam_h)["grad_lagrangian"]
 
 
-def dm_to_csc(m: ca.DM) -> sp.csc_matrix:
-    """Convert a CasADi DM (any sparsity) into a SciPy CSC matrix of the same shape."""
-    sparsity = m.sparsity()
-    colind = np.asarray(sparsity.colind(), dtype=np.int64)
-    row = np.asarray(sparsity.row(), dtype=np.int64)
-    data = np.asarray(m.nonzeros(), dtype=float)
-    return sp.csc_matrix((data, row, colind), shape=m.shape)
+def worst_label(violations: np.ndarray, g_labels, h_labels) -> str:
+    """The label of the largest entry of [g^+; |h|] ("" if there are no rows)."""
+    if not violations.size:
+        return ""
+    labels = list(g_labels) + list(h_labels)
+    i = int(np.argmax(violations))
+    return labels[i] if i < len(labels) else f"row {i}"

@@ -14,6 +14,7 @@ is the JSON-able record stored with every result (schema in docs/spec-schema.md)
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import math
 from dataclasses import dataclass, field
@@ -26,6 +27,9 @@ from symmo.finite_difference import MAX_ORDER, stencil
 from symmo.terms.base import Term
 
 SCHEMA = "symmo.problem/1"
+
+#: The largest horizon T accepted (a problem of T steps holds O(T) configurations and rows).
+MAX_STEPS = 100_000
 
 
 @dataclass
@@ -44,6 +48,8 @@ class Problem:
         name: identifier (used by the CLI and in results).
         description: one line for ``symmo list``.
         trail_frames: frames whose trails viz draws (default: the end effector "palm").
+        parameter_aliases: alias label -> parameter labels it sets together (e.g. an object's
+            centre that its obstacle, goal set and preshape surface share).
     """
 
     robot: object
@@ -56,10 +62,15 @@ class Problem:
     name: str = "problem"
     description: str = ""
     trail_frames: list[str] = field(default_factory=lambda: ["palm"])
+    parameter_aliases: dict[str, list[str]] = field(default_factory=dict)
 
     def __post_init__(self):
-        if isinstance(self.T, bool) or not isinstance(self.T, (int, np.integer)) or self.T < 1:
-            raise SpecError(f"T must be an integer >= 1; got {self.T!r}.")
+        if (
+            isinstance(self.T, bool)
+            or not isinstance(self.T, (int, np.integer))
+            or not 1 <= self.T <= MAX_STEPS
+        ):
+            raise SpecError(f"T must be an integer in 1..{MAX_STEPS}; got {self.T!r}.")
         self.T = int(self.T)
         try:
             dt = float(self.dt)
@@ -69,18 +80,7 @@ class Problem:
             raise SpecError(f"dt must be a finite number of seconds > 0; got {self.dt!r}.")
         self.dt = dt
         nq = self.robot.nq
-        try:
-            self.q0 = check_finite_vector(self.q0, nq, "q0")
-        except ConfigurationError as exc:
-            raise SpecError(str(exc)) from None
-        lo, hi = np.asarray(self.robot.lower_limits), np.asarray(self.robot.upper_limits)
-        out = np.flatnonzero((self.q0 < lo - 1e-12) | (self.q0 > hi + 1e-12))
-        if out.size:
-            names = [self.robot.joint_names[i] for i in out]
-            raise SpecError(
-                f"q0 is outside the joint limits at {names}: values {self.q0[out].round(4).tolist()}, "
-                f"limits {[(round(lo[i], 4), round(hi[i], 4)) for i in out]}; start inside the limits."
-            )
+        self.q0 = self._checked_start(self.q0)
         for term in self.terms:
             if not isinstance(term, Term):
                 raise SpecError(f"terms must be symmo Terms; got {type(term).__name__} ({term!r}).")
@@ -106,6 +106,15 @@ class Problem:
                 )
             self.q_init = qi
         self._nlp_cache: dict = {}
+        known = self.parameter_items()
+        for alias, labels in self.parameter_aliases.items():
+            bad = [lb for lb in labels if lb not in known]
+            shapes = {np.shape(known[lb]) for lb in labels if lb in known}
+            if bad or alias in known or len(shapes) > 1:
+                raise SpecError(
+                    f"parameter alias {alias!r} must name labels of one shape that exist, and not be a "
+                    f"label itself; unknown {bad}, shapes {sorted(shapes)}; labels: {', '.join(known)}."
+                )
 
     @property
     def max_order(self) -> int:
@@ -118,14 +127,104 @@ class Problem:
             return np.array(self.q_init, dtype=float)
         return np.tile(self.q0, (self.T + 1, 1))
 
-    def build(self, function_options: dict | None = None):
-        """Emit (once per options) the :class:`~symmo.nlp.TrajectoryNLP` every solver consumes."""
-        from symmo.emit import emit_nlp
+    def build(self, evaluator: str = "compiled", cache_dir=None):
+        """The :class:`~symmo.nlp.TrajectoryNLP` every solver consumes (the structure compiled once).
 
-        key = repr(sorted((function_options or {}).items()))
+        Args:
+            evaluator: "compiled" (default: gcc-compiled per-step functions, from the cache
+                when the structure was built before, in this process or another; the VM with
+                one warning without a C compiler) or "reference" (CasADi's VM).
+            cache_dir: folder of the compiled-code cache (default ``$SYMMO_CACHE_DIR`` or
+                ``~/.cache/symmo``).
+        """
+        from symmo.evaluators.structure import get_structure
+        from symmo.nlp import TrajectoryNLP
+
+        key = (evaluator, None if cache_dir is None else str(cache_dir))
         if key not in self._nlp_cache:
-            self._nlp_cache[key] = emit_nlp(self, function_options)
+            self._nlp_cache[key] = TrajectoryNLP(get_structure(self, cache_dir), self, evaluator)
         return self._nlp_cache[key]
+
+    # --- parameters --------------------------------------------------------------------------
+    def parameter_labels(self) -> dict[tuple[str, int], str]:
+        """("term" | "constraint", position) -> the owner's unique label (``name_2`` for a repeat)."""
+        out, seen = {}, {"q0": 1}
+        owners = [("term", k, t) for k, t in enumerate(self.terms)]
+        owners += [("constraint", k, c) for k, c in enumerate(self.constraints)]
+        for kind, k, obj in owners:
+            label = obj.label
+            seen[label] = seen.get(label, 0) + 1
+            out[(kind, k)] = label if seen[label] == 1 else f"{label}_{seen[label]}"
+        return out
+
+    def parameter_items(self, include_start: bool = True) -> dict[str, np.ndarray]:
+        """Label -> value of every runtime parameter: ``"q0"``, then ``"<owner>.<field>"`` in order."""
+        out = {"q0": self.q0.copy()} if include_start else {}
+        labels = self.parameter_labels()
+        for (kind, k), label in labels.items():
+            obj = self.terms[k] if kind == "term" else self.constraints[k]
+            for fld, value in obj.parameter_items().items():
+                out[f"{label}.{fld}"] = value
+        return out
+
+    def with_parameters(self, values: dict) -> Problem:
+        """A copy of the same structure with new parameter values, each validated.
+
+        Args:
+            values: label -> value, labels from :meth:`parameter_items` (e.g. ``"object.center"``).
+
+        Raises:
+            SpecError: an unknown label (the message lists the valid ones), a wrong shape, NaN,
+                inf or a value out of range (a radius <= 0, a weight < 0, q0 outside the limits).
+        """
+        if not isinstance(values, dict):
+            raise SpecError(f"parameters must be a dict of label -> value; got {type(values).__name__}.")
+        known = self.parameter_items()
+        values = self.expand_aliases(values)
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            names = ", ".join([*known, *self.parameter_aliases])
+            raise SpecError(
+                f"unknown parameter label(s) {unknown}; this problem's parameters are: {names}. "
+                "A new obstacle, term or horizon changes the structure: build a new Problem for it."
+            )
+        new = copy.copy(self)
+        new.terms, new.constraints = list(self.terms), list(self.constraints)
+        new._nlp_cache = {}
+        labels = self.parameter_labels()
+        for (kind, k), label in labels.items():
+            head = label + "."
+            sub = {key[len(head) :]: v for key, v in values.items() if key.startswith(head)}
+            if sub:
+                seq = new.terms if kind == "term" else new.constraints
+                seq[k] = seq[k].with_parameter_items(sub)
+        if "q0" in values:
+            new.q0 = self._checked_start(values["q0"])
+        return new
+
+    def expand_aliases(self, values: dict) -> dict:
+        """``values`` with every alias label replaced by the labels it stands for."""
+        out = {}
+        for label, value in values.items():
+            for target in self.parameter_aliases.get(label, [label]):
+                out[target] = value
+        return out
+
+    def _checked_start(self, q0) -> np.ndarray:
+        nq = self.robot.nq
+        try:
+            q0 = check_finite_vector(q0, nq, "q0")
+        except ConfigurationError as exc:
+            raise SpecError(str(exc)) from None
+        lo, hi = np.asarray(self.robot.lower_limits), np.asarray(self.robot.upper_limits)
+        out = np.flatnonzero((q0 < lo - 1e-12) | (q0 > hi + 1e-12))
+        if out.size:
+            names = [self.robot.joint_names[i] for i in out]
+            raise SpecError(
+                f"q0 is outside the joint limits at {names}: values {q0[out].round(4).tolist()}, "
+                f"limits {[(round(lo[i], 4), round(hi[i], 4)) for i in out]}; start inside the limits."
+            )
+        return q0
 
     def scene(self) -> list[dict]:
         """Every constraint's scene items (obstacles, targets, surfaces)."""
@@ -159,4 +258,6 @@ class Problem:
             "constraints": [con.to_spec() for con in self.constraints],
             "scene": self.scene(),
             "trail_frames": list(self.trail_frames),
+            "parameters": {k: v.tolist() for k, v in self.parameter_items().items()},
+            "parameter_aliases": {k: list(v) for k, v in self.parameter_aliases.items()},
         }

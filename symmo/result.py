@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symmo.nlp import TrajectoryNLP
+from symmo.errors import SpecError
+from symmo.nlp import TrajectoryNLP, worst_label
 
 #: Tolerances a result is judged by (``converged`` and the defaults of ``is_optimal``).
 TOLERANCES = {
@@ -59,6 +60,8 @@ class Result:
         stationarity: recomputed relative Lagrangian-gradient norm (see module doc).
         complementarity: recomputed natural complementarity residual.
         q: the full trajectory :math:`q_0 .. q_{T+1}`, shape (n_blocks + 1, d).
+        parameters: the instance's parameter values (label -> array), ``"q0"`` first.
+        evaluator: what evaluated the NLP: "compiled" or "reference" (CasADi's VM).
     """
 
     nlp: TrajectoryNLP = field(repr=False)
@@ -80,22 +83,32 @@ class Result:
     stationarity: float = field(init=False)
     complementarity: float = field(init=False)
     q: np.ndarray = field(init=False, repr=False)
+    parameters: dict = field(init=False, repr=False)
+    evaluator: str = field(init=False)
 
     def __post_init__(self):
         nlp = self.nlp
         self.x = np.asarray(self.x, dtype=float).reshape(-1).copy()
         self.lam_g = _vector(self.lam_g, nlp.m_g)
         self.lam_h = _vector(self.lam_h, nlp.m_h)
-        self.q = nlp.full_trajectory(self.x)
-        self.objective = nlp.objective(self.x)
-        g, _ = nlp.constraints(self.x)
-        self.max_violation = nlp.max_violation(self.x)
-        self.worst_constraint = nlp.worst_constraint(self.x)
+        self.parameters = nlp.parameters
+        self.evaluator = nlp.structure.effective(nlp.evaluator)
+        self.q = np.vstack([nlp.q0.reshape(1, -1), self.x.reshape(nlp.n_blocks, nlp.block_size)])
         lam_plus = np.maximum(self.lam_g, 0.0)
-        grad_f = nlp.gradient(self.x)
-        grad_l = nlp.lagrangian_gradient(self.x, lam_plus, self.lam_h)
-        self.stationarity = _inf_norm(grad_l) / max(1.0, _inf_norm(grad_f))
-        self.complementarity = _inf_norm(np.minimum(lam_plus, -g)) if g.size else 0.0
+        if np.all(np.isfinite(self.x)):
+            # one pass of the per-step first-order functions gives every residual
+            kkt = nlp.kkt(self.x, lam_plus, self.lam_h)
+            g, h = kkt["g"], kkt["h"]
+            violations = np.concatenate([np.maximum(g, 0.0), np.abs(h)])
+            self.objective = float(kkt["f"])
+            self.max_violation = float(violations.max()) if violations.size else 0.0
+            self.worst_constraint = worst_label(violations, nlp.g_labels, nlp.h_labels)
+            grad_f = kkt["grad_f"]
+            self.stationarity = _inf_norm(kkt["grad_lagrangian"]) / max(1.0, _inf_norm(grad_f))
+            self.complementarity = _inf_norm(np.minimum(lam_plus, -g)) if g.size else 0.0
+        else:  # a solver that returned NaN: nothing is converged
+            self.objective = self.max_violation = self.stationarity = self.complementarity = math.nan
+            self.worst_constraint = "x is not finite"
 
     def is_optimal(
         self,
@@ -116,6 +129,18 @@ class Result:
         """Optimal by the recomputed residuals against :data:`TOLERANCES`, whatever ``status`` says."""
         return self.is_optimal()
 
+    def shifted(self, steps: int = 1) -> np.ndarray:
+        """The solution advanced by ``steps`` for a receding horizon: q_{1+k} .. q_{T+1}, then q_{T+1} held.
+
+        Returns:
+            A decision vector, shape (n,), to pass as ``x0``.
+        """
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise SpecError(f"shift must be an integer >= 0; got {steps!r}.")
+        traj = self.q[1:]
+        k = min(int(steps), traj.shape[0] - 1)
+        return np.vstack([traj[k:], np.repeat(traj[-1:], k, axis=0)]).reshape(-1)
+
     @property
     def feasible(self) -> bool:
         """Whether the recomputed violation is within ``TOLERANCES["violation"]``."""
@@ -134,6 +159,7 @@ class Result:
         out = {
             "problem": problem_name,
             "solver": self.solver,
+            "evaluator": self.evaluator,
             "status": self.status,
             "converged": self.converged,
             "iterations": int(self.iterations),
@@ -147,6 +173,7 @@ class Result:
             "complementarity": _number(self.complementarity),
             "message": self.message,
             "timings": {k: _number(v) for k, v in self.timings.items()},
+            "parameters": {k: np.asarray(v).tolist() for k, v in self.parameters.items()},
         }
         if include_trajectory:
             out["q"] = [[_number(v) for v in row] for row in self.q]
@@ -160,7 +187,7 @@ def _vector(value, size: int) -> np.ndarray:
         return np.zeros(size)
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.size != size:
-        raise ValueError(
+        raise SpecError(
             f"multiplier vector must have {size} entries (one per constraint row); got {arr.size}"
         )
     return arr.copy()

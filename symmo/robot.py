@@ -1,15 +1,16 @@
 r"""The robot: a URDF, its Pinocchio model, and symbolic task maps of one symbol ``q``.
 
-``load_robot("apollo")`` loads an embedded robot (one registry table below), and
-``load_robot(path)`` any URDF made of revolute, continuous, prismatic, fixed and mimic
-joints. Every task map of a robot is built on the same configuration symbol
-``robot.q`` (shape (nq, 1)), one entry per independent joint: mimic joints follow their
-leader through :math:`\theta = A q + b` (see :mod:`symmo.kinematics`).
+``load_robot("apollo")`` loads a named robot (one registry table below: embedded, or
+from example-robot-data), and ``load_robot(path)`` any URDF made of revolute,
+continuous, prismatic, fixed and mimic joints; ``srdf=`` adds the self-collision pairs
+to leave out and ``locked=`` fixes joints at values (:mod:`symmo.descriptions`).
+Every task map of a robot is built on the same configuration symbol ``robot.q``
+(shape (nq, 1)), one entry per independent joint: mimic joints follow their leader
+through :math:`\theta = A q + b` (see :mod:`symmo.kinematics`).
 """
 
 from __future__ import annotations
 
-import importlib.resources
 import xml.etree.ElementTree as ET
 from functools import cached_property
 from pathlib import Path
@@ -18,38 +19,81 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from symmo import descriptions as _descriptions
 from symmo import inertia as _inertia
 from symmo.errors import FrameNameError, RobotModelError, SpecError, check_finite_vector
 from symmo.kinematics import SymbolicKinematics, coordinate_map, parse_mimic
 from symmo.task_map import TaskMap, casadi_name, identity
 
-#: Embedded robots: name -> URDF file in the ``symmo.robots`` package.
-ROBOTS: dict[str, str] = {"apollo": "apollo.urdf"}
+EMBEDDED, EXAMPLE_ROBOT_DATA = _descriptions.EMBEDDED, _descriptions.EXAMPLE_ROBOT_DATA
+RobotEntry = _descriptions.RobotEntry
+
+#: Named robots: one row each.
+ROBOTS: dict[str, RobotEntry] = {
+    "apollo": RobotEntry("apollo.urdf"),
+    "panda": RobotEntry(
+        "panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf", EXAMPLE_ROBOT_DATA
+    ),
+    "ur5": RobotEntry(
+        "ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", EXAMPLE_ROBOT_DATA
+    ),
+    "kinova": RobotEntry(
+        "kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf", EXAMPLE_ROBOT_DATA
+    ),
+}
 DEFAULT_ROBOT = "apollo"
 _AXES = {"x": 0, "y": 1, "z": 2, 0: 0, 1: 1, 2: 2}
 
 
-def load_robot(name_or_urdf_path: str | Path = DEFAULT_ROBOT) -> Robot:
-    """Load an embedded robot by name, or a URDF file by path.
+def load_robot(
+    name_or_urdf_path: str | Path = DEFAULT_ROBOT,
+    *,
+    srdf: str | Path | None = None,
+    locked: dict[str, float] | None = None,
+    package_dirs=(),
+) -> Robot:
+    """Load a named robot (:data:`ROBOTS`), or a URDF file by path.
+
+    Args:
+        name_or_urdf_path: a name of :data:`ROBOTS` or the path of a ``.urdf`` file.
+        srdf: an SRDF file (path or text) whose ``<disable_collisions>`` pairs
+            :class:`~symmo.constraints.collision.SelfCollision` leaves out; default: the
+            named robot's own SRDF, none for a path.
+        locked: joint name -> value: joints fixed at load, so they are not variables
+            (see :func:`symmo.descriptions.lock_joints`).
+        package_dirs: extra folders searched for ``package://`` meshes.
 
     Raises:
-        RobotModelError: when the name is not embedded and no such file exists, or the URDF is malformed.
+        RobotDataMissingError: a robot of example-robot-data when that package is not installed.
+        RobotModelError: when the name is unknown and no such file exists, the URDF is
+            malformed, or a locked joint is unknown or outside its limits.
+        SrdfError: an SRDF that is malformed or names unknown links.
     """
     key = str(name_or_urdf_path)
+    dirs = list(package_dirs)
     if key in ROBOTS:
-        text = importlib.resources.files("symmo.robots").joinpath(ROBOTS[key]).read_text(encoding="utf-8")
-        return Robot.from_urdf_string(text, name=key)
+        entry = ROBOTS[key]
+        folder = _descriptions.source_folder(entry, key)
+        if entry.source == EXAMPLE_ROBOT_DATA:
+            dirs += _descriptions.package_dirs_of(folder)
+        text = folder.joinpath(entry.urdf).read_text(encoding="utf-8")
+        if srdf is None and entry.srdf:
+            srdf = str(folder.joinpath(entry.srdf))
+        return Robot.from_urdf_string(text, name=key, srdf=srdf, locked=locked, package_dirs=dirs)
     path = Path(key)
     if not path.is_file():
         raise RobotModelError(
-            f'"{key}" is neither an embedded robot ({", ".join(sorted(ROBOTS))}) nor a URDF file '
-            f"(no file at {path.resolve()}); pass an embedded name or the path of an existing .urdf file."
+            f'"{key}" is neither a named robot ({", ".join(sorted(ROBOTS))}) nor a URDF file '
+            f"(no file at {path.resolve()}); pass a robot name or the path of an existing .urdf file."
         )
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise RobotModelError(f"Cannot read URDF file {path}: {exc}") from None
-    return Robot.from_urdf_string(text, name=path.stem, source=str(path))
+    dirs += [str(path.resolve().parent), str(path.resolve().parent.parent)]
+    return Robot.from_urdf_string(
+        text, name=path.stem, source=str(path), srdf=srdf, locked=locked, package_dirs=dirs
+    )
 
 
 class Robot:
@@ -68,6 +112,10 @@ class Robot:
         frame_names: every Pinocchio frame name (links, joints, fixed joints), unique.
         body_names: links with positive mass.
         coordinates: the :class:`symmo.kinematics.CoordinateMap` (A, b) to Pinocchio.
+        link_names: every URDF link.
+        locked: joint name -> value of the joints locked at load (they are fixed joints now).
+        disabled_collision_pairs: sorted link pairs (a, b) an SRDF disables.
+        package_dirs: folders searched for ``package://`` meshes.
     """
 
     def __init__(self, model: pin.Model, urdf_text: str, root: ET.Element, name: str):
@@ -92,14 +140,29 @@ class Robot:
         self.frame_names = list(dict.fromkeys(f.name for f in model.frames))
         self.bodies = _inertia.parse_link_inertias(root)
         self.body_names = list(self.bodies)
+        self.link_names = [link.get("name") for link in root.iter("link")]
+        self.locked: dict[str, float] = {}
+        self.disabled_collision_pairs: frozenset[tuple[str, str]] = frozenset()
+        self.package_dirs: list[str] = _descriptions.default_package_dirs()
 
     @classmethod
-    def from_urdf_string(cls, text: str, name: str = "robot", source: str = "URDF string") -> Robot:
-        """Build a robot from URDF XML text.
+    def from_urdf_string(
+        cls,
+        text: str,
+        name: str = "robot",
+        source: str = "URDF string",
+        *,
+        srdf=None,
+        locked: dict[str, float] | None = None,
+        package_dirs=(),
+    ) -> Robot:
+        """Build a robot from URDF XML text (``srdf``, ``locked``, ``package_dirs``: see :func:`load_robot`).
 
         Raises:
-            RobotModelError: malformed XML, no ``<robot>`` root, or Pinocchio rejecting it.
+            RobotModelError: malformed XML, no ``<robot>`` root, Pinocchio rejecting it, or a
+                bad locked joint.
             UnsupportedJointError: a joint other than revolute/continuous/prismatic/fixed/mimic.
+            SrdfError: an SRDF that is malformed or names unknown links.
         """
         try:
             root = ET.fromstring(text)
@@ -110,11 +173,19 @@ class Robot:
             ) from None
         if root.tag != "robot":
             raise RobotModelError(f"{source}: the root element must be <robot>; got <{root.tag}>.")
+        if locked:
+            text = _descriptions.lock_joints(root, locked)
+            root = ET.fromstring(text)
         try:
             model = pin.buildModelFromXML(text)
         except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
             raise RobotModelError(f"Pinocchio could not parse {source}: {exc}") from None
-        return cls(model, text, root, name)
+        robot = cls(model, text, root, name)
+        robot.locked = {k: float(v) for k, v in (locked or {}).items()}
+        robot.package_dirs = list(dict.fromkeys([*map(str, package_dirs), *robot.package_dirs]))
+        if srdf is not None:
+            robot.disabled_collision_pairs = _descriptions.parse_srdf(srdf, robot.link_names)
+        return robot
 
     def _theta_expr(self) -> ca.SX:
         c = self.coordinates
@@ -155,6 +226,22 @@ class Robot:
         _, p = self.placement(frame)
         return TaskMap(self.q, p, {"map": "frame_position", "frame": frame}, f"{frame}_position")
 
+    def point(self, frame: str, offset) -> TaskMap:
+        r"""A point fixed in a frame, in the world: :math:`p_f(q) + R_f(q)\,o`, 3-dim.
+
+        Args:
+            frame: frame name.
+            offset: the point in the frame's coordinates, shape (3,), metres.
+        """
+        off = np.asarray(offset, dtype=float).reshape(-1)
+        if off.shape != (3,) or not np.all(np.isfinite(off)):
+            raise SpecError(
+                f"point offset must be 3 finite numbers (metres, frame {frame!r}); got {offset!r}."
+            )
+        r, p = self.placement(frame)
+        spec = {"map": "frame_point", "frame": frame, "offset": off.tolist()}
+        return TaskMap(self.q, p + ca.mtimes(r, ca.DM(off)), spec, f"{frame}_point")
+
     def rotation(self, frame: str) -> TaskMap:
         """Frame rotation R, flattened column-major (columns are the frame axes), 9-dim."""
         r, _ = self.placement(frame)
@@ -173,6 +260,36 @@ class Robot:
     def identity(self) -> TaskMap:
         """The configuration itself, z = q."""
         return identity(self.q)
+
+    # --- limits and collision ---------------------------------------------------------
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """URDF speed limits, symmo's order, (nq,), rad/s or m/s: :func:`symmo.dynamics.velocity_limits`."""
+        from symmo.dynamics import velocity_limits
+
+        return velocity_limits(self)
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """URDF effort limits, symmo's order, (nq,), N m or N: :func:`symmo.dynamics.effort_limits`."""
+        from symmo.dynamics import effort_limits
+
+        return effort_limits(self)
+
+    @cached_property
+    def collision_model(self):
+        """The :class:`~symmo.collision.SphereModel` of the URDF's ``<collision>`` geometry (default fit).
+
+        Fitted on first use and cached on disk (:func:`symmo.collision.sphere_model`).
+        """
+        from symmo.collision import sphere_model
+
+        return sphere_model(self)
+
+    @property
+    def collision_spheres(self) -> list:
+        """Every collision sphere: (link, centre in the link frame (3,), radius); see ``collision_model``."""
+        return self.collision_model.spheres
 
     # --- inertia ----------------------------------------------------------------------
     def _body_placement(self, body: str) -> tuple[ca.SX, ca.SX]:
@@ -254,8 +371,16 @@ class Robot:
             "frames": self.frame_names,
             "bodies": {b: self.bodies[b].mass for b in self.body_names},
             "total_mass": float(sum(b.mass for b in self.bodies.values())),
+            "locked": dict(self.locked),
+            "disabled_collision_pairs": [list(p) for p in sorted(self.disabled_collision_pairs)],
         }
 
     def __repr__(self) -> str:
         n_frames, n_bodies = len(self.frame_names), len(self.body_names)
         return f"Robot({self.name!r}, nq={self.nq}, frames={n_frames}, bodies={n_bodies})"
+
+    def inverse_dynamics(self) -> ca.Function:
+        """``casadi.Function`` (q, qd, qdd) -> tau, each (nq, 1): RNEA (see :mod:`symmo.dynamics`)."""
+        from symmo.dynamics import inverse_dynamics
+
+        return inverse_dynamics(self)

@@ -16,6 +16,7 @@ from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.torque_limits import TorqueLimits
 from symmo.errors import SpecError, UnknownNameError
 from symmo.geometry import shape_from_spec
 from symmo.problem import SCHEMA, Problem
@@ -23,6 +24,7 @@ from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.general import FunctionTerm
 from symmo.terms.potentials import JointLimitProximity, QuadraticPotential, UniformPotential
+from symmo.terms.torque import Torque
 
 
 def _custom(robot, s):
@@ -117,6 +119,7 @@ TERMS = {
         s["integrate"],
         s.get("label", "function_term"),
     ),
+    "torque": lambda r, s: Torque(r, s["weight"], s.get("weights_per_joint"), s["times"], s.get("label")),
 }
 
 #: constraint family -> builder(robot, spec).
@@ -133,6 +136,7 @@ CONSTRAINTS = {
     "axis_alignment": lambda r, s: AxisAlignment(
         r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]
     ),
+    "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
 }
 
 
@@ -167,7 +171,7 @@ def problem_from_dict(spec: dict, robot) -> Problem:
             f"the problem was made for a robot with nq={spec['robot']['nq']}, this one has nq={robot.nq}."
         )
     try:
-        return Problem(
+        problem = Problem(
             robot,
             spec["T"],
             spec["dt"],
@@ -178,6 +182,17 @@ def problem_from_dict(spec: dict, robot) -> Problem:
             name=spec.get("name", "problem"),
             description=spec.get("description", ""),
             trail_frames=spec.get("trail_frames", ["palm"]),
+            parameter_aliases=spec.get("parameter_aliases", {}),
         )
     except (KeyError, TypeError) as exc:
         raise SpecError(f"malformed problem record: missing or bad entry {exc}") from None
+    recorded = spec.get("parameters")
+    if recorded:  # the terms and constraints hold these values already: the record must agree
+        rebuilt = problem.parameter_items()
+        if set(recorded) != set(rebuilt):
+            raise SpecError(
+                f"malformed problem record: its parameters {sorted(recorded)} are not those its terms and "
+                f"constraints have {sorted(rebuilt)}."
+            )
+        problem = problem.with_parameters(recorded)
+    return problem

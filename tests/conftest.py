@@ -1,7 +1,10 @@
-"""Test-suite configuration: tests marked ``gcc`` need a C compiler.
+"""Test-suite configuration: the evaluator, and tests marked ``gcc`` that need a C compiler.
 
-Outside CI they skip, with the reason, when gcc is absent; with CI=true they run and
-fail, since `.ci/run` installs gcc.
+symmo compiles every new problem structure by default (seconds of gcc each); the suite
+builds a few hundred structures, so it evaluates with CasADi's VM (``SYMMO_COMPILE=0``)
+unless a test asks for compiled code with the ``compiled`` fixture (its tests carry the
+``gcc`` marker). Outside CI those skip, with the reason, when gcc is absent; with CI=true
+they run and fail, since `.ci/run` installs gcc.
 """
 
 from __future__ import annotations
@@ -10,6 +13,24 @@ import os
 import shutil
 
 import pytest
+
+os.environ.setdefault("SYMMO_COMPILE", "0")
+
+
+@pytest.fixture
+def compiled(monkeypatch, tmp_path_factory):
+    """Compiled per-step functions for this test, in a cache folder shared by the session."""
+    monkeypatch.setenv("SYMMO_COMPILE", "1")
+    monkeypatch.setenv("SYMMO_CACHE_DIR", str(_session_cache(tmp_path_factory)))
+
+
+_CACHE: list = []
+
+
+def _session_cache(factory):
+    if not _CACHE:
+        _CACHE.append(factory.getbasetemp().parent / "symmo-compiled-cache")
+    return _CACHE[0]
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,6 +1,5 @@
 """Augmented-Lagrangian Newton: its functions against references, and its solves against Ipopt."""
 
-import casadi as ca
 import numpy as np
 import pytest
 from toy_nlp import chain_nlp, infeasible_chain_nlp
@@ -8,7 +7,6 @@ from toy_nlp import chain_nlp, infeasible_chain_nlp
 from symmo.errors import SolverError
 from symmo.solvers import make_solver, solve
 from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
-from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 
 TOL = {
     "derivative": 1e-6,  # AL gradient / Hessian vs references
@@ -33,14 +31,25 @@ def reference_al(nlp, x, lam, kappa, mu):
     return nlp.objective(x) + pen.sum() + kappa @ h + mu * h @ h
 
 
+def oracle_of(nlp, solver="al-exact", **options):
+    """The solver's clique oracle (the per-step augmented Lagrangian, assembled)."""
+    return make_solver(solver, options or None).setup(nlp)._oracle
+
+
+def hessian_at(oracle, x, lam, kappa, mu):
+    oracle(x, lam, kappa, mu)
+    return oracle.hessian_dense()
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_merit_gradient_and_exact_hessian_match_references(seed):
     nlp = chain_nlp(T=6, upper=1.05)
-    fns = augmented_lagrangian_functions(nlp, "exact")
+    oracle = oracle_of(nlp)
     x, lam, kappa, mu = al_inputs(nlp, seed)
-    L, grad, tril, *_ = fns.newton(x, nlp.p_value, lam, kappa, mu)
+    out = oracle(x, lam, kappa, mu)
+    L, grad, hess = out["L"], out["grad"], oracle.hessian_dense()
     assert float(L) == pytest.approx(reference_al(nlp, x, lam, kappa, mu), abs=1e-12)
-    assert float(fns.merit(x, nlp.p_value, lam, kappa, mu)) == pytest.approx(float(L), abs=1e-14)
+    assert oracle.merit_at(x, lam, kappa, mu) == pytest.approx(float(L), abs=1e-14)
     # central differences of the merit for the gradient, of the gradient for the Hessian
     eps = 1e-6
     grad_fd = np.array(
@@ -51,19 +60,16 @@ def test_merit_gradient_and_exact_hessian_match_references(seed):
         ]
     )
     np.testing.assert_allclose(np.asarray(grad).ravel(), grad_fd, atol=TOL["derivative"])
-    grad_fn = lambda z: np.asarray(fns.newton(z, nlp.p_value, lam, kappa, mu)[1]).ravel()  # noqa: E731
+    grad_fn = lambda z: oracle(z, lam, kappa, mu)["grad"]  # noqa: E731
     hess_fd = np.array([(grad_fn(x + eps * e) - grad_fn(x - eps * e)) / (2 * eps) for e in np.eye(nlp.n)])
-    hess = np.asarray(ca.DM(tril).full())
-    hess = hess + np.tril(hess, -1).T
     np.testing.assert_allclose(hess, 0.5 * (hess_fd + hess_fd.T), atol=1e-5)
 
 
 def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
     nlp = chain_nlp(T=6, upper=1.05)
-    fns = augmented_lagrangian_functions(nlp, "gauss_newton", constraint_curvature=False)
+    oracle = oracle_of(nlp, "al-gn", constraint_curvature=False)
     x, lam, kappa, mu = al_inputs(nlp, 3)
-    tril = ca.DM(fns.newton(x, nlp.p_value, lam, kappa, mu)[2]).full()
-    hess = tril + np.tril(tril, -1).T
+    hess = hessian_at(oracle, x, lam, kappa, mu)
     g, _ = nlp.constraints(x)
     jg, jh = (j.toarray() for j in nlp.constraint_jacobians(x))
     active = (lam + 2 * mu * g > 0).astype(float)
@@ -78,25 +84,19 @@ def test_gauss_newton_with_constraint_curvature_differs_from_exact_by_objective_
     nlp = chain_nlp(T=6, upper=1.05)
     x, lam, kappa, mu = al_inputs(nlp, 4)
 
-    def full(fns):
-        tril = ca.DM(fns.newton(x, nlp.p_value, lam, kappa, mu)[2]).full()
-        return tril + np.tril(tril, -1).T
-
-    gn = full(augmented_lagrangian_functions(nlp, "gauss_newton", constraint_curvature=True))
-    exact = full(augmented_lagrangian_functions(nlp, "exact"))
+    gn = hessian_at(oracle_of(nlp, "al-gn", constraint_curvature=True), x, lam, kappa, mu)
+    exact = hessian_at(oracle_of(nlp, "al-exact"), x, lam, kappa, mu)
     ref = nlp.hessian(x, "gauss_newton").toarray() - nlp.hessian(x, "exact").toarray()
     assert np.abs(ref).max() > 1e-3  # the objective's GN and exact Hessians really differ here
     np.testing.assert_allclose(gn - exact, ref, atol=1e-10)
 
 
-def test_functions_are_cached_on_the_nlp():
+def test_the_oracle_is_built_once_per_structure_and_options():
     nlp = chain_nlp(T=5)
     first = make_solver("al-gn").setup(nlp)
-    again = make_solver("al-gn").setup(nlp)
-    assert augmented_lagrangian_functions(nlp, "gauss_newton") is augmented_lagrangian_functions(
-        nlp, "gauss_newton"
-    )
-    assert again.setup_s < max(first.setup_s, 1e-3)
+    again = make_solver("al-gn").setup(nlp.with_parameters({"velocity.weight": 0.5}))
+    assert first._oracle is again._oracle
+    assert make_solver("al-exact").setup(nlp)._oracle is not first._oracle
 
 
 PROBLEMS = {
@@ -139,7 +139,9 @@ def test_infeasible_problem_reports_infeasible_within_limits():
     res = ALNewtonSolver(options).solve(nlp)
     assert res.status == "infeasible"
     assert not res.converged
-    assert res.max_violation == pytest.approx(0.09, rel=1e-3)  # r^2: the goal is the obstacle's centre
+    # the goal is the obstacle's centre: the least-squares compromise of the goal's rows and the
+    # obstacle's row r - |x - c| leaves each violated by r / 2
+    assert res.max_violation == pytest.approx(0.15, rel=1e-3)
     assert "obstacle" in res.worst_constraint or "goal" in res.worst_constraint
     assert res.iterations <= 200 and res.solve_s < 5.0
     assert res.history["violation"][-1] == pytest.approx(res.max_violation, rel=1e-9)
@@ -177,13 +179,13 @@ def test_bad_options_are_rejected_with_a_message():
         make_solver("al-gn", {"mu_zero": 1.0})
 
 
-@pytest.mark.parametrize("evaluator", ["trajectory", "cliques"])
-def test_rejected_full_step_restores_the_evaluated_state(evaluator):
+@pytest.mark.parametrize("problem", ["chain", "reach_obstacles"])
+def test_rejected_full_step_restores_the_evaluated_state(problem):
     """A full step is tested with a whole evaluation there; a rejection restores x, L, f, g, h, grad."""
-    from problems import build_problem  # the cliques evaluator needs an NLP emitted from a problem
+    from problems import build_problem
 
-    nlp = chain_nlp(T=6) if evaluator == "trajectory" else build_problem("reach_obstacles", T=6).build()
-    solver = make_solver("al-gn", {"evaluator": evaluator}).setup(nlp)
+    nlp = chain_nlp(T=6) if problem == "chain" else build_problem("reach_obstacles", T=6).build()
+    solver = make_solver("al-gn").setup(nlp)
     solver.run()  # allocates the solve state
     rng = np.random.default_rng(0)
     solver._x[:] = nlp.x0 + 0.05 * rng.standard_normal(nlp.n)
@@ -191,8 +193,7 @@ def test_rejected_full_step_restores_the_evaluated_state(evaluator):
     solver._kappa[:] = rng.standard_normal(nlp.m_h)
     solver._mu[0] = 3.0
     solver._newton_eval()
-    if evaluator == "cliques":
-        solver._oracle.assemble()
+    solver._oracle.assemble()
     before = {k: getattr(solver, k).copy() for k in ("_x", "_L", "_f", "_g", "_h", "_grad")}
     solver._x_trial[:] = before["_x"] + 0.3 * rng.standard_normal(nlp.n)
     assert solver._try_full_step(-np.inf) is False
@@ -203,12 +204,10 @@ def test_rejected_full_step_restores_the_evaluated_state(evaluator):
     assert solver._try_full_step(threshold) is True
     np.testing.assert_array_equal(solver._x, trial)
     assert solver._L_trial[0] == solver._L[0] != before["_L"][0]
-    if evaluator == "cliques":
-        solver._oracle.assemble()
+    solver._oracle.assemble()
     got = {k: getattr(solver, k).copy() for k in ("_L", "_f", "_g", "_h", "_grad")}
     solver._newton_eval()  # a fresh evaluation at the trial point gives the same values
-    if evaluator == "cliques":
-        solver._oracle.assemble()
+    solver._oracle.assemble()
     for key, value in got.items():
         np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
     assert np.any(got["_grad"] != before["_grad"])

@@ -1,4 +1,4 @@
-"""``symmo bench`` rows: every key, sane values, ratios against ipopt-exact."""
+"""``symmo bench`` rows: every key, sane values, matched ratios, the replan row."""
 
 from __future__ import annotations
 
@@ -10,80 +10,115 @@ import pytest
 import symmo.bench as bench
 from symmo.errors import SpecError
 
+ROW_KEYS = {
+    "kind", "problem", "solver", "evaluator", "T", "repeats", "median_solve_s", "min_solve_s", "max_solve_s",
+    "problem_s", "setup_cold_s", "setup_cached_s", "setup_instance_s", "instance_compiles", "self_check_s",
+    "iterations", "per_iteration_s", "per_iteration_split_s", "status", "converged", "stationarity",
+    "objective", "max_violation", "peak_memory_mb", "base_memory_mb", "ratio_to_ipopt_exact",
+}  # fmt: skip
+
 
 @pytest.fixture(scope="module")
 def rows():
-    return bench.rows_for(["reach"], ["al-gn"], repeat=2, scaling=[5, 10], T=5, evaluators=("vm", "compiled"))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SYMMO_COMPILE", "1")  # the children measure the default (compiled) path
+        block = [bench.run_row("reach", s, 2, T=5) for s in ("al-gn", "ipopt-exact")]
+        bench.set_ratios(block)
+        return block
 
 
 @pytest.mark.gcc
 def test_rows_have_every_key_and_sane_values(rows):
-    assert [(r["solver"], r["T"], r["evaluator"]) for r in rows] == [
-        ("al-gn", 5, "vm"),
-        ("al-gn", 5, "compiled"),
-        ("ipopt-exact", 5, "ipopt"),
-        ("al-gn", 5, "compiled"),
-        ("al-gn", 10, "compiled"),
-    ]
     for r in rows:
-        assert set(bench.ROW_KEYS) <= set(r)
-        assert r["problem"] == "reach" and r["repeats"] == 2
+        assert ROW_KEYS <= set(r), ROW_KEYS - set(r)
+        assert r["kind"] == "solve" and r["problem"] == "reach" and r["repeats"] == 2 and r["T"] == 5
+        assert r["evaluator"] == "compiled"
         assert 0 < r["min_solve_s"] <= r["median_solve_s"] <= r["max_solve_s"]
-        assert r["setup_cold_s"] > 0 and r["setup_cached_s"] > 0
+        assert r["setup_cold_s"] > 0 and r["setup_cached_s"] > 0 and r["setup_instance_s"] > 0
+        assert r["instance_compiles"] == 0  # a moved start reuses the compiled structure
         assert r["iterations"] >= 1 and r["per_iteration_s"] > 0
-        assert r["status"] == "converged" and r["max_violation"] <= 1e-4
+        assert r["converged"] and r["status"] == "converged" and r["max_violation"] <= 1e-4
         assert r["peak_memory_mb"] >= r["base_memory_mb"] > 10
-    main_al, fast, ref = rows[0], rows[1], rows[2]
-    assert fast["al_evaluator"] == "cliques" and main_al["al_evaluator"] == "trajectory"
-    assert fast["objective"] == pytest.approx(main_al["objective"], rel=1e-9)
-    assert set(main_al["per_iteration_split_s"]) == set(bench.SPLITS)
+    al, ref = rows
+    assert set(al["per_iteration_split_s"]) == set(bench.SPLITS)
     assert ref["ratio_to_ipopt_exact"] == 1.0
-    assert main_al["ratio_to_ipopt_exact"] == pytest.approx(main_al["median_solve_s"] / ref["median_solve_s"])
-    assert main_al["objective"] == pytest.approx(ref["objective"], rel=1e-3)
-    assert rows[3]["ratio_to_ipopt_exact"] is None
+    assert al["ratio_to_ipopt_exact"] == pytest.approx(al["median_solve_s"] / ref["median_solve_s"])
+    assert al["objective"] == pytest.approx(ref["objective"], rel=1e-3)
     json.dumps(rows)  # JSON-able
 
 
-def _fake_row(problem, solver, repeat, T=None, compile=True, al_evaluator="trajectory"):
-    median = {"al-gn": 0.002, "ipopt-exact": 0.008}.get(solver, 0.004)
-    row = dict.fromkeys(bench.ROW_KEYS, 1.0)
-    row.update(problem=problem, solver=solver, T=T or 30, evaluator="vm", repeats=repeat, iterations=4)
-    row.update(median_solve_s=median, ratio_to_ipopt_exact=None, per_iteration_split_s={"evaluation": 1e-4})
-    row.update(status="converged", peak_memory_mb=200.0)
+def _row(solver, evaluator="compiled", converged=True, median=None):
+    median = median or {"al-gn": 0.002, "ipopt-exact": 0.008}.get(solver, 0.004)
+    return {"solver": solver, "evaluator": evaluator, "converged": converged, "median_solve_s": median}
+
+
+def test_ratios_only_between_converged_rows_of_one_evaluator():
+    block = [
+        _row("al-gn"),
+        _row("al-exact", converged=False),
+        _row("ipopt-exact"),
+        _row("al-gn", "reference", median=0.02),
+    ]
+    bench.set_ratios(block)
+    assert [r["ratio_to_ipopt_exact"] for r in block] == [0.25, None, 1.0, None]
+    unconverged = [_row("al-gn"), _row("ipopt-exact", converged=False)]
+    bench.set_ratios(unconverged)
+    assert [r["ratio_to_ipopt_exact"] for r in unconverged] == [None, None]
+
+
+def _fake_run_row(problem, solver, repeat, T=None, evaluator="compiled"):
+    row = dict.fromkeys(ROW_KEYS, 1.0)
+    row.update(
+        _row(solver, evaluator), kind="solve", problem=problem, T=T or 30, repeats=repeat, iterations=4
+    )
+    row.update(status="converged", per_iteration_split_s={"evaluation": 1e-4}, peak_memory_mb=200.0)
     return row
 
 
-def test_main_prints_one_json_row_per_problem_solver_and_t(monkeypatch, capsys):
-    monkeypatch.setattr(bench, "run_row_in_child", _fake_row)
+def _fake_child(spec):
+    assert spec["what"] == "replan"
+    row = {"kind": "replan", "problem": spec["problem"], "solver": spec["solver"], "replans": spec["replans"]}
+    row.update(median_setup_s=1e-4, median_solve_s=1e-2, median_total_s=1.01e-2, compiles=0)
+    return {**row, "converged_fraction": 1.0}
+
+
+def test_main_prints_one_json_row_per_problem_solver_replan_and_t(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "run_row", _fake_run_row)
+    monkeypatch.setattr(bench, "run_child", _fake_child)
     args = argparse.Namespace(json=True, repeat=3, problems="reach", solvers="al-gn", scaling="30,100")
     assert bench.main(args) == 0
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-    assert [(r["solver"], r["T"]) for r in rows] == [
-        ("al-gn", 30),
-        ("al-gn", 30),
-        ("ipopt-exact", 30),
-        ("al-gn", 30),
-        ("al-gn", 100),
+    assert [(r["kind"], r["solver"], r.get("T")) for r in rows] == [
+        ("solve", "al-gn", 30),
+        ("solve", "ipopt-exact", 30),
+        ("replan", "al-gn", None),
+        ("solve", "al-gn", 30),
+        ("solve", "al-gn", 100),
     ]
-    assert [r["ratio_to_ipopt_exact"] for r in rows] == [0.25, 0.25, 1.0, None, None]
+    assert [r.get("ratio_to_ipopt_exact") for r in rows[:2]] == [0.25, 1.0]
+    assert rows[2]["replans"] == bench.REPLAN[2] and rows[2]["compiles"] == 0
 
 
 def test_main_table_has_one_line_per_row(monkeypatch, capsys):
-    monkeypatch.setattr(bench, "run_row_in_child", _fake_row)
+    monkeypatch.setattr(bench, "run_row", _fake_run_row)
     args = argparse.Namespace(
-        json=False, repeat=1, problems="reach,reach_obstacles", solvers=None, scaling=""
+        json=False, repeat=1, problems="reach,reach_obstacles", solvers=None, scaling="", no_replan=True
     )
     bench.main(args)
     lines = capsys.readouterr().out.splitlines()
     from symmo.solvers import solver_names
 
-    n_al = sum(name.startswith("al-") for name in solver_names())
-    per_problem = len(solver_names()) + n_al * (len(bench.DEFAULT_AL_EVALUATORS) - 1)
-    assert len(lines) == 2 + 2 * per_problem
-    assert lines[0].split()[:3] == ["problem", "solver", "T"]
+    assert len(lines) == 2 + 2 * len(solver_names())
+    assert lines[0].split()[:4] == ["problem", "solver", "T", "evaluator"]
 
 
-@pytest.mark.parametrize("text", ["30,x", "0,30"])
+@pytest.mark.parametrize("text", ["30,x", "0,30", "1000000000"])
 def test_bad_scaling_is_a_spec_error(text):
     with pytest.raises(SpecError, match="--scaling"):
         bench._scaling(text)
+
+
+@pytest.mark.parametrize("repeat", [0, -1, True, 1.5])
+def test_bad_repeat_is_a_spec_error(repeat):
+    with pytest.raises(SpecError, match="--repeat"):
+        bench.rows_for(["reach"], ["al-gn"], repeat, [])

@@ -210,11 +210,11 @@ def test_unknown_experiment_exits_2(capsys, tmp_path):
 
 
 @pytest.mark.gcc
-def test_compare_compile_matches_the_reference_path(capsys, tmp_path, monkeypatch):
-    monkeypatch.setenv("SYMMO_CACHE_DIR", str(tmp_path / "cache"))
-    argv = ["compare", "reach", "--solvers", "al-gn", "--json"]
-    ref = json.loads(run(capsys, *argv)[1])
-    fast = json.loads(run(capsys, *argv, "--compile")[1])
-    assert fast["converged"] and fast["iterations"] == ref["iterations"]
-    assert fast["objective"] == pytest.approx(ref["objective"], rel=1e-9)
-    assert fast["timings"]["evaluations"] == ref["timings"]["evaluations"]
+def test_compare_compiled_default_matches_the_reference_path(capsys, compiled):
+    argv = ["compare", "reach", "--solvers", "al-gn,ipopt-exact", "--json"]
+    fast = [json.loads(line) for line in run(capsys, *argv)[1].splitlines()]
+    ref = [json.loads(line) for line in run(capsys, *argv, "--reference")[1].splitlines()]
+    for a, b in zip(fast, ref, strict=True):
+        assert a["converged"] and a["iterations"] == b["iterations"]
+        assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
+        assert a["evaluator"] == "compiled" and b["evaluator"] == "reference"

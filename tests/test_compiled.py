@@ -14,7 +14,6 @@ import symmo.compiled as compiled
 from problems import build_problem
 from symmo.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
-from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 
 pytestmark = pytest.mark.gcc
 
@@ -48,27 +47,6 @@ def _count_compiler(monkeypatch) -> list:
 
     monkeypatch.setattr(compiled, "_run_compiler", counting)
     return calls
-
-
-@pytest.mark.parametrize("hessian", ["gauss_newton", "exact"])
-def test_compiled_al_functions_equal_vm_reference(reach_nlp, shared_cache, hessian):
-    nlp = reach_nlp
-    fns = augmented_lagrangian_functions(nlp, hessian)
-    rng = np.random.default_rng(0)
-    for reference in (fns.newton, fns.merit):
-        fast = compile_function(reference, cache_dir=shared_cache)
-        for _ in range(5):
-            args = [
-                np.asarray(nlp.x0) + 0.3 * rng.standard_normal(nlp.n),
-                nlp.p_value,
-                np.abs(rng.standard_normal(nlp.m_g)),
-                rng.standard_normal(nlp.m_h),
-                10.0 ** rng.uniform(0, 4),
-            ]
-            for want, got in zip(reference.call(args), fast.call(args), strict=True):
-                want, got = np.asarray(want), np.asarray(got)
-                scale = max(1.0, float(np.max(np.abs(want))) if want.size else 1.0)
-                np.testing.assert_allclose(got, want, rtol=0, atol=TOLERANCE * scale)
 
 
 def test_second_call_is_a_cache_hit_without_compiler(tmp_path, monkeypatch):
@@ -151,21 +129,26 @@ def test_missing_compiler_raises_compile_error(tmp_path):
         compile_function(_toy_function(), cache_dir=tmp_path, compiler="no-such-cc")
 
 
-def test_solver_falls_back_to_vm_with_a_warning(reach_nlp, tmp_path, monkeypatch):
+def test_solver_falls_back_to_vm_with_a_warning(tmp_path, monkeypatch):
+    from symmo.evaluators import structure
+
+    monkeypatch.setenv("SYMMO_COMPILE", "1")
     monkeypatch.setattr(compiled.shutil, "which", lambda name: None)
-    solver = make_solver("al-gn", {"compile": True, "compile_cache_dir": str(tmp_path / "fallback")})
+    monkeypatch.setattr(structure, "_WARNED", set())
+    nlp = build_problem("reach", T=4).build(cache_dir=tmp_path / "fallback")
+    solver = make_solver("al-gn")
     with pytest.warns(UserWarning, match="virtual machine"):
-        solver.setup(reach_nlp)
+        solver.setup(nlp)
     assert solver.compiled is False
-    vm = make_solver("al-gn", {"compile": False}).solve(reach_nlp)
+    vm = make_solver("al-gn", {"evaluator": "reference"}).solve(nlp)
     assert solver.run().objective == pytest.approx(vm.objective, rel=1e-12)
 
 
-def test_compiled_solver_matches_vm_solver(reach_nlp, shared_cache):
-    fast = make_solver("al-gn", {"compile": True, "compile_cache_dir": str(shared_cache)}).setup(reach_nlp)
+def test_compiled_solver_matches_vm_solver(reach_nlp, compiled):
+    fast = make_solver("al-gn").setup(reach_nlp)
     assert fast.compiled is True
     a = fast.run()
-    b = make_solver("al-gn", {"compile": False}).solve(reach_nlp)
+    b = make_solver("al-gn", {"evaluator": "reference"}).solve(reach_nlp)
     assert a.status == b.status == "converged"
     assert a.iterations == b.iterations
     np.testing.assert_allclose(a.x, b.x, atol=1e-7)

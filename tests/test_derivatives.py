@@ -2,7 +2,6 @@
 
 import json
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -145,9 +144,9 @@ def test_not_integrated_term_drops_dt(robot):
 def test_objective_is_half_squared_residual(robot, case):
     term, _, _ = TERM_CASES[case](robot)
     nlp = _build(robot, [term])
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     x = _x(robot, 1)
-    r = np.asarray(r_fun(x, nlp.p_value)).reshape(-1)
+    r = r_fun(x)
     assert r.size == T * term.task_map.dim
     assert nlp.objective(x) == pytest.approx(0.5 * r @ r, rel=TOLERANCES["residual"])
 
@@ -156,10 +155,10 @@ def test_objective_is_half_squared_residual(robot, case):
 def test_gauss_newton_hessian_is_jr_transpose_jr(robot, case):
     term, _, _ = TERM_CASES[case](robot)
     nlp = _build(robot, [term])
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     for seed in range(N_POINTS):
         x = _x(robot, 10 + seed)
-        jr = _fd_jacobian(lambda xx: np.asarray(r_fun(xx, nlp.p_value)).reshape(-1), x)
+        jr = _fd_jacobian(lambda xx: r_fun(xx), x)
         _close(nlp.hessian(x, "gauss_newton").toarray(), jr.T @ jr, TOLERANCES["gauss_newton"])
 
 

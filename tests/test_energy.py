@@ -96,11 +96,11 @@ def test_inertial_map_gram_is_crba_mass_matrix(robot):
 
 def test_kinetic_energy_gauss_newton_and_exact_hessians(robot):
     nlp = _build(robot, [KineticEnergy(robot)])
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     for seed in range(2):
         x = _x(robot, 10 + seed)
-        jr = _fd_jacobian(lambda xx: np.asarray(r_fun(xx, nlp.p_value)).reshape(-1), x)
-        r = np.asarray(r_fun(x, nlp.p_value)).reshape(-1)
+        jr = _fd_jacobian(lambda xx: r_fun(xx), x)
+        r = r_fun(x)
         assert nlp.objective(x) == pytest.approx(0.5 * r @ r, rel=1e-12)
         _close(nlp.hessian(x, "gauss_newton").toarray(), jr.T @ jr, TOLERANCES["gauss_newton"])
         ref = _fd_jacobian(nlp.gradient, x)

@@ -112,7 +112,7 @@ def test_gradient_matches_finite_differences(setup):
 
 def test_general_term_has_no_residual(setup):
     term, nlp = setup
-    assert nlp.residual.numel() == 0
+    assert nlp.residual(nlp.x0).size == 0
     assert term.residual(ca.SX.sym("y", 6)) is None
 
 

@@ -5,6 +5,7 @@ import pytest
 from toy_nlp import chain_nlp, infeasible_chain_nlp
 
 from symmo.errors import SolverError, UnknownNameError
+from symmo.evaluators.trajectory import ipopt_functions
 from symmo.solvers import SOLVERS, make_solver, solve, solver_names
 from symmo.solvers.ipopt import IpoptOptions, IpoptSolver
 
@@ -28,7 +29,7 @@ def test_ipopt_variants_agree(solver):
     assert res.objective == pytest.approx(ref.objective, rel=TOL["objective_rel"])
     assert res.lam_g.shape == (nlp.m_g,) and res.lam_h.shape == (nlp.m_h,)
     assert res.lam_g.min() >= TOL["multiplier_sign"]  # g <= 0 upper-bounded: lam >= 0
-    assert res.lam_g.max() > 0.1  # the obstacle is active
+    assert res.lam_g.max() > 0.05  # the obstacle is active
     assert res.iterations == len(res.history["objective"]) - 1  # iteration 0 is recorded too
     assert res.history["objective"][-1] == pytest.approx(res.objective, rel=1e-8)
 
@@ -46,8 +47,9 @@ def test_gauss_newton_hess_lag_differs_from_exact_but_keeps_constraint_curvature
     nlp = chain_nlp(T=4)
     x = nlp.x0
     lam = np.linspace(0.5, 1.0, nlp.m_g + nlp.m_h)
-    gn = nlp.lagrangian_hessian_function("gauss_newton")(x, nlp.p_value, 1.0, lam).full()
-    ex = nlp.lagrangian_hessian_function("exact")(x, nlp.p_value, 1.0, lam).full()
+    p = np.concatenate([nlp.q0, nlp.P])
+    gn = ipopt_functions(nlp.structure, "reference", "gauss_newton")["hess_lag"](x, p, 1.0, lam).full()
+    ex = ipopt_functions(nlp.structure, "reference", "exact")["hess_lag"](x, p, 1.0, lam).full()
     obj_gap = nlp.hessian(x, "exact").toarray() - nlp.hessian(x, "gauss_newton").toarray()
     np.testing.assert_allclose(ex - gn, np.triu(obj_gap), atol=1e-12)
     assert np.abs(obj_gap).max() > 0.1

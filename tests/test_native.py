@@ -21,6 +21,13 @@ TOLERANCES = {
 }
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compilation_on():
+    with pytest.MonkeyPatch.context() as mp:  # the suite runs with SYMMO_COMPILE=0 by default
+        mp.setenv("SYMMO_COMPILE", "1")
+        yield
+
+
 @pytest.fixture(scope="module")
 def native_cache(tmp_path_factory):
     return str(tmp_path_factory.mktemp("native-cache"))

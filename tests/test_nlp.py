@@ -1,12 +1,11 @@
 """The built NLP's numeric helpers and Ipopt's Hessian of the Lagrangian, against references."""
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from problems import _apollo, build_problem
 from symmo.errors import SpecError
-from symmo.nlp import dm_to_csc
+from symmo.evaluators.trajectory import ipopt_functions
 from symmo.problem import Problem
 from symmo.terms.energy import CholeskyKineticEnergy
 
@@ -20,12 +19,6 @@ def nlp():
 
 def _x(nlp, seed):
     return nlp.x0 + 0.2 * np.random.default_rng(seed).standard_normal(nlp.n)
-
-
-def test_dm_to_csc_keeps_every_entry():
-    sp = ca.Sparsity.banded(6, 2)
-    m = ca.DM(sp, np.arange(1.0, sp.nnz() + 1.0))
-    np.testing.assert_array_equal(dm_to_csc(m).toarray(), np.array(m))
 
 
 def test_violations_and_worst_constraint(nlp):
@@ -47,7 +40,8 @@ def test_lagrangian_gradient_and_hessian_against_finite_differences(nlp):
     jg, jh = nlp.constraint_jacobians(x)
     ref = nlp.gradient(x) + jg.T @ lam_g + jh.T @ lam_h
     np.testing.assert_allclose(nlp.lagrangian_gradient(x, lam_g, lam_h), ref, rtol=TOL["exact"], atol=1e-12)
-    triu = np.array(nlp.lagrangian_hessian_function("exact")(x, nlp.p_value, 1.0, np.r_[lam_g, lam_h]))
+    hess_lag = ipopt_functions(nlp.structure, "reference", "exact")["hess_lag"]
+    triu = np.array(hess_lag(x, np.r_[nlp.q0, nlp.P], 1.0, np.r_[lam_g, lam_h]))
     hess = triu + np.triu(triu, 1).T
     eps, cols = 1e-6, []
     for i in range(nlp.n):
@@ -69,8 +63,8 @@ def test_hessian_kinds_and_bandwidth(nlp):
         coo = h.tocoo()
         assert np.abs(coo.row - coo.col).max() <= nlp.bandwidth
         np.testing.assert_allclose(h.toarray(), h.toarray().T, atol=1e-12)
-    with pytest.raises(ValueError, match="Hessian kind"):
-        nlp.hess_expr("newton")
+    with pytest.raises(SpecError, match="Hessian kind"):
+        nlp.hessian(x, "newton")
 
 
 def test_nlp_with_its_own_oracle_has_no_exact_hessian():

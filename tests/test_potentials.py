@@ -2,7 +2,6 @@
 
 import json
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -89,10 +88,10 @@ def test_joint_limit_proximity_is_zero_inside_band_and_exact_at_a_point(robot):
 
 def test_joint_limit_proximity_gauss_newton_and_exact(robot):
     nlp = _build(robot, [JointLimitProximity(robot, margin=0.3)])
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     for seed in range(3):
         x = _x(robot, 10 + seed)
-        jr = _fd_jacobian(lambda xx: np.asarray(r_fun(xx, nlp.p_value)).reshape(-1), x)
+        jr = _fd_jacobian(lambda xx: r_fun(xx), x)
         gn = nlp.hessian(x, "gauss_newton").toarray()
         _close(gn, jr.T @ jr, TOLERANCES["gauss_newton"])
         # Residuals are piecewise linear in q, so away from the kinks exact == GN == 2 w dt on active joints.
@@ -118,13 +117,13 @@ def test_quadratic_potential_value_gauss_newton_and_exact(robot):
     target, c = np.array([0.3, 0.1, 0.6]), np.array([1.0, 2.0, 0.5])
     term = QuadraticPotential(palm, target, weight=4.0, component_weights=c, times={"steps": [2, T]})
     nlp = _build(robot, [term])
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     for seed in range(3):
         x = _x(robot, 20 + seed, spread=0.5)
         traj = nlp.full_trajectory(x)
         ref = sum(2.0 * c @ (palm(traj[t]) - target) ** 2 for t in (2, T))  # not integrated
         assert nlp.objective(x) == pytest.approx(ref, rel=TOLERANCES["value"])
-        jr = _fd_jacobian(lambda xx: np.asarray(r_fun(xx, nlp.p_value)).reshape(-1), x)
+        jr = _fd_jacobian(lambda xx: r_fun(xx), x)
         _close(nlp.hessian(x, "gauss_newton").toarray(), jr.T @ jr, TOLERANCES["gauss_newton"])
         ref_h = _fd_jacobian(nlp.gradient, x)
         _close(nlp.hessian(x, "exact").toarray(), 0.5 * (ref_h + ref_h.T), TOLERANCES["exact"])

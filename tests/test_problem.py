@@ -26,7 +26,7 @@ def _problem(robot, **kw):
 @pytest.mark.parametrize(
     "kwargs, fragment",
     [
-        (dict(T=0), "T must be an integer >= 1"),
+        (dict(T=0), "T must be an integer in 1.."),
         (dict(T=2.5), "T must be an integer"),
         (dict(dt=0.0), "dt must be a finite number of seconds > 0"),
         (dict(dt=-0.1), "dt must be a finite number"),

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from toy_nlp import chain_nlp
 
+from symmo.errors import SpecError
 from symmo.result import TOLERANCES, Result
 from symmo.solvers import solve
 
@@ -86,5 +87,5 @@ def test_to_dict_is_json(solved):
 
 
 def test_wrong_multiplier_size_is_rejected(nlp):
-    with pytest.raises(ValueError, match=f"must have {nlp.m_g} entries"):
+    with pytest.raises(SpecError, match=f"must have {nlp.m_g} entries"):
         Result(nlp, "x", "converged", nlp.x0, np.zeros(nlp.m_g + 1))

@@ -81,7 +81,7 @@ def test_nonlinear_residual_value_gauss_newton_and_exact(robot):
     w = 2.0
     term = SineResidual(palm, (0, 2), weight=w, times={"range": [2, T]})
     nlp = Problem(robot, T, DT, _q0(robot), terms=[term]).build()
-    r_fun = ca.Function("r", [nlp.x, nlp.p], [nlp.residual])
+    r_fun = nlp.residual
     for seed in range(3):
         x = _x(robot, seed)
         z = [palm(q) for q in nlp.full_trajectory(x)]
@@ -90,10 +90,10 @@ def test_nonlinear_residual_value_gauss_newton_and_exact(robot):
             y = np.r_[z[t], (z[t + 1] - 2 * z[t] + z[t - 1]) / DT**2]
             ref += w * DT * 0.5 * np.sum((np.sin(y) - 0.5) ** 2)
         assert nlp.objective(x) == pytest.approx(ref, rel=TOLERANCES["value"])
-        r = np.asarray(r_fun(x, nlp.p_value)).reshape(-1)
+        r = r_fun(x)
         assert r.size == 6 * (T - 1)
         assert nlp.objective(x) == pytest.approx(0.5 * r @ r, rel=1e-12)
-        jr = _fd_jacobian(lambda xx: np.asarray(r_fun(xx, nlp.p_value)).reshape(-1), x)
+        jr = _fd_jacobian(lambda xx: r_fun(xx), x)
         _close(nlp.hessian(x, "gauss_newton").toarray(), jr.T @ jr, TOLERANCES["gauss_newton"])
         hfd = _fd_jacobian(nlp.gradient, x)
         _close(nlp.hessian(x, "exact").toarray(), 0.5 * (hfd + hfd.T), TOLERANCES["exact"])

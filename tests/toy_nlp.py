@@ -1,17 +1,15 @@
-r"""Toy trajectory NLPs built directly as :class:`~symmo.nlp.TrajectoryNLP`, for solver tests.
+r"""Toy trajectory problems on a point robot, for solver tests.
 
-A chain of points :math:`x_1 .. x_{T+1} \in \mathbb{R}^d` after a fixed :math:`x_0`
-(the parameter ``p``), with the objective a sum of squared residuals
-:math:`f = \|r(x)\|^2`, so :math:`H^{GN} = 2 J_r^T J_r`:
+A point :math:`x_t \in \mathbb{R}^d` (``d`` prismatic joints along x, y, z) after a fixed
+:math:`x_0`, with the objective a sum of squared residuals:
 
-* acceleration :math:`w_a (x_{t+1} - 2 x_t + x_{t-1})`, t = 1..T, with
-  :math:`x_{-1} = x_0` (rest at the start, so t = 0 gives a velocity term);
-* velocity :math:`w_v (x_t - x_{t-1})`;
-* a nonlinear task map :math:`w_\phi (\phi(x_t) - \phi(x_{t-1}))` with
-  :math:`\phi(x) = (\sin(a x_1), \ldots, x_1 x_2)`, so :math:`H^{GN} \ne \nabla^2 f`;
+* acceleration :math:`w_a^2 \|\ddot x_t\|^2 \Delta t` (rest before the start);
+* velocity :math:`w_v^2 \|\dot x_t\|^2 \Delta t`;
+* the velocity through a nonlinear task map :math:`\phi(x) = (\sin(a x_1), \ldots, x_1 x_2)`,
+  so the Gauss-Newton and exact Hessians differ;
 
-constraints: a goal equality :math:`x_{T+1} = x^*`, sphere obstacles
-:math:`r^2 - \|x_t - c\|^2 \le 0` and upper bounds :math:`x_{t,i} - u \le 0`.
+constraints: a goal :math:`x_{T+1} = x^*`, sphere obstacles keeping the point out by
+their radius, and upper joint limits :math:`x_{t,i} \le u`.
 """
 
 from __future__ import annotations
@@ -19,10 +17,42 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo.nlp import TrajectoryNLP
+from symmo import terms, times
+from symmo.constraints.goals import PointGoal
+from symmo.constraints.joint_limits import JointLimits
+from symmo.constraints.obstacles import ObstacleAvoidance
+from symmo.geometry import Sphere
+from symmo.problem import Problem
+from symmo.robot import Robot
+from symmo.task_map import custom
+
+_AXES = ("1 0 0", "0 1 0", "0 0 1")
 
 
-def chain_nlp(
+def point_robot(d: int = 2, upper: float | None = None) -> Robot:
+    """A point moved by ``d`` prismatic joints (limits [-10, upper or 10]); frame "point"."""
+    hi = 10.0 if upper is None else upper
+    links = ['<link name="base"/>']
+    joints = []
+    parent = "base"
+    for i in range(d):
+        child = f"l{i}"
+        links.append(
+            f'<link name="{child}"><inertial><mass value="1"/>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        joints.append(
+            f'<joint name="j{i}" type="prismatic"><parent link="{parent}"/><child link="{child}"/>'
+            f'<axis xyz="{_AXES[i]}"/><limit lower="-10" upper="{hi}" effort="10" velocity="10"/></joint>'
+        )
+        parent = child
+    links.append('<link name="point"/>')
+    joints.append(f'<joint name="tip" type="fixed"><parent link="{parent}"/><child link="point"/></joint>')
+    urdf = f'<robot name="point{d}">' + "".join(links + joints) + "</robot>"
+    return Robot.from_urdf_string(urdf, name=f"point{d}")
+
+
+def chain_problem(
     T: int = 10,
     d: int = 2,
     goal=None,
@@ -34,74 +64,61 @@ def chain_nlp(
     phi_freq: float = 2.0,
     obstacle_times=None,
     name: str = "chain",
-) -> TrajectoryNLP:
-    """Chain-of-points NLP (see module doc).
+    dt: float = 1.0,
+) -> Problem:
+    """The chain problem (see the module doc).
 
     Args:
         T: number of steps; T + 1 free points.
-        d: point dimension.
-        goal: goal point, shape (d,) (default all ones); None entries skip the equality.
-        obstacles: sequence of (center (d,), radius); centers shorter than d are zero-padded.
-        upper: bound u on every coordinate (None: no bounds).
-        w_acc, w_vel, w_phi: residual weights.
+        d: point dimension (1..3).
+        goal: goal point, shape (d,) (default all ones).
+        obstacles: sequence of (center, radius); centers shorter than 3 are zero-padded.
+        upper: upper joint limit u (None: 10, never active).
+        w_acc, w_vel, w_phi: term weights.
         phi_freq: frequency a of the sine task map.
-        obstacle_times: time indices (1-based) obstacles apply to (default all free points).
-        name: NLP name.
+        obstacle_times: steps the obstacles apply to (default all free points).
+        name: the problem's name.
+        dt: the time step.
     """
-    x = ca.SX.sym("x", (T + 1) * d)
-    p = ca.SX.sym("p", d)
-    pts = [p] + [x[t * d : (t + 1) * d] for t in range(T + 1)]
-
-    def phi(q):
-        return ca.vertcat(ca.sin(phi_freq * q), q[0] * q[1 % d])
-
-    res = [w_acc * (pts[1] - pts[0])]
-    res += [w_acc * (pts[t + 1] - 2 * pts[t] + pts[t - 1]) for t in range(1, T + 1)]
-    res += [w_vel * (pts[t] - pts[t - 1]) for t in range(1, T + 2)]
-    res += [w_phi * (phi(pts[t]) - phi(pts[t - 1])) for t in range(1, T + 2)]
-    r = ca.vertcat(*res)
-    f = ca.sumsqr(r)
-    jr = ca.jacobian(r, x)
-    hess_gn = 2 * ca.mtimes(jr.T, jr)
-
+    rb = point_robot(d, upper)
+    q = rb.identity()
+    phi = custom(rb.q, lambda x: ca.vertcat(ca.sin(phi_freq * x), x[0] * x[1 % d]), name="phi")
     goal = np.ones(d) if goal is None else np.asarray(goal, dtype=float)
-    h = pts[-1] - goal
-    g_rows, g_labels = [], []
-    times = range(1, T + 2) if obstacle_times is None else obstacle_times
+    cons = [PointGoal(q, goal, times=times.at(T + 1), label="goal")]
     for k, (center, radius) in enumerate(obstacles):
-        c = np.zeros(d)
-        c[: len(center)] = center
-        for t in times:
-            g_rows.append(radius**2 - ca.sumsqr(pts[t] - c))
-            g_labels.append(f"obstacle sphere{k} t={t}")
+        c = np.zeros(3)
+        c[: len(center)] = center[:3]
+        when = times.FREE if obstacle_times is None else times.steps(list(obstacle_times))
+        cons.append(
+            ObstacleAvoidance(rb, Sphere(c, radius), {"point": 0.0}, times=when, label=f"obstacle_sphere{k}")
+        )
     if upper is not None:
-        for t in range(1, T + 2):
-            for i in range(d):
-                g_rows.append(pts[t][i] - upper)
-                g_labels.append(f"upper q[{i}] t={t}")
-    g = ca.vertcat(*g_rows) if g_rows else ca.SX(0, 1)
+        cons.append(JointLimits(rb, label="upper"))
     q0 = np.zeros(d)
-    x0 = np.linspace(q0, goal, T + 2)[1:].reshape(-1) + 0.01
-    return TrajectoryNLP(
-        x=x,
-        p=p,
-        p_value=q0.copy(),
-        f=f,
-        g=g,
-        h=h,
-        hess_gn_expr=hess_gn,
-        x0=x0,
-        q0=q0,
-        block_size=d,
-        n_blocks=T + 1,
-        block_bandwidth=2,
-        g_labels=g_labels,
-        h_labels=[f"goal q[{i}] t={T + 1}" for i in range(d)],
+    q_init = np.linspace(q0, goal, T + 2)[1:] + 0.01
+    return Problem(
+        rb,
+        T,
+        dt,
+        q0,
+        terms=[
+            # weight 2 w^2: the objective is sum |w r|^2 over the residuals r, as the module doc says
+            terms.SquaredDerivative(q, (2,), 2 * w_acc**2, label="acceleration"),
+            terms.SquaredDerivative(q, (1,), 2 * w_vel**2, label="velocity"),
+            terms.SquaredDerivative(phi, (1,), 2 * w_phi**2, label="phi_velocity"),
+        ],
+        constraints=cons,
+        q_init=q_init,
         name=name,
     )
 
 
-def infeasible_chain_nlp(T: int = 8) -> TrajectoryNLP:
+def chain_nlp(*args, evaluator: str = "reference", **kwargs):
+    """The chain problem's NLP (the reference evaluator: these tests are about the solvers)."""
+    return chain_problem(*args, **kwargs).build(evaluator=evaluator)
+
+
+def infeasible_chain_nlp(T: int = 8):
     """A chain whose goal point lies strictly inside an obstacle that applies at the final time."""
     return chain_nlp(
         T=T, goal=np.array([1.0, 1.0]), obstacles=((np.array([1.0, 1.0]), 0.3),), name="infeasible"

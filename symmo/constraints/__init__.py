@@ -5,6 +5,7 @@ from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.torque_limits import TorqueLimits
 
 __all__ = [
     "AxisAlignment",
@@ -14,4 +15,5 @@ __all__ = [
     "PointGoal",
     "SetGoal",
     "SurfaceContact",
+    "TorqueLimits",
 ]

@@ -12,9 +12,10 @@ from typing import Literal
 import casadi as ca
 
 from symmo import times as _times
+from symmo.parameters import Parametric
 
 
-class Constraint:
+class Constraint(Parametric):
     """Base class for clique constraints.
 
     Args:

@@ -15,6 +15,7 @@ from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.geometry import Shape
+from symmo.parameters import as_casadi
 from symmo.task_map import TaskMap
 
 
@@ -29,6 +30,7 @@ class PointGoal(Constraint):
     """
 
     family = "point_goal"
+    parameter_fields = ("target",)
 
     def __init__(self, task_map: TaskMap, target, times=_times.LAST, robot=None, label: str = "goal"):
         super().__init__("eq", times, label)
@@ -42,7 +44,7 @@ class PointGoal(Constraint):
 
     def rows(self, ctx, t):
         """Z - target."""
-        return ctx.z(self.task_map, t) - self.target
+        return ctx.z(self.task_map, t) - as_casadi(self.target)
 
     def scene(self):
         """The target point (3-D maps only)."""
@@ -67,6 +69,7 @@ class SetGoal(Constraint):
     """
 
     family = "set_goal"
+    parameter_children = {"": "shape"}
 
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
@@ -99,6 +102,8 @@ class SurfaceContact(Constraint):
     """
 
     family = "surface_contact"
+    parameter_fields = ("offset",)
+    parameter_children = {"": "surface"}
 
     def __init__(
         self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"

@@ -14,6 +14,7 @@ from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.geometry import Shape
+from symmo.parameters import as_casadi, check_nonnegative
 
 
 class ObstacleAvoidance(Constraint):
@@ -28,6 +29,8 @@ class ObstacleAvoidance(Constraint):
     """
 
     family = "obstacle"
+    parameter_fields = ("margins",)
+    parameter_children = {"": "shape"}
 
     def __init__(
         self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
@@ -38,24 +41,29 @@ class ObstacleAvoidance(Constraint):
         if not margins:
             raise SpecError(f"{label}: give at least one frame and its margin, e.g. {{'palm': 0.0}}.")
         self.shape = shape
-        self.margins = {}
+        self.frames = list(margins)
+        values = []
         for frame, margin in margins.items():
-            m = float(margin)
+            try:
+                m = float(margin)
+            except (TypeError, ValueError):
+                m = float("nan")
             if not np.isfinite(m) or m < 0:
                 raise SpecError(
                     f"{label}: margin of frame {frame!r} must be finite and >= 0; got {margin!r}."
                 )
-            self.margins[frame] = m
-        self.maps = [robot.position(frame) for frame in self.margins]  # FrameNameError on a bad name
+            values.append(m)
+        self.margins = np.asarray(values)  # one per frame, in ``frames`` order
+        self.maps = [robot.position(frame) for frame in self.frames]  # FrameNameError on a bad name
 
     def rows(self, ctx, t):
         """margin_f - d(p_f) for each frame."""
-        pairs = zip(self.maps, self.margins.values(), strict=True)
-        return ca.vertcat(*[m - self.shape.distance(ctx.z(pm, t)) for pm, m in pairs])
+        margins = as_casadi(self.margins)
+        return ca.vertcat(*[margins[i] - self.shape.distance(ctx.z(pm, t)) for i, pm in enumerate(self.maps)])
 
     def row_names(self, t, n_rows):
         """'<label> @frame t=..'."""
-        return [f"{self.label} @{f} t={t}" for f in self.margins]
+        return [f"{self.label} @{f} t={t}" for f in self.frames]
 
     def scene(self):
         """The obstacle itself."""
@@ -63,4 +71,11 @@ class ObstacleAvoidance(Constraint):
 
     def params(self):
         """Shape and margins."""
-        return {"shape": self.shape.to_spec(), "margins": dict(self.margins)}
+        return {
+            "shape": self.shape.to_spec(),
+            "margins": dict(zip(self.frames, self.margins.tolist(), strict=True)),
+        }
+
+    def check_parameter(self, field, value):
+        """Margins are >= 0."""
+        return check_nonnegative(super().check_parameter(field, value), f"{self.label}.{field}")

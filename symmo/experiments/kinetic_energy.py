@@ -100,9 +100,9 @@ FORMULATIONS = {
     "cholesky": (CholeskyKineticEnergy, "al-gn"),
     "traditional": (TraditionalKineticEnergy, "al-exact"),
 }
-#: Solver options: CasADi's VM, not compiled C (each of the ~70 NLPs is solved only 3 times,
-#: so compiling every one would cost far more than it saves).
-SOLVER_OPTIONS = {"compile": False}
+#: Solver options (the defaults: every trial of a formulation is an instance of one
+#: structure, whose per-step functions are compiled once).
+SOLVER_OPTIONS = None
 #: The trial (start, target) whose exact-formulation solution carries the curvature diagnostics.
 REPRESENTATIVE = (0, 1)
 #: Time steps of the dt sweep of the curvature diagnostics (the duration T dt stays fixed).
@@ -181,10 +181,8 @@ def knot_kinetic_energy(rb, q, dt: float) -> float:
 
 
 def _solve_from(nlp, solver, q0):
-    nlp.p_value = np.asarray(q0, float).copy()
-    nlp.q0 = np.asarray(q0, float).copy()
     x0 = np.tile(q0, nlp.n_blocks)
-    return solve(nlp, solver, options=SOLVER_OPTIONS, x0=x0)
+    return solve(nlp, solver, options=SOLVER_OPTIONS, x0=x0, params={"q0": np.asarray(q0, float)})
 
 
 def curvature_diagnostics(nlp, x) -> dict:
@@ -262,14 +260,13 @@ def hessian_timing(rb, T: int, dt: float, repeats: int = 20) -> dict:
     for name, (cls, kind) in cases.items():
         prob = Problem(rb, T, dt, STARTS[0], terms=[cls(rb, 1.0)], name=f"timing_{name}")
         nlp = prob.build()
-        fn = nlp.hessian_function(kind)
         if x is None:
             x = np.linspace(STARTS[0], STARTS[0] + 0.4, T + 1).reshape(-1)
-        fn(x, nlp.p_value)
+        nlp.hessian(x, kind)
         samples = []
         for _ in range(repeats):
             start = time.perf_counter()
-            fn(x, nlp.p_value)
+            nlp.hessian(x, kind)
             samples.append(time.perf_counter() - start)
         out[name] = {"median_s": float(np.median(samples)), "repeats": repeats}
     out["ratio_traditional_over_inertial"] = (
@@ -280,8 +277,7 @@ def hessian_timing(rb, T: int, dt: float, repeats: int = 20) -> dict:
 
 def _true_stationarity(nlp_true, r: Result, q0) -> float:
     """Stationarity of a Cholesky solution against the true gradient of its value (the traditional NLP)."""
-    nlp_true.p_value = np.asarray(q0, float).copy()
-    nlp_true.q0 = np.asarray(q0, float).copy()
+    nlp_true = nlp_true.with_parameters({"q0": np.asarray(q0, float)})
     judged = Result(nlp=nlp_true, solver=r.solver, status=r.status, x=r.x, lam_g=r.lam_g, lam_h=r.lam_h)
     return float(judged.stationarity)
 

@@ -64,11 +64,28 @@ def make_solver(solver: str, options=None):
     return cls(options, name=solver)
 
 
-def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None) -> Result:
-    """Solve ``nlp`` with the named solver from ``x0`` (n,) (default ``nlp.x0``).
+def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict | None = None) -> Result:
+    """Solve an instance of ``nlp`` with the named solver.
 
-    See :func:`make_solver` for ``options``.
+    Args:
+        nlp: the NLP that :meth:`symmo.Problem.build` returns.
+        solver: a name from :data:`SOLVERS`.
+        options: see :func:`make_solver`.
+        x0: the initial trajectory q_1 .. q_{T+1}: an array of shape (n,) or (T+1, nq), or a
+            previous :class:`~symmo.result.Result` (its solution; ``result.shifted(k)`` for a
+            receding horizon). Default: ``nlp.x0``.
+        params: label -> value of parameters to change for this instance (``nlp.parameters``
+            lists them, e.g. ``{"object.center": [0.71, -0.3, 0.45]}``); the structure, and its
+            compiled code, is reused.
     """
+    if not isinstance(nlp, TrajectoryNLP):
+        raise SolverError(
+            f"symmo.solve takes the NLP that Problem.build() returns; got {type(nlp).__name__}"
+            + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
+        )
+    nlp = nlp.with_parameters(params)
+    if isinstance(x0, Result):
+        x0 = x0.x
     return make_solver(solver, options).solve(nlp, x0)
 
 

@@ -43,8 +43,11 @@ L, its gradient and Hessian at the new point anyway, so the Armijo test of the f
 evaluates all of them there (one evaluation per accepted step instead of a merit and a
 Newton evaluation); only the backtracking steps use the cheap merit function. A rejected
 full step restores x, f, g, h and the gradient (the assembled band is untouched).
-With ``compile=True`` the damped system is solved by the compiled band Cholesky of
-:mod:`symmo.native` (LAPACK's ``dpbsv`` otherwise).
+
+**Evaluation.** L, its gradient and its banded Hessian come from the structure's per-step
+clique functions (:class:`~symmo.evaluators.oracle.CliqueOracle`), compiled by default;
+the damped system is solved by the compiled band Cholesky of :mod:`symmo.native` (LAPACK's
+``dpbsv`` with the reference evaluator).
 """
 
 from __future__ import annotations
@@ -56,12 +59,12 @@ from typing import Literal
 
 import numpy as np
 
-from symmo.banded import BandedMatrix, NotPositiveDefiniteError
-from symmo.compiled import DEFAULT_FLAGS, FAST_FLAGS, bind_buffer, compilation_enabled
+from symmo.banded import NotPositiveDefiniteError
 from symmo.errors import SolverError
+from symmo.evaluators.augmented_lagrangian import shifted_multipliers
+from symmo.evaluators.oracle import CliqueOracle
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
-from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions, compiled_functions
 
 
 @dataclass(frozen=True)
@@ -106,23 +109,8 @@ class ALNewtonOptions:
         backtracking_factor: step-length shrink factor of the line search.
         min_step: smallest step length tried before the line search fails.
         stall_outer: outer iterations without progress at mu_max before "infeasible".
-        compile: evaluate the hot and merit functions as gcc-compiled C from the
-            content-addressed cache of :mod:`symmo.compiled` (the first build of a function
-            compiles it: gcc takes about 0.15 ms per SX instruction, 25 s for the 164k of the
-            reach; later ones only load it, 0.4 s). Off by default so that a first solve
-            never waits on gcc; ``symmo bench`` measures both. Falls back to CasADi's
-            virtual machine, with a warning, when compilation fails; ``SYMMO_COMPILE=0`` in
-            the environment turns it off everywhere.
-        compile_flags: C compiler flags of the compiled functions (None: ``-O1`` for the
-            whole-trajectory function, ``-O2 -march=native`` for the small clique functions;
-            see :mod:`symmo.compiled`).
-        compile_cache_dir: folder of the compiled-code cache (None: ``$SYMMO_CACHE_DIR``
-            or ``~/.cache/symmo``).
-        evaluator: "trajectory" (default): the one whole-trajectory function above;
-            "cliques": :class:`symmo.clique_oracle.CliqueOracle`, per-step clique functions
-            mapped over the steps with banded assembly in NumPy (equal to 1e-10; its
-            functions' size, and gcc's time with ``compile``, do not grow with T). Needs an
-            NLP emitted from a problem (``nlp.clique_factory``).
+        evaluator: "compiled", "reference", or None (default: the NLP's own, which is
+            "compiled" unless built with ``evaluator="reference"``).
     """
 
     hessian: Literal["exact", "gauss_newton"] = "gauss_newton"
@@ -150,19 +138,16 @@ class ALNewtonOptions:
     backtracking_factor: float = 0.5
     min_step: float = 1e-10
     stall_outer: int = 3
-    compile: bool = False
-    compile_flags: tuple[str, ...] | None = None
-    compile_cache_dir: str | None = None
-    evaluator: Literal["trajectory", "cliques"] = "trajectory"
+    evaluator: Literal["compiled", "reference"] | None = None
 
     def __post_init__(self):
         if self.hessian not in ("exact", "gauss_newton"):
             raise SolverError(
                 f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}"
             )
-        if self.evaluator not in ("trajectory", "cliques"):
+        if self.evaluator not in (None, "compiled", "reference"):
             raise SolverError(
-                f"ALNewtonOptions.evaluator must be 'trajectory' or 'cliques'; got {self.evaluator!r}"
+                f"ALNewtonOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
             )
         positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
         for name in positive:
@@ -199,64 +184,34 @@ class ALNewtonSolver:
 
     # --- setup ---------------------------------------------------------------------------
     def setup(self, nlp: TrajectoryNLP) -> ALNewtonSolver:
-        """Build (or fetch from ``nlp``'s cache) the functions and bind preallocated buffers."""
-        start = time.perf_counter()
-        self.nlp = nlp
-        self._oracle = None
-        if self.options.evaluator == "cliques":
-            return self._setup_cliques(nlp, start)
-        fns = augmented_lagrangian_functions(nlp, self.options.hessian, self.options.constraint_curvature)
-        newton, merit = fns.newton, fns.merit
-        self.compiled = False
-        if self.options.compile and compilation_enabled():
-            flags = DEFAULT_FLAGS if self.options.compile_flags is None else tuple(self.options.compile_flags)
-            newton, merit, self.compiled = compiled_functions(fns, flags, self.options.compile_cache_dir)
-        self.banded = BandedMatrix(
-            fns.hessian_sparsity,
-            fns.bandwidth,
-            native=self.compiled,
-            cache_dir=self.options.compile_cache_dir,
-        )
-        n, m_g, m_h = nlp.n, nlp.m_g, nlp.m_h
-        self._x = np.zeros(n)
-        self._x_trial = np.zeros(n)
-        self._p = np.asarray(nlp.p_value, dtype=float).reshape(-1).copy()
-        self._lam = np.zeros(m_g)
-        self._kappa = np.zeros(m_h)
-        self._mu = np.zeros(1)
-        self._L = np.zeros(1)
-        self._grad = np.zeros(n)
-        self._hess = np.zeros(fns.hessian_sparsity.nnz())
-        self._f = np.zeros(1)
-        self._g = np.zeros(m_g)
-        self._h = np.zeros(m_h)
-        self._L_trial = np.zeros(1)
-        self._newton_buf, self._newton_eval = bind_buffer(
-            newton,
-            [self._x, self._p, self._lam, self._kappa, self._mu],
-            [self._L, self._grad, self._hess, self._f, self._g, self._h],
-        )
-        self._merit_buf, self._merit_eval = bind_buffer(
-            merit, [self._x_trial, self._p, self._lam, self._kappa, self._mu], [self._L_trial]
-        )
-        self.setup_s = time.perf_counter() - start
-        return self
+        """Fetch (or build once per structure and options) the clique oracle and set the instance.
 
-    def _setup_cliques(self, nlp: TrajectoryNLP, start: float) -> ALNewtonSolver:
-        """Bind the clique oracle's arrays as the solver's buffers (evaluator="cliques")."""
-        opt = self.options
-        if nlp.clique_factory is None:
+        The oracle's functions and buffers belong to the NLP's structure, so a new instance of
+        the same structure (moved obstacle, new start or weight) only copies its parameters.
+        """
+        start = time.perf_counter()
+        if not isinstance(nlp, TrajectoryNLP):
             raise SolverError(
-                f"NLP {nlp.name!r} has no clique_factory (it was not emitted from a Problem); "
-                'use evaluator="trajectory" or build it with Problem.build().'
+                f"solvers take the NLP that Problem.build() returns; got {type(nlp).__name__}"
+                + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
             )
-        oracle = nlp.clique_factory(
-            hessian=opt.hessian,
-            constraint_curvature=opt.constraint_curvature,
-            compile=opt.compile and compilation_enabled(),
-            compile_flags=FAST_FLAGS if opt.compile_flags is None else tuple(opt.compile_flags),
-            compile_cache_dir=opt.compile_cache_dir,
-        )
+        opt = self.options
+        nlp = nlp.with_evaluator(opt.evaluator)
+        self.nlp = nlp
+        curvature = opt.constraint_curvature or opt.hessian == "exact"
+        if opt.hessian == "exact" and not nlp.has_exact_hessian:
+            raise SolverError(
+                f"NLP {nlp.name!r} holds a term with its own approximate gradient (the Cholesky kinetic "
+                "energy), so it has no exact Hessian; use a Gauss-Newton solver (al-gn, ipopt-gn)."
+            )
+        key = ("oracle", opt.hessian, curvature, nlp.structure.effective(nlp.evaluator))
+        oracle = nlp.structure.cache.get(key)
+        if oracle is None:
+            oracle = CliqueOracle(
+                nlp.structure, opt.hessian, curvature, nlp.evaluator, cache_dir=nlp.structure.cache_dir
+            )
+            nlp.structure.cache[key] = oracle
+        oracle.set_instance(nlp.q0, nlp.P)
         self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
         self._x, self._x_trial = oracle.x, oracle.x_trial
         self._lam, self._kappa, self._mu = oracle.lam, oracle.kappa, oracle.mu
@@ -286,7 +241,8 @@ class ALNewtonSolver:
         nlp, opt = self.nlp, self.options
         start = time.perf_counter()
         deadline = start + opt.time_limit_s
-        self._x[:] = nlp._x(nlp.x0 if x0 is None else x0)
+        self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
+        self._x[:] = nlp.check_x(nlp.x0 if x0 is None else x0)
         self._lam[:] = 0.0
         self._kappa[:] = 0.0
         self._mu[0] = opt.mu0
@@ -308,8 +264,7 @@ class ALNewtonSolver:
             violation = self._violation()
             # nu = max(0, lam + 2 mu g): grad L at the old multipliers is the Lagrangian gradient at nu
             mu = self._mu[0]
-            np.maximum(self._lam + 2 * mu * self._g, 0.0, out=self._lam)
-            self._kappa += 2 * mu * self._h
+            self._lam[:], self._kappa[:] = shifted_multipliers(self._lam, self._kappa, mu, self._g, self._h)
             if inner == "converged" and violation <= opt.violation_tolerance:
                 status, message = "converged", f"violation {violation:.2e} and inner solve converged"
                 break
@@ -375,10 +330,7 @@ class ALNewtonSolver:
                 timings["evaluation"] += perf() - t1
                 t1 = perf()
             evaluated = False
-            if oracle is None:
-                banded.assemble(self._hess)
-            else:  # evaluator="cliques": scatter the per-step gradients and Hessians
-                oracle.assemble()
+            oracle.assemble()
             timings["assembly"] += perf() - t1
             merit = float(self._L[0])
             hist["objective"].append(float(self._f[0]))

@@ -1,13 +1,19 @@
-r"""Ipopt (through ``casadi.nlpsol``) on the same :class:`~symmo.nlp.TrajectoryNLP`.
+r"""Ipopt (through ``casadi.nlpsol``) on the same :class:`~symmo.nlp.TrajectoryNLP`, same functions.
 
 The NLP is passed as :math:`\{x, p, f, c = [g; h]\}` with bounds
-:math:`c \in [(-\infty, \ldots, 0, \ldots), (0, \ldots, 0, \ldots)]`. Three curvature
-models, chosen by :attr:`IpoptOptions.hessian`:
+:math:`c \in [(-\infty, \ldots, 0, \ldots), (0, \ldots, 0, \ldots)]` and
+``p = [q_0; P]``. Its ``f``, ``g``, ``grad_f``, ``jac_g`` and ``hess_lag`` are assembled from the
+structure's per-step clique functions (:func:`symmo.evaluators.trajectory.ipopt_functions`),
+compiled like AL-Newton's unless the reference evaluator is asked for, so every comparison
+between the solvers is evaluator-matched. Three curvature models, chosen by
+:attr:`IpoptOptions.hessian`:
 
-* ``"exact"``: CasADi's exact Hessian of the Lagrangian (the default of nlpsol);
-* ``"gauss_newton"``: ``hess_lag`` = :meth:`TrajectoryNLP.lagrangian_hessian_function`
-  ("gauss_newton"): the objective's curvature is Gauss-Newton, the constraints' exact;
+* ``"exact"``: the exact Hessian of the Lagrangian;
+* ``"gauss_newton"``: the objective's curvature Gauss-Newton, the constraints' exact;
 * ``"lbfgs"``: Ipopt's ``hessian_approximation = limited-memory``.
+
+The nlpsol instance is built once per structure, evaluator and options and serves every
+instance (its parameters are Ipopt's ``p``).
 
 CasADi's Lagrangian is :math:`f + \lambda^T c`, so with ``g <= 0`` upper-bounded its
 inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.result.Result`.
@@ -23,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.errors import SolverError
+from symmo.evaluators.trajectory import ipopt_functions
 from symmo.nlp import TrajectoryNLP
 from symmo.result import Result
 
@@ -51,6 +58,7 @@ class IpoptOptions:
         max_wall_time: Ipopt's wall-time limit, seconds.
         print_level: Ipopt's verbosity (0 is silent).
         extra: further ``ipopt.*`` options, without the prefix ({"mu_strategy": "adaptive"}).
+        evaluator: "compiled", "reference", or None (the NLP's own).
     """
 
     hessian: Literal["exact", "gauss_newton", "lbfgs"] = "exact"
@@ -60,6 +68,7 @@ class IpoptOptions:
     max_wall_time: float = 60.0
     print_level: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    evaluator: Literal["compiled", "reference"] | None = None
 
     def __post_init__(self):
         if self.hessian not in ("exact", "gauss_newton", "lbfgs"):
@@ -71,6 +80,10 @@ class IpoptOptions:
                 raise SolverError(f"IpoptOptions.{name} must be > 0; got {getattr(self, name)!r}")
         if not int(self.max_iter) >= 0:
             raise SolverError(f"IpoptOptions.max_iter must be >= 0; got {self.max_iter!r}")
+        if self.evaluator not in (None, "compiled", "reference"):
+            raise SolverError(
+                f"IpoptOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
+            )
 
     def nlpsol_options(self) -> dict:
         """The ``casadi.nlpsol`` options dictionary (without ``hess_lag``)."""
@@ -108,18 +121,35 @@ class IpoptSolver:
         self.setup_s = 0.0
 
     def setup(self, nlp: TrajectoryNLP) -> IpoptSolver:
-        """Build (or fetch from ``nlp``'s cache) the nlpsol instance."""
+        """Fetch (or build once per structure, evaluator and options) the nlpsol instance."""
         start = time.perf_counter()
+        if not isinstance(nlp, TrajectoryNLP):
+            raise SolverError(
+                f"solvers take the NLP that Problem.build() returns; got {type(nlp).__name__}"
+                + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
+            )
+        nlp = nlp.with_evaluator(self.options.evaluator)
         self.nlp = nlp
-        cache = nlp.__dict__.setdefault("_symmo_solver_cache", {})
-        key = self.options.cache_key()
+        if self.options.hessian == "exact" and not nlp.has_exact_hessian:
+            raise SolverError(
+                f"NLP {nlp.name!r} holds a term with its own approximate gradient (the Cholesky kinetic "
+                "energy), so it has no exact Hessian; use ipopt-gn, ipopt-lbfgs or al-gn."
+            )
+        cache = nlp.structure.cache
+        key = (self.options.cache_key(), nlp.structure.effective(nlp.evaluator))
         if key not in cache:
-            opts = dict(nlp.function_options)
-            opts.update(self.options.nlpsol_options())
-            if self.options.hessian == "gauss_newton":
-                opts["hess_lag"] = nlp.lagrangian_hessian_function("gauss_newton")
-            problem = {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": ca.vertcat(nlp.g, nlp.h)}
-            cache[key] = ca.nlpsol(f"{nlp.name}_{self.name}".replace("-", "_"), "ipopt", problem, opts)
+            kind = "gauss_newton" if self.options.hessian == "gauss_newton" else "exact"
+            fns = ipopt_functions(nlp.structure, nlp.evaluator, kind)
+            opts = self.options.nlpsol_options()
+            # Ipopt reads only these, so the per-step functions need no CasADi derivatives; f
+            # and g at the solution are recomputed by the Result anyway
+            opts.update(grad_f=fns["grad_f"], jac_g=fns["jac_g"], no_nlp_grad=True)
+            opts.update(calc_lam_p=False, calc_lam_x=False, calc_f=False, calc_g=False)
+            if self.options.hessian != "lbfgs":
+                opts["hess_lag"] = fns["hess_lag"]
+            problem = {"x": fns["x"], "p": fns["p"], "f": fns["f"], "g": fns["g"]}
+            name = f"s{nlp.structure.key[:12]}_{self.name}".replace("-", "_")
+            cache[key] = ca.nlpsol(name, "ipopt", problem, opts)
         self._solver = cache[key]
         self._lbg = np.concatenate([np.full(nlp.m_g, -np.inf), np.zeros(nlp.m_h)])
         self._ubg = np.zeros(nlp.m_g + nlp.m_h)
@@ -135,10 +165,11 @@ class IpoptSolver:
         if self.nlp is None:
             raise SolverError("call setup(nlp) before run(x0)")
         nlp = self.nlp
-        x_start = nlp._x(nlp.x0 if x0 is None else x0)
+        x_start = nlp.check_x(nlp.x0 if x0 is None else x0)
+        p_value = np.concatenate([nlp.q0, nlp.P])
         start = time.perf_counter()
         try:
-            sol = self._solver(x0=x_start, p=nlp.p_value, lbg=self._lbg, ubg=self._ubg)
+            sol = self._solver(x0=x_start, p=p_value, lbg=self._lbg, ubg=self._ubg)
             stats = self._solver.stats()
         except RuntimeError as exc:  # casadi raises when Ipopt errors out (e.g. NaN at x0)
             solve_s = time.perf_counter() - start

@@ -5,6 +5,7 @@ from symmo.terms.derivatives import SquaredDerivative, acceleration, jerk, veloc
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.general import FunctionTerm
 from symmo.terms.potentials import JointLimitProximity, QuadraticPotential, UniformPotential, posture
+from symmo.terms.torque import Torque
 
 __all__ = [
     "CholeskyKineticEnergy",
@@ -14,6 +15,7 @@ __all__ = [
     "QuadraticPotential",
     "SquaredDerivative",
     "Term",
+    "Torque",
     "TraditionalKineticEnergy",
     "UniformPotential",
     "acceleration",

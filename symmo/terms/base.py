@@ -21,14 +21,16 @@ import math
 from collections.abc import Sequence
 
 import casadi as ca
+import numpy as np
 
 from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.finite_difference import MAX_ORDER, clique_window, difference
+from symmo.parameters import Parametric
 from symmo.task_map import TaskMap
 
 
-class Term:
+class Term(Parametric):
     """Base class: a weighted, time-integrated function of task-space derivatives.
 
     Args:
@@ -43,6 +45,7 @@ class Term:
     """
 
     family = "term"
+    parameter_fields: tuple[str, ...] = ("weight",)
 
     def __init__(
         self,
@@ -83,6 +86,14 @@ class Term:
     def params(self) -> dict:
         """Term-specific parameters for the spec (JSON-able)."""
         return {}
+
+    def check_parameter(self, field, value):
+        """The weight is finite and >= 0; other fields keep their size and are finite."""
+        if field == "weight":
+            return _check_weight(
+                np.asarray(value).reshape(-1)[0] if np.size(value) == 1 else value, self.label
+            )
+        return super().check_parameter(field, value)
 
     # --- shared machinery --------------------------------------------------------------------
     @property

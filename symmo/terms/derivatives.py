@@ -19,6 +19,7 @@ import numpy as np
 
 from symmo import times as _times
 from symmo.errors import SpecError
+from symmo.parameters import as_casadi, check_nonnegative
 from symmo.task_map import TaskMap
 from symmo.terms.base import Term
 
@@ -39,6 +40,7 @@ class SquaredDerivative(Term):
     """
 
     family = "squared_derivative"
+    parameter_fields = ("weight", "order_weights", "target")
 
     def __init__(
         self,
@@ -70,11 +72,14 @@ class SquaredDerivative(Term):
     def residual(self, y: ca.SX) -> ca.SX:
         """R = [sqrt(w_i) (D^(k_i) z - target)]_i."""
         m = self.task_map.dim
-        parts = [
-            float(np.sqrt(w)) * (y[i * m : (i + 1) * m] - self.target)
-            for i, w in enumerate(self.order_weights)
-        ]
+        weights, target = as_casadi(self.order_weights), as_casadi(self.target)
+        parts = [ca.sqrt(weights[i]) * (y[i * m : (i + 1) * m] - target) for i in range(len(self.orders))]
         return ca.vertcat(*parts)
+
+    def check_parameter(self, field, value):
+        """Order weights are >= 0."""
+        value = super().check_parameter(field, value)
+        return check_nonnegative(value, f"{self.label}.{field}") if field == "order_weights" else value
 
     def params(self) -> dict:
         """Order weights and target."""

@@ -16,6 +16,7 @@ import numpy as np
 
 from symmo import times as _times
 from symmo.errors import SpecError
+from symmo.parameters import as_casadi, check_nonnegative
 from symmo.task_map import TaskMap
 from symmo.terms.base import Term
 
@@ -68,6 +69,7 @@ class QuadraticPotential(Term):
     """
 
     family = "quadratic_potential"
+    parameter_fields = ("weight", "target", "component_weights")
 
     def __init__(
         self,
@@ -89,7 +91,12 @@ class QuadraticPotential(Term):
 
     def residual(self, y: ca.SX) -> ca.SX:
         """sqrt(c) (z - target)."""
-        return np.sqrt(self.component_weights) * (y - self.target)
+        return ca.sqrt(as_casadi(self.component_weights)) * (y - as_casadi(self.target))
+
+    def check_parameter(self, field, value):
+        """Component weights are >= 0."""
+        value = super().check_parameter(field, value)
+        return check_nonnegative(value, f"{self.label}.{field}") if field == "component_weights" else value
 
     def params(self) -> dict:
         """Target and component weights."""
@@ -120,6 +127,7 @@ class UniformPotential(Term):
     """
 
     family = "uniform_potential"
+    parameter_fields = ("weight", "direction")
 
     def __init__(
         self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None
@@ -132,7 +140,17 @@ class UniformPotential(Term):
 
     def cost(self, y: ca.SX) -> ca.SX:
         """-u^T z."""
-        return -ca.dot(ca.DM(self.direction), y)
+        return -ca.dot(as_casadi(self.direction), y)
+
+    def check_parameter(self, field, value):
+        """The direction is nonzero; it is normalised."""
+        value = super().check_parameter(field, value)
+        if field != "direction":
+            return value
+        norm = float(np.linalg.norm(value))
+        if norm == 0:
+            raise SpecError(f"parameter '{self.label}.direction' must be nonzero.")
+        return value / norm
 
     def params(self) -> dict:
         """The unit direction."""

@@ -1,7 +1,6 @@
 """NLP emission: the exact Hessian against finite differences, the Gauss-Newton Hessian
 against J_r^T J_r, and their difference against the dJ/dq term the paper's theorem is about."""
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -73,14 +72,18 @@ def test_gauss_newton_hessian_is_jr_transpose_jr(robot):
     ]
     prob = Problem(robot, 6, 0.05, _apollo.Q_START, terms=terms)
     nlp = prob.build()
-    jr = ca.Function("jr", [nlp.x, nlp.p], [ca.jacobian(nlp.residual, nlp.x)])
     for seed in range(3):
         x = _random_x(nlp, seed)
-        j = np.array(jr(x, nlp.p_value))
+        j = nlp.residual_jacobian(x).toarray()
         ref = j.T @ j
         assert _rel(nlp.hessian(x, "gauss_newton").toarray(), ref) < TOL["gram"]
-        # and 1/2 |r|^2 is the objective of these squared-norm terms
-        r = np.array(ca.Function("r", [nlp.x, nlp.p], [nlp.residual])(x, nlp.p_value)).ravel()
+        # J_r is the residual's Jacobian (central differences), and 1/2 |r|^2 is the objective
+        eps = 1e-6
+        fd = np.array(
+            [(nlp.residual(x + eps * e) - nlp.residual(x - eps * e)) / (2 * eps) for e in np.eye(nlp.n)]
+        ).T
+        assert _rel(j, fd) < TOL["fd_hessian"]
+        r = nlp.residual(x)
         assert nlp.objective(x) == pytest.approx(0.5 * r @ r, rel=1e-12)
 
 

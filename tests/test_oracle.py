@@ -1,30 +1,26 @@
-"""The clique oracle equals the whole-trajectory augmented Lagrangian on every problem and both
-Hessian kinds; compiled equals the VM; al-gn with evaluator="cliques" retraces "trajectory"."""
+"""The clique oracle's augmented Lagrangian equals one assembled from the NLP's whole-trajectory
+pieces (objective, rows, Jacobians, Hessians, curvature) on every problem and both Hessian kinds;
+compiled equals the VM; the constraints' curvature runs on active steps only."""
 
 import numpy as np
 import pytest
-from toy_nlp import chain_nlp
 
 from problems import PROBLEMS, build_problem
-from symmo.banded import BandedMatrix
-from symmo.clique_oracle import CliqueOracle
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.errors import SolverError, SpecError
+from symmo.evaluators.oracle import CliqueOracle
 from symmo.problem import Problem
 from symmo.robot import load_robot
-from symmo.solvers import make_solver
 from symmo.solvers.al_newton import ALNewtonOptions
-from symmo.solvers.augmented_lagrangian import augmented_lagrangian_functions
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy
 from symmo.terms.general import FunctionTerm
 from symmo.times import ALL
 
 TOLERANCES = {
-    "oracle": 1e-10,  # clique oracle vs. the whole-trajectory function (relative to max(1, |ref|))
+    "oracle": 1e-10,  # clique oracle vs. the assembled reference (relative to max(1, |ref|))
     "compiled": 1e-10,  # compiled clique functions vs. the VM's
-    "objective": 1e-8,  # final objective of the two evaluators' solves (relative)
 }
 KINDS = ("gauss_newton", "exact")
 
@@ -55,19 +51,28 @@ def _random_point(nlp, seed):
 
 
 def _reference(nlp, kind, curvature, x, lam, kappa, mu):
-    fns = augmented_lagrangian_functions(nlp, kind, curvature)
-    L, grad, tril, f, g, h = fns.newton(x, nlp.p_value, lam, kappa, mu)
-    band = BandedMatrix(fns.hessian_sparsity)
-    band.assemble(np.asarray(tril.nonzeros()))
-    merit = float(fns.merit(x, nlp.p_value, lam, kappa, mu))
-    flat = {"grad": grad, "f": f, "g": g, "h": h}
-    out = {k: np.asarray(v, float).reshape(-1) for k, v in flat.items()}
-    return {"L": float(L), "H": band.to_dense(), "merit": merit, **out}
+    """The textbook PHR augmented Lagrangian from whole-trajectory values and sparse matrices."""
+    g, h = nlp.constraints(x)
+    jg, jh = (j.toarray() for j in nlp.constraint_jacobians(x))
+    nu = np.maximum(0.0, lam + 2 * mu * g)
+    nu_h = kappa + 2 * mu * h
+    L = nlp.objective(x) + (nu @ nu - lam @ lam) / (4 * mu) + kappa @ h + mu * h @ h
+    grad = nlp.gradient(x) + jg.T @ nu + jh.T @ nu_h
+    active = (lam + 2 * mu * g > 0).astype(float)
+    H = nlp.hessian(x, kind).toarray() + 2 * mu * (jg.T * active) @ jg + 2 * mu * jh.T @ jh
+    if curvature or kind == "exact":
+        H += nlp.constraint_curvature(x, nu, nu_h).toarray()
+    return {"L": L, "grad": grad, "H": H, "merit": L, "f": nlp.objective(x), "g": g, "h": h}
+
+
+def _oracle(problem, kind, curvature=True, evaluator="reference"):
+    return CliqueOracle(problem.build().structure, kind, curvature, evaluator)
 
 
 def _check_against_reference(problem, kind, curvature=True, seeds=(0, 1)):
     nlp = problem.build()
-    oracle = CliqueOracle(problem, kind, constraint_curvature=curvature, compile=False)
+    oracle = _oracle(problem, kind, curvature)
+    oracle.set_instance(nlp.q0, nlp.P)
     assert (oracle.n, oracle.m_g, oracle.m_h, oracle.bandwidth) == (nlp.n, nlp.m_g, nlp.m_h, nlp.bandwidth)
     for seed in seeds:
         x, lam, kappa, mu = _random_point(nlp, seed)
@@ -81,7 +86,7 @@ def _check_against_reference(problem, kind, curvature=True, seeds=(0, 1)):
 
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", list(PROBLEMS))
-def test_oracle_equals_whole_trajectory_function(problems, name, kind):
+def test_oracle_equals_the_assembled_augmented_lagrangian(problems, name, kind):
     _check_against_reference(_problem(problems, name), kind, seeds=(0,))
 
 
@@ -105,7 +110,7 @@ def test_general_and_custom_oracle_terms():
     cholesky = Problem(rb, 3, 0.1, q0, terms=[*general, CholeskyKineticEnergy(rb, 0.2)], name="cholesky")
     _check_against_reference(cholesky, "gauss_newton", seeds=(0,))
     with pytest.raises(SpecError, match="no exact Hessian"):
-        CliqueOracle(cholesky, "exact", compile=False)
+        _oracle(cholesky, "exact")
 
 
 def test_rows_follow_emit_order_with_side_rows_and_repeated_constraints():
@@ -120,33 +125,18 @@ def test_rows_follow_emit_order_with_side_rows_and_repeated_constraints():
 
 
 @pytest.mark.gcc
-def test_compiled_equals_vm(problems, tmp_path):
+def test_compiled_equals_vm(problems, compiled):
     problem = _problem(problems, "reach_orientation")
     nlp = problem.build()
-    vm = CliqueOracle(problem, "exact", compile=False)
-    compiled = CliqueOracle(problem, "exact", compile=True, compile_cache_dir=str(tmp_path))
-    assert compiled.compiled
+    vm, fast = _oracle(problem, "exact"), _oracle(problem, "exact", evaluator="compiled")
+    assert fast.compiled and not vm.compiled
+    for oracle in (vm, fast):
+        oracle.set_instance(nlp.q0, nlp.P)
     x, lam, kappa, mu = _random_point(nlp, 4)
-    a, b = vm(x, lam, kappa, mu), compiled(x, lam, kappa, mu)
+    a, b = vm(x, lam, kappa, mu), fast(x, lam, kappa, mu)
     for key in ("L", "grad", "ab", "f", "g", "h"):
         assert _rel(b[key], a[key]) <= TOLERANCES["compiled"], key
-    assert (
-        _rel(compiled.merit_at(x, lam, kappa, mu), vm.merit_at(x, lam, kappa, mu)) <= TOLERANCES["compiled"]
-    )
-
-
-@pytest.mark.parametrize(
-    ("solver", "name"), [("al-gn", "reach"), ("al-gn", "grasp_cylinder"), ("al-exact", "reach")]
-)
-def test_al_cliques_retraces_trajectory(problems, solver, name):
-    nlp = _problem(problems, name).build()
-    results = {ev: make_solver(solver, {"evaluator": ev}).solve(nlp) for ev in ("trajectory", "cliques")}
-    ref, got = results["trajectory"], results["cliques"]
-    assert got.status == ref.status == "converged"
-    assert got.iterations == ref.iterations and got.outer_iterations == ref.outer_iterations
-    assert abs(got.objective - ref.objective) <= TOLERANCES["objective"] * max(1.0, abs(ref.objective))
-    assert np.max(np.abs(got.x - ref.x)) <= 1e-6
-    assert set(got.timings) == set(ref.timings) and got.timings["evaluations"] == ref.timings["evaluations"]
+    assert _rel(fast.merit_at(x, lam, kappa, mu), vm.merit_at(x, lam, kappa, mu)) <= TOLERANCES["compiled"]
 
 
 def test_evaluator_option_is_checked():
@@ -154,19 +144,14 @@ def test_evaluator_option_is_checked():
         ALNewtonOptions(evaluator="per_step")
 
 
-def test_hand_built_nlp_has_no_clique_factory():
-    nlp = chain_nlp()
-    with pytest.raises(SolverError, match="clique_factory"):
-        make_solver("al-gn", {"evaluator": "cliques"}).setup(nlp)
-
-
 @pytest.mark.parametrize("n_active", [0, 1, 3, 5, "all"])
 def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
     """The obstacle group's curvature runs only on steps with an active row (padded maps)."""
     problem = _problem(problems, "reach_obstacles")
     nlp = problem.build()
-    oracle = CliqueOracle(problem, "gauss_newton", compile=False)
-    k, grp = next((k, g) for k, g in enumerate(oracle.groups) if g.curvature is not None)
+    oracle = _oracle(problem, "gauss_newton")
+    oracle.set_instance(nlp.q0, nlp.P)
+    k, grp = next((k, g) for k, g in enumerate(oracle.groups) if oracle._calls[k][2] is not None)
     S = len(grp.steps)
     x, mu = nlp.x0.copy(), 1.0
     oracle(x, np.zeros(nlp.m_g), np.zeros(nlp.m_h), mu)
@@ -182,20 +167,23 @@ def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
     expected = {min(1 << (len(chosen) - 1).bit_length(), S)} if len(chosen) else set()
     assert sizes == expected
     if len(chosen):  # the curvature is really added: without it the Hessian differs
-        flat = CliqueOracle(problem, "gauss_newton", constraint_curvature=False, compile=False)
+        flat = _oracle(problem, "gauss_newton", curvature=False)
+        flat.set_instance(nlp.q0, nlp.P)
         flat(x, lam, np.zeros(nlp.m_h), mu)
         assert _rel(flat.hessian_dense(), ref["H"]) > 1e-6
 
 
 @pytest.mark.gcc
-def test_compiled_active_curvature_equals_vm(problems, tmp_path):
+def test_compiled_active_curvature_equals_vm(problems, compiled):
     """The compiled curvature maps (several padded sizes) against the VM oracle."""
     problem = _problem(problems, "reach_obstacles")
     nlp = problem.build()
-    vm = CliqueOracle(problem, "gauss_newton", compile=False)
-    fast = CliqueOracle(problem, "gauss_newton", compile=True, compile_cache_dir=str(tmp_path))
-    assert fast.compiled and any(grp.curvature is not None for grp in fast.groups)
-    grp = next(g for g in fast.groups if g.curvature is not None)
+    vm, fast = _oracle(problem, "gauss_newton"), _oracle(problem, "gauss_newton", evaluator="compiled")
+    for oracle in (vm, fast):
+        oracle.set_instance(nlp.q0, nlp.P)
+    k = next(k for k, call in enumerate(fast._calls) if call[2] is not None)
+    assert fast.compiled
+    grp = fast.groups[k]
     rows = grp.g_index.reshape(len(grp.steps), -1)
     for chosen in ([3], [0, 7, 20], list(range(0, len(grp.steps), 2))):
         lam = np.zeros(nlp.m_g)

@@ -1,8 +1,11 @@
 r"""The augmented Lagrangian of a problem evaluated clique by clique, into banded storage.
 
 A :class:`CliqueOracle` evaluates L, its gradient and the band of its Hessian from the
-per-step clique functions of :mod:`symmo.clique_functions`, equal to the
-whole-trajectory function of :mod:`symmo.solvers.augmented_lagrangian` (to 1e-10 in the tests).
+per-step ``newton`` and ``merit`` functions of a :class:`~symmo.evaluators.structure.Structure`
+(the augmented Lagrangian of :mod:`symmo.solvers.augmented_lagrangian` over each step's
+clique pieces). The parameters of the instance (q_0 and P) are set by
+:meth:`CliqueOracle.set_instance`; an oracle is built once per structure and options and
+serves every instance.
 
 Each group's function is mapped over its steps (a plain ``Function.map(S, "serial")``:
 one call, no MX wrapper copying its outputs) and called through ``Function.buffer()``.
@@ -25,9 +28,11 @@ import numpy as np
 
 from symmo import native as native_kernels
 from symmo.banded import BandedMatrix
-from symmo.clique_functions import CliqueGroup, build_groups
-from symmo.compiled import FAST_FLAGS, bind_buffer
+from symmo.compiled import bind_buffer
 from symmo.errors import SpecError
+from symmo.evaluators.augmented_lagrangian import shifted_multipliers
+from symmo.evaluators.cliques import CliqueGroup
+from symmo.evaluators.structure import active_curvature_needed
 
 
 class CliqueOracle:
@@ -39,18 +44,17 @@ class CliqueOracle:
     and call :meth:`merit` for ``L_trial``.
 
     Args:
-        problem: a validated :class:`symmo.problem.Problem`.
+        structure: the :class:`~symmo.evaluators.structure.Structure`.
         hessian: the objective's Hessian kind, "gauss_newton" or "exact".
         constraint_curvature: add :math:`\sum_i \nu_i \nabla^2 c_i` (always on for "exact").
-        compile: gcc-compile the per-step functions (VM fallback with a warning).
-        compile_flags: C compiler flags.
-        compile_cache_dir: folder of the compiled-code cache (None: the default).
+        evaluator: "compiled" (gcc; the VM with a warning when compiling fails) or "reference".
+        cache_dir: folder of the compiled-code cache (None: the default).
 
     Attributes:
         n: number of decision variables ((T + 1) d).
         m_g, m_h: numbers of inequality and equality rows.
         bandwidth: lower half-bandwidth of H_L, (k + 1) d - 1.
-        groups: the :class:`~symmo.clique_functions.CliqueGroup` list.
+        groups: the :class:`~symmo.evaluators.cliques.CliqueGroup` list.
         compiled: whether the per-step functions run as compiled C.
         x, x_trial: decision vectors, shape (n,).
         lam, kappa: multipliers, shapes (m_g,), (m_h,); mu: shape (1,).
@@ -60,35 +64,37 @@ class CliqueOracle:
 
     def __init__(
         self,
-        problem,
+        structure,
         hessian: Literal["gauss_newton", "exact"] = "gauss_newton",
         constraint_curvature: bool = True,
-        compile: bool = True,
-        compile_flags: tuple[str, ...] = FAST_FLAGS,
-        compile_cache_dir: str | None = None,
+        evaluator: str = "compiled",
+        cache_dir: str | None = None,
     ):
         if hessian not in ("gauss_newton", "exact"):
             raise SpecError(f"hessian must be 'gauss_newton' or 'exact'; got {hessian!r}")
         constraint_curvature = constraint_curvature or hessian == "exact"
-        d, T = problem.robot.nq, problem.T
-        self.d, self.T = d, T
-        self.n = (T + 1) * d
-        key = ("cliques", hessian, constraint_curvature, compile, tuple(compile_flags), compile_cache_dir)
-        cache = problem.__dict__.setdefault("_symmo_clique_cache", {})
-        if key not in cache:
-            cache[key] = build_groups(
-                problem, hessian, constraint_curvature, compile, compile_flags, compile_cache_dir
-            )
-        built = cache[key]
-        self.groups, self.m_g, self.m_h, self.bandwidth, self.compiled = built
-        self._cache_dir = compile_cache_dir
-        self._allocate(np.asarray(problem.q0, float))
+        self.structure = structure
+        self.d, self.T, self.n = structure.d, structure.T, structure.n
+        self.groups = structure.groups
+        self.m_g, self.m_h, self.bandwidth = structure.m_g, structure.m_h, structure.bandwidth
+        roles = [f"newton:{hessian}:{int(constraint_curvature)}", "merit"]
+        curvature_groups = [active_curvature_needed(grp, constraint_curvature) for grp in self.groups]
+        if any(curvature_groups):
+            roles.append("curvature")
+        # everything this oracle needs compiled at once: gcc runs on every core
+        structure.prepare(roles, evaluator)
+        newton = structure.mapped(roles[0], evaluator)
+        merit = structure.mapped("merit", evaluator)
+        curvature = structure.functions("curvature", evaluator) if any(curvature_groups) else None
+        self.compiled = evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
+        self._cache_dir = cache_dir
+        self._allocate(newton, merit, curvature, curvature_groups)
 
     # --- buffers ---------------------------------------------------------------------------
-    def _allocate(self, q0: np.ndarray) -> None:
+    def _allocate(self, newton, merit, curvature, curvature_groups) -> None:
         n, d, b = self.n, self.d, self.bandwidth
+        n_p = self.structure.layout.size
         self._Q = np.zeros(n + d)
-        self._Q[:d] = q0
         self._Q_trial = self._Q.copy()
         self.x, self.x_trial = self._Q[d:], self._Q_trial[d:]
         self.lam, self.kappa, self.mu = np.zeros(self.m_g), np.zeros(self.m_h), np.ones(1)
@@ -110,17 +116,19 @@ class CliqueOracle:
         self._h_order = np.argsort(self._h_index)
         self._grad_target = joined([grp.grad_target for grp in groups], np.int64)
         self._hess_target = joined([grp.hess_target for grp in groups], np.int64)
-        # per-group sizes: clique inputs, g rows, h rows, gradient and Hessian pieces, steps
+        steps_n = [len(grp.steps) for grp in groups]
+        # P repeated per step (a plain map has no broadcast): set once per instance
+        self._p_index = joined([np.tile(np.arange(n_p), s) for s in steps_n], np.int64)
         qc_n = [grp.gather.size for grp in groups]
         g_n = [grp.g_index.size for grp in groups]
         h_n = [grp.h_index.size for grp in groups]
         grad_n = [grp.grad_target.size for grp in groups]
         hess_n = [grp.hess_target.size for grp in groups]
-        steps_n = [len(grp.steps) for grp in groups]
         self._qc, qc = _joined_views(qc_n)  # mapped clique inputs at x
         self._qc_trial, qc_trial = _joined_views(qc_n)  # ... and at x_trial
+        self._P, P = _joined_views([n_p * s for s in steps_n])
         self._lam, lam = _joined_views(g_n)  # lam gathered per group
-        self._g_out, g_out = _joined_views(g_n)  # g rows per group (self.g in emit's order)
+        self._g_out, g_out = _joined_views(g_n)  # g rows per group (self.g in row order)
         self._kappa, kappa = _joined_views(h_n)
         self._h_out, h_out = _joined_views(h_n)
         self._grad_all, grad_all = _joined_views(grad_n)  # per-step gradients
@@ -131,17 +139,21 @@ class CliqueOracle:
         self._L_trial, L_trial = _joined_views(steps_n)
         self._calls, self._buffers = [], []
         for k, grp in enumerate(groups):
-            newton_buf, newton = bind_buffer(
-                grp.newton,
-                [qc[k], lam[k], kappa[k], mu[k]],
+            newton_buf, newton_call = bind_buffer(
+                newton[k],
+                [qc[k], P[k], lam[k], kappa[k], mu[k]],
                 [L[k], f[k], g_out[k], h_out[k], grad_all[k], hess_all[k]],
             )
-            merit_buf, merit = bind_buffer(grp.merit, [qc_trial[k], lam[k], kappa[k], mu[k]], [L_trial[k]])
+            merit_buf, merit_call = bind_buffer(
+                merit[k], [qc_trial[k], P[k], lam[k], kappa[k], mu[k]], [L_trial[k]]
+            )
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
-            curvature = None
-            if grp.curvature is not None:
-                curvature = _ActiveCurvature(grp, qc[k], lam[k], g_out[k], hess_all[k], self.mu)
-            self._calls.append((newton, merit, curvature))
+            active = None
+            if curvature_groups[k]:
+                active = _ActiveCurvature(
+                    grp, curvature[k], qc[k], P[k], lam[k], g_out[k], hess_all[k], self.mu
+                )
+            self._calls.append((newton_call, merit_call, active))
         lib = native_kernels.load(self._cache_dir) if self.compiled else None
         self._scatter = None
         if lib is not None:  # compiled scatter-add; np.bincount otherwise
@@ -149,6 +161,13 @@ class CliqueOracle:
                 native_kernels.ScatterAdd(lib, self._grad_target, self._grad_all, self.grad),
                 native_kernels.ScatterAdd(lib, self._hess_target, self._hess_all, self._ab_flat),
             )
+
+    def set_instance(self, q0, P) -> None:
+        """Set the fixed start q_0 (d,) and the parameter vector P (n_p,) of the instance."""
+        self._Q[: self.d] = q0
+        self._Q_trial[: self.d] = q0
+        if self._P.size:
+            np.take(np.asarray(P, dtype=float), self._p_index, out=self._P)
 
     # --- hot path ----------------------------------------------------------------------------
     def _multipliers(self) -> None:
@@ -234,18 +253,21 @@ class _ActiveCurvature:
     buffers are made on first use of each size.
 
     Args:
-        grp: the group (``grp.curvature`` set), S steps, clique size W d, m rows per step.
+        grp: the group: S steps, clique size W d, m inequality rows per step.
+        fn: its per-step curvature function (c, P, w_g, w_h) -> tril sum_i w_i Hess g_i.
         qc: the group's mapped clique input, shape (S W d,).
+        P: its parameters repeated per step, shape (S n_p,).
         lam: its multipliers, shape (S m,).
         g: its rows, shape (S m,).
         hess: its lower Hessian triangles, shape (S W d (W d + 1) / 2,).
         mu: the oracle's penalty array, shape (1,).
     """
 
-    def __init__(self, grp: CliqueGroup, qc, lam, g, hess, mu):
+    def __init__(self, grp: CliqueGroup, fn, qc, P, lam, g, hess, mu):
         S = len(grp.steps)
-        self._fn, self._S = grp.curvature, S
+        self._fn, self._S = fn, S
         self._qc, self._lam, self._g, self._mu = qc.reshape(S, -1), lam, g, mu
+        self._P = P.reshape(S, -1)
         self._hess = hess.reshape(S, -1)
         self._nu = np.zeros(g.size)
         self._nu_steps = self._nu.reshape(S, -1)
@@ -257,22 +279,23 @@ class _ActiveCurvature:
             qc = np.zeros((size, self._qc.shape[1]))
             nu = np.zeros((size, self._nu_steps.shape[1]))
             out = np.zeros((size, self._hess.shape[1]))
-            buf, evaluate = bind_buffer(fn, [qc.reshape(-1), nu.reshape(-1)], [out.reshape(-1)])
-            self._sizes[size] = (qc, nu, out, evaluate, buf)
+            P = np.ascontiguousarray(self._P[:size])  # P is the same on every step
+            args = [qc.reshape(-1), P.reshape(-1), nu.reshape(-1), np.zeros(0)]
+            buf, evaluate = bind_buffer(fn, args, [out.reshape(-1)])
+            self._sizes[size] = (qc, nu, out, evaluate, (buf, P))
         return self._sizes[size]
 
     def add(self) -> None:
         """Evaluate on the active steps (after the group's Newton call) and add into its Hessians."""
         nu = self._nu
-        np.multiply(self._g, 2.0 * self._mu[0], out=nu)
-        nu += self._lam
-        np.maximum(nu, 0.0, out=nu)
+        nu[:] = shifted_multipliers(self._lam, 0.0, self._mu[0], self._g, 0.0)[0]
         active = np.flatnonzero(self._nu_steps.any(axis=1))
         k = active.size
         if not k:
             return
         size = min(1 << (k - 1).bit_length(), self._S)
-        qc, nu_in, out, evaluate, _ = self._buffers(size)
+        qc, nu_in, out, evaluate, (_, P) = self._buffers(size)
+        P[:] = self._P[0]  # the instance's parameters (set_instance may have changed them)
         qc[:k] = self._qc[active]
         nu_in[:k] = self._nu_steps[active]
         if k < size:
@@ -288,6 +311,3 @@ def band_sparsity(n: int, bandwidth: int) -> ca.Sparsity:
     rows = cols + np.tile(np.arange(bandwidth + 1), n)
     keep = rows < n
     return ca.Sparsity.triplet(n, n, rows[keep].tolist(), cols[keep].tolist())
-
-
-# --- building --------------------------------------------------------------------------------

@@ -1,0 +1,307 @@
+r"""Whole-arm collision constraints on the robot's collision spheres (:mod:`symmo.collision`).
+
+Each sphere (link l, centre :math:`o` in the link frame, radius r) moves with the arm:
+:math:`c(q) = p_l(q) + R_l(q)\, o` (:meth:`symmo.robot.Robot.point`; all centres are one
+stacked task map, evaluated once per step).
+
+* :class:`Collision`: for each sphere and obstacle shape S,
+  :math:`\epsilon + r - d_S(c(q_t)) \le 0`. Every supported shape's ``distance`` is a
+  1-Lipschitz function that is zero on the surface and at most the Euclidean distance
+  outside (exact for spheres, capsules, boxes, half-spaces and infinite cylinders; a
+  lower bound for finite cylinders past their rims and for ellipsoids), so each row is
+  conservative: it holds only if the sphere stays :math:`\epsilon` clear of S.
+* :class:`SelfCollision`: for sphere pairs of different links,
+  :math:`\epsilon + r_a + r_b - \|c_a - c_b\| \le 0` (a smooth norm).
+
+Since the spheres cover the links' geometry (:mod:`symmo.sphere_fit`), rows that hold
+keep the real geometry clear too; the price is each link's reported over-approximation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from symmo import task_map as tm
+from symmo import times as _times
+from symmo.collision import CollisionSphere
+from symmo.constraints.base import Constraint
+from symmo.errors import SpecError
+from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Shape, Sphere, _smooth_norm
+
+#: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
+SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
+#: SelfCollision prunes sphere pairs that stay at least this much (plus the margin) apart.
+PRUNE_CLEARANCE = 0.05
+
+
+def _margin(value, label: str) -> float:
+    try:
+        m = float(value)
+    except (TypeError, ValueError):
+        m = math.nan
+    if not math.isfinite(m) or m < 0:
+        raise SpecError(f"{label}: margin must be a finite number of metres >= 0; got {value!r}.")
+    return m
+
+
+def as_spheres(items) -> list[CollisionSphere]:
+    """Spheres from CollisionSphere tuples or ``[link, cx, cy, cz, r]`` rows (as ``params()`` stores)."""
+    out = []
+    for item in items:
+        if isinstance(item, CollisionSphere):
+            out.append(item)
+        else:
+            link, *rest = item
+            out.append(CollisionSphere(str(link), np.asarray(rest[:3], float), float(rest[3])))
+    return out
+
+
+def _sphere_rows(spheres) -> list[list]:
+    return [[s.link, *map(float, s.center), float(s.radius)] for s in spheres]
+
+
+def sphere_centers(robot, spheres) -> tm.TaskMap:
+    """The stacked world centres of ``spheres``, a 3N-dim task map (one map: one evaluation per step)."""
+    return tm.stack([robot.point(s.link, s.center) for s in spheres], name="collision_spheres")
+
+
+def moving_spheres(robot, links=None, spheres=None, label: str = "collision") -> list[CollisionSphere]:
+    """The spheres of ``links`` (default: every link with geometry that a joint moves).
+
+    Links fixed to the world are left out: their rows would be constants of no variable.
+
+    Raises:
+        FrameNameError: a link that is not a frame of the robot.
+        CollisionModelError: a named link without collision geometry.
+        SpecError: a named link fixed to the world, or no sphere at all.
+    """
+    if spheres is not None:
+        chosen = as_spheres(spheres)
+    elif links is None:
+        chosen = [s for s in robot.collision_spheres if _body(robot, s.link) != 0]
+    else:
+        model = robot.collision_model
+        chosen = []
+        for link in links:
+            fit = model.link(link, robot.frame_names)
+            if _body(robot, link) == 0:
+                raise SpecError(
+                    f'{label}: link "{link}" is fixed to the world, so no joint moves its spheres; leave it out.'
+                )
+            chosen += fit.spheres
+    if not chosen:
+        raise SpecError(f'{label}: robot "{robot.name}" has no moving link with collision geometry.')
+    return chosen
+
+
+def _body(robot, link: str) -> int:
+    # The joint that moves the link; links joined by fixed joints share it (one rigid body).
+    return int(robot.model.frames[robot.frame_id(link)].parentJoint)
+
+
+class Collision(Constraint):
+    r"""Rows :math:`\epsilon + r_i - d_{S_k}(c_i(q_t)) \le 0` for every sphere i and obstacle k.
+
+    Args:
+        robot: the robot.
+        obstacles: shapes (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid) at any pose.
+        margin: clearance :math:`\epsilon` (m, >= 0); a runtime parameter.
+        links: links whose spheres are kept away (default: every moving link).
+        times: active steps (default all).
+        label: a name for rows and tables.
+        spheres: the spheres themselves (``[link, cx, cy, cz, r]`` rows), overriding
+            ``links``; what a problem record stores, so rebuilding it needs no mesh.
+    """
+
+    family = "collision"
+    parameter_fields = ("margin",)
+    parameter_children = {"obstacle": "obstacles"}
+
+    def __init__(
+        self, robot, obstacles, margin=0.0, links=None, times=_times.ALL, label="collision", spheres=None
+    ):
+        super().__init__("ineq", times, label)
+        self.obstacles = list(obstacles) if isinstance(obstacles, (list, tuple)) else [obstacles]
+        if not self.obstacles:
+            raise SpecError(f"{label}: give at least one obstacle shape.")
+        for k, shape in enumerate(self.obstacles):
+            if not isinstance(shape, SUPPORTED_SHAPES):
+                kind = getattr(shape, "kind", type(shape).__name__)
+                raise SpecError(
+                    f"{label}: obstacle {k} is a {kind}, which Collision does not support; supported: "
+                    f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.geometry)."
+                )
+        self.margin = _margin(margin, label)
+        self.links = None if links is None else list(links)
+        self.spheres = moving_spheres(robot, self.links, spheres, label)
+        self.centers = sphere_centers(robot, self.spheres)
+
+    def rows(self, ctx, t):
+        """One row per (obstacle, sphere), obstacle-major; the margin and shapes may be SX."""
+        z = ctx.z(self.centers, t)
+        return ca.vertcat(
+            *[
+                self.margin + s.radius - shape.distance(z[3 * i : 3 * i + 3])
+                for shape in self.obstacles
+                for i, s in enumerate(self.spheres)
+            ]
+        )
+
+    def row_names(self, t, n_rows):
+        """'<label> <kind><k> ~ <link>#<i> t=..'."""
+        return [
+            f"{self.label} {shape.kind}{k} ~ {s.link}#{i} t={t}"
+            for k, shape in enumerate(self.obstacles)
+            for i, s in enumerate(self.spheres)
+        ]
+
+    def scene(self):
+        """The obstacles."""
+        return [shape.scene("obstacle") for shape in self.obstacles]
+
+    def check_parameter(self, field, value):
+        """The margin is >= 0 (size and finiteness: the base class)."""
+        value = super().check_parameter(field, value)
+        return _margin(value, f"parameter '{self.label}.{field}'")
+
+    def params(self):
+        """Obstacles, margin, links and the spheres."""
+        return {
+            "obstacles": [shape.to_spec() for shape in self.obstacles],
+            "margin": float(self.margin),
+            "links": self.links,
+            "spheres": _sphere_rows(self.spheres),
+        }
+
+
+class SelfCollision(Constraint):
+    r"""Rows :math:`\epsilon + r_a + r_b - \|c_a(q_t) - c_b(q_t)\| \le 0` for the sphere pairs kept.
+
+    Pairs left out, in order:
+
+    1. spheres of one rigid body: links joined by fixed joints count as one (Pinocchio
+       merges them into the joint that moves them);
+    2. adjacent bodies: one moved by the parent joint of the other's;
+    3. link pairs the SRDF disables (``robot.disabled_collision_pairs``, or ``disabled``);
+    4. pairs that can never meet: when body B descends from body A through joints
+       :math:`J_1 \ldots J_k`, the centre of b stays within
+       :math:`\rho_b = \sum_{i \ge 2} |{}^{J_{i-1}}p_{J_i}| + \sum_{\text{prismatic}} \max|q| + |{}^{J_k}c_b|`
+       of the origin :math:`o_1` of :math:`J_1` (fixed in A), so
+       :math:`\|c_a - c_b\| \ge \|c_a - o_1\| - \rho_b`; the pair is dropped when that
+       bound exceeds :math:`r_a + r_b + \max(\epsilon, 0.05\,\mathrm{m})`
+       (:data:`PRUNE_CLEARANCE`; margins above it need a rebuild).
+
+    Args:
+        robot: the robot.
+        margin: clearance :math:`\epsilon` (m, >= 0); a runtime parameter up to the pruning clearance.
+        times: active steps (default all).
+        label: a name for rows and tables.
+        disabled: link pairs to leave out instead of the robot's SRDF pairs.
+        spheres: the spheres (``[link, cx, cy, cz, r]`` rows); default the robot's.
+    """
+
+    family = "self_collision"
+    parameter_fields = ("margin",)
+
+    def __init__(
+        self, robot, margin=0.0, times=_times.ALL, label="self_collision", disabled=None, spheres=None
+    ):
+        super().__init__("ineq", times, label)
+        self.margin = _margin(margin, label)
+        self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
+        pairs = robot.disabled_collision_pairs if disabled is None else disabled
+        self.disabled = sorted({tuple(sorted(map(str, p))) for p in pairs})
+        self.spheres = as_spheres(spheres) if spheres is not None else list(robot.collision_spheres)
+        self.pairs = self._pairs(robot)
+        if not self.pairs:
+            raise SpecError(f'{label}: no sphere pair of robot "{robot.name}" is left to check.')
+        used = sorted({i for p in self.pairs for i in p})
+        self._index = {i: k for k, i in enumerate(used)}
+        self.centers = sphere_centers(robot, [self.spheres[i] for i in used])
+
+    def _pairs(self, robot) -> list[tuple[int, int]]:
+        model, disabled = robot.model, set(self.disabled)
+        body = {s.link: _body(robot, s.link) for s in self.spheres}
+        out = []
+        for i, a in enumerate(self.spheres):
+            for j in range(i + 1, len(self.spheres)):
+                b = self.spheres[j]
+                ja, jb = body[a.link], body[b.link]
+                if ja == jb or model.parents[ja] == jb or model.parents[jb] == ja:
+                    continue
+                if tuple(sorted((a.link, b.link))) in disabled:
+                    continue
+                if _lower_distance(robot, a, b) > a.radius + b.radius + self.prune_clearance:
+                    continue
+                out.append((i, j))
+        return out
+
+    def rows(self, ctx, t):
+        """One row per pair kept; the margin may be SX."""
+        z = ctx.z(self.centers, t)
+
+        def c(i):
+            k = self._index[i]
+            return z[3 * k : 3 * k + 3]
+
+        return ca.vertcat(
+            *[
+                self.margin + self.spheres[i].radius + self.spheres[j].radius - _smooth_norm(c(i) - c(j))
+                for i, j in self.pairs
+            ]
+        )
+
+    def row_names(self, t, n_rows):
+        """'<label> <link>#<i> ~ <link>#<j> t=..'."""
+        s = self.spheres
+        return [f"{self.label} {s[i].link}#{i} ~ {s[j].link}#{j} t={t}" for i, j in self.pairs]
+
+    def check_parameter(self, field, value):
+        """The margin is >= 0 and at most the pruning clearance the pairs were chosen with."""
+        value = _margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
+        if value > self.prune_clearance:
+            raise SpecError(
+                f"parameter '{self.label}.margin' = {value} exceeds the clearance {self.prune_clearance} m "
+                "the sphere pairs were pruned with; build a new SelfCollision with this margin."
+            )
+        return value
+
+    def params(self):
+        """Margin, the disabled link pairs and the spheres (the kept pairs follow from them)."""
+        return {
+            "margin": float(self.margin),
+            "disabled": [list(p) for p in self.disabled],
+            "spheres": _sphere_rows(self.spheres),
+            "pairs": len(self.pairs),
+        }
+
+
+def _lower_distance(robot, a: CollisionSphere, b: CollisionSphere) -> float:
+    """A lower bound of |c_a - c_b| over every configuration (rule 4), or -inf when none applies."""
+    model = robot.model
+    ja, jb = _body(robot, a.link), _body(robot, b.link)
+    if ja in list(model.supports[jb]):
+        anc, desc = (ja, a), (jb, b)
+    elif jb in list(model.supports[ja]):
+        anc, desc = (jb, b), (ja, a)
+    else:
+        return -math.inf
+    chain = list(model.supports[desc[0]])
+    chain = chain[chain.index(anc[0]) + 1 :]  # J_1 .. J_k
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in chain[1:])
+    for j in chain:
+        if robot.kinematics.joints[j].kind == "prismatic":
+            idx = robot.kinematics.joints[j].idx_q
+            reach += max(abs(model.lowerPositionLimit[idx]), abs(model.upperPositionLimit[idx]))
+    reach += float(np.linalg.norm(_in_joint(robot, desc[1])))
+    o1 = np.asarray(model.jointPlacements[chain[0]].translation, float)
+    return float(np.linalg.norm(_in_joint(robot, anc[1]) - o1)) - reach
+
+
+def _in_joint(robot, s: CollisionSphere) -> np.ndarray:
+    # The sphere centre in the frame of the joint that moves its link.
+    frame = robot.model.frames[robot.frame_id(s.link)]
+    return np.asarray(frame.placement.act(np.asarray(s.center, float)), float)

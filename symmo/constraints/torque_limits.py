@@ -1,0 +1,81 @@
+r"""Actuator limits: :math:`|\tau_i(q_t, \dot q_t, \ddot q_t)| \le s\, \bar\tau_i` as rows :math:`g \le 0`.
+
+The torques are :func:`symmo.dynamics.inverse_dynamics` on the problem's own stencils
+(backward velocity, centred acceleration), so the constraint reads the clique
+:math:`(q_{t-1}, q_t, q_{t+1})`; :math:`\bar\tau` is the URDF ``effort`` of each joint
+(:func:`symmo.dynamics.effort_limits`) and s a scale (s < 1 keeps a reserve).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from symmo import times as _times
+from symmo.constraints.base import Constraint
+from symmo.dynamics import inverse_dynamics, require_effort_limits
+from symmo.errors import SpecError
+from symmo.finite_difference import clique_window, difference
+
+
+class TorqueLimits(Constraint):
+    r"""Rows :math:`[\tau_t - s\bar\tau;\ -\tau_t - s\bar\tau] \le 0` at every active step.
+
+    Args:
+        robot: the robot; every joint needs a URDF effort limit.
+        scale: s > 0, the fraction of the effort limits allowed (default 1).
+        times: active steps (default all: t = 1..T, whose stencils end at :math:`q_{T+1}`).
+        label: a name for rows and tables.
+
+    Raises:
+        SpecError: when a joint has no effort limit (``effort`` missing or 0; the message
+            names the joints), or on a bad scale.
+    """
+
+    family = "torque_limits"
+    window = clique_window((0, 1, 2))
+    #: Attributes that may be replaced by CasADi symbols of the same shape (parameters).
+    parameter_fields = ("scale",)
+
+    def __init__(self, robot, scale: float = 1.0, times=_times.ALL, label: str = "torque_limits"):
+        super().__init__("ineq", times, label)
+        try:
+            s = float(scale)
+        except (TypeError, ValueError):
+            raise SpecError(f"{label}: scale must be a number > 0; got {scale!r}.") from None
+        if not math.isfinite(s) or s <= 0:
+            raise SpecError(f"{label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}.")
+        self.scale = s
+        self.effort = require_effort_limits(robot, label)
+        self.joint_names = list(robot.joint_names)
+        self._tau = inverse_dynamics(robot)
+
+    def rows(self, ctx, t):
+        """Upper then lower rows, one per joint; linear in ``scale`` (a float or an SX scalar)."""
+        q, qd, qdd = (difference(ctx.q, t, k, ctx.dt) for k in (0, 1, 2))
+        tau = self._tau(q, qd, qdd)
+        bound = self.scale * ca.DM(self.effort)
+        return ca.vertcat(tau - bound, -tau - bound)
+
+    def row_names(self, t, n_rows):
+        """'<label> upper <joint> t=..' then the lower rows."""
+        return [f"{self.label} upper {n} t={t}" for n in self.joint_names] + [
+            f"{self.label} lower {n} t={t}" for n in self.joint_names
+        ]
+
+    def check_parameter(self, field, value):
+        """The scale is > 0 (size and finiteness: the base class)."""
+        value = super().check_parameter(field, value)
+        if field == "scale" and not float(value) > 0:
+            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
+        return value
+
+    def params(self):
+        """The scale and the effort limits (N m)."""
+        return {
+            "scale": float(self.scale),
+            "effort": np.asarray(self.effort, dtype=float).tolist(),
+            "joint_names": self.joint_names,
+        }

@@ -1,0 +1,86 @@
+r"""Joint speed limits :math:`|D_1 q_{t,i}| \le s\,\bar v_i` as rows :math:`g \le 0`.
+
+:math:`D_1 q_t = (q_t - q_{t-1}) / \Delta t` is the problem's own backward velocity
+stencil, so the constraint reads the clique :math:`(q_{t-1}, q_t)`; :math:`\bar v` is
+the URDF ``velocity`` limit of each joint in symmo's order
+(:attr:`symmo.robot.Robot.velocity_limits`) and s a scale (s < 1 keeps a reserve).
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+
+from symmo import times as _times
+from symmo.constraints.base import Constraint
+from symmo.errors import SpecError
+from symmo.finite_difference import clique_window, difference
+
+
+class VelocityLimits(Constraint):
+    r"""Rows :math:`[D_1 q_t - s\bar v;\ -D_1 q_t - s\bar v] \le 0` for every joint with a limit.
+
+    Args:
+        robot: the robot (its URDF velocity limits and joint names).
+        scale: s > 0, the fraction of the limits allowed (default 1); a runtime parameter.
+        times: active steps (default "free": t = 1..T+1, each velocity ending at a free q_t).
+        label: a name for rows and tables.
+
+    Raises:
+        SpecError: on a bad scale, or when no joint has a velocity limit.
+    """
+
+    family = "velocity_limits"
+    window = clique_window((1,))
+    parameter_fields = ("scale",)
+
+    def __init__(self, robot, scale: float = 1.0, times=_times.FREE, label: str = "velocity_limits"):
+        super().__init__("ineq", times, label)
+        try:
+            s = float(scale)
+        except (TypeError, ValueError):
+            raise SpecError(f"{label}: scale must be a number > 0; got {scale!r}.") from None
+        if not math.isfinite(s) or s <= 0:
+            raise SpecError(f"{label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}.")
+        self.scale = s
+        limits = np.asarray(robot.velocity_limits, dtype=float)
+        self._bounded = np.flatnonzero(np.isfinite(limits))
+        if self._bounded.size == 0:
+            raise SpecError(
+                f'{label}: no joint of robot "{robot.name}" has a URDF velocity limit; '
+                'add <limit velocity="..."/> (rad/s or m/s) to its joints.'
+            )
+        self.velocity = limits
+        self.joint_names = list(robot.joint_names)
+
+    def rows(self, ctx, t):
+        """Upper then lower rows per bounded joint; linear in ``scale`` (a float or an SX scalar)."""
+        qd = difference(ctx.q, t, 1, ctx.dt)
+        idx = self._bounded.tolist()
+        v = ca.vertcat(*[qd[i] for i in idx])
+        bound = self.scale * ca.DM(self.velocity[idx])
+        return ca.vertcat(v - bound, -v - bound)
+
+    def row_names(self, t, n_rows):
+        """'<label> upper <joint> t=..' then the lower rows."""
+        names = [self.joint_names[i] for i in self._bounded]
+        return [f"{self.label} upper {n} t={t}" for n in names] + [
+            f"{self.label} lower {n} t={t}" for n in names
+        ]
+
+    def check_parameter(self, field, value):
+        """The scale is > 0 (size and finiteness: the base class)."""
+        value = super().check_parameter(field, value)
+        if field == "scale" and not float(value) > 0:
+            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
+        return value
+
+    def params(self):
+        """The scale and the limits (rad/s or m/s; inf where the URDF gives none)."""
+        return {
+            "scale": float(self.scale),
+            "velocity": [float(v) if np.isfinite(v) else None for v in self.velocity],
+            "joint_names": self.joint_names,
+        }

@@ -1,0 +1,440 @@
+r"""A problem's structure: its per-step functions, compiled once, keyed by structure alone.
+
+Two problems have the same structure when they differ only in parameter values
+(:mod:`symmo.parameters`): same robot (URDF hash), horizon, time step, term and constraint
+kinds, maps, time sets and sizes. The key is the sha256 of that record (every parameter
+replaced by zeros) and of symmo's own code. A :class:`Structure` holds, per group of
+:mod:`symmo.evaluators.cliques`, the index arrays and the per-step functions of each
+*role*:
+
+========================  =====================================================================
+role                      per-step function
+========================  =====================================================================
+``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
+``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
+``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
+``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
+                          constraints' curvature inline where the group has equality rows
+``merit``                 (c, P, lam, kappa, mu) -> L
+``residual``              (c, P) -> (r, J_r), the weighted residuals (tests)
+========================  =====================================================================
+
+Each role is evaluated by CasADi's VM (``evaluator="reference"``) or gcc-compiled
+(``"compiled"``, :mod:`symmo.compiled`). Structures are cached in this process and on disk
+(``<cache>/structures/<key>.json``: the index arrays, row labels, parameter layout and the
+compiled libraries of each role), so a new process with a warm cache builds a known
+structure without emitting any SX, and a new parameter value never reaches gcc.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from filelock import FileLock
+
+from symmo import compiled as _compiled
+from symmo.errors import SpecError
+from symmo.evaluators import cliques as _cliques
+from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmented_lagrangian_derivatives
+from symmo.parameters import ParameterLayout
+
+EVALUATORS = ("compiled", "reference")
+
+_IN_PROCESS: dict[str, Structure] = {}
+_WARNED: set = set()  # one warning per process and message
+
+
+#: Modules that cannot change what a structure emits (front ends, solvers, results, I/O):
+#: editing them keeps the compiled structures; any other symmo source is part of the key.
+_NOT_EMISSION = ("cli", "bench", "compare", "replan", "result", "output", "export", "experiments", "solvers")
+
+
+@lru_cache(maxsize=1)
+def code_version() -> str:
+    """sha256 of symmo's source that emission reads: a structure built by other code is never reused."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        if path.relative_to(root).parts[0].removesuffix(".py").startswith(_NOT_EMISSION):
+            continue
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def structure_record(problem) -> dict:
+    """What a problem's per-step functions depend on: everything but the parameter values."""
+    urdf = getattr(problem.robot, "urdf_text", "") or ""
+    return {
+        "code": code_version(),
+        "casadi": ca.__version__,
+        "urdf_sha256": hashlib.sha256(urdf.encode()).hexdigest(),
+        "nq": int(problem.robot.nq),
+        "T": problem.T,
+        "dt": problem.dt,
+        "terms": [t.placeholder().to_spec() for t in problem.terms],
+        "constraints": [c.placeholder().to_spec() for c in problem.constraints],
+    }
+
+
+def structure_key(problem) -> str:
+    """The structure's key: sha256 of :func:`structure_record`."""
+    text = json.dumps(structure_record(problem), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def get_structure(problem, cache_dir=None) -> Structure:
+    """The problem's :class:`Structure`: from this process, from the disk cache, or emitted."""
+    key = structure_key(problem)
+    found = _IN_PROCESS.get(key)
+    if found is None:
+        found = Structure.load(key, cache_dir) or Structure.emit(problem, key, cache_dir)
+        _IN_PROCESS[key] = found
+    found.attach(problem)
+    return found
+
+
+class Structure:
+    """The per-step functions and index arrays of one problem structure (see the module doc).
+
+    Attributes:
+        key: the structure key.
+        d, T, n: configuration size, horizon, decision size (T + 1) d.
+        m_g, m_h: numbers of inequality and equality rows.
+        block_bandwidth, bandwidth: Hessian half-bandwidth in blocks and scalars.
+        groups: the :class:`~symmo.evaluators.cliques.CliqueGroup` list.
+        layout: the :class:`~symmo.parameters.ParameterLayout` of P.
+        g_labels, h_labels: one label per row.
+        has_exact_hessian: False when a term supplies its own approximate gradient.
+    """
+
+    def __init__(self, key: str, meta: dict, cache_dir=None):
+        self.key = key
+        self.d, self.T, self.n = meta["d"], meta["T"], meta["n"]
+        self.m_g, self.m_h = meta["m_g"], meta["m_h"]
+        self.block_bandwidth, self.bandwidth = meta["block_bandwidth"], meta["bandwidth"]
+        self.groups = [_cliques.CliqueGroup.from_dict(g) for g in meta["groups"]]
+        self.layout = ParameterLayout({k: np.zeros(v) for k, v in meta["layout"].items()})
+        self.g_labels, self.h_labels = meta["g_labels"], meta["h_labels"]
+        self.has_exact_hessian = meta["has_exact_hessian"]
+        self.libraries: dict = meta.get("libraries", {})
+        self._meta = meta
+        self._cache_dir = cache_dir
+        self._problem = None
+        self._expressions = None
+        self._functions: dict = {}
+        self._mapped: dict = {}
+        self.cache: dict = {}  # evaluator objects built on this structure (oracles, nlpsol)
+        self.compiles = 0
+
+    # --- creation ------------------------------------------------------------------------------
+    @classmethod
+    def emit(cls, problem, key: str, cache_dir=None) -> Structure:
+        """Emit the SX of every group and the index arrays."""
+        d, T = problem.robot.nq, problem.T
+        n = (T + 1) * d
+        groups = _cliques.plan_groups(problem)
+        layout = ParameterLayout(problem.parameter_items(include_start=False))
+        expressions = _expressions(problem, groups, layout)
+        counts = {k: parts for ex in expressions for k, parts in ex.row_parts}
+        m_g, m_h, g_labels, h_labels = _cliques.row_layout(problem, groups, counts)
+        bb = _cliques.block_bandwidth(problem)
+        bandwidth = (bb + 1) * d - 1
+        for grp, ex in zip(groups, expressions, strict=True):
+            _cliques.clique_indices(grp, d, n, bandwidth)
+            rows = ca.vertcat(ex.g, ex.h)
+            grp.linear_rows = bool(not rows.numel() or not ca.depends_on(ca.jacobian(rows, ex.c), ex.c))
+        meta = {
+            "d": d,
+            "T": T,
+            "n": n,
+            "m_g": m_g,
+            "m_h": m_h,
+            "block_bandwidth": bb,
+            "bandwidth": bandwidth,
+            "groups": [grp.to_dict() for grp in groups],
+            "layout": layout.to_dict(),
+            "g_labels": g_labels,
+            "h_labels": h_labels,
+            "has_exact_hessian": not any(ex.has_custom for ex in expressions),
+            "libraries": {},
+        }
+        out = cls(key, meta, cache_dir)
+        out.groups = groups
+        out._expressions = expressions
+        out._problem = problem
+        return out
+
+    @classmethod
+    def load(cls, key: str, cache_dir=None) -> Structure | None:
+        """The structure from the disk cache, or None."""
+        try:
+            meta = json.loads(_meta_path(key, cache_dir).read_text())
+        except (OSError, ValueError):
+            return None
+        try:
+            return cls(key, meta, cache_dir)
+        except (KeyError, TypeError, ValueError):
+            return None
+
+    @property
+    def cache_dir(self):
+        """The compiled-code cache folder this structure uses (None: the default)."""
+        return self._cache_dir
+
+    def attach(self, problem) -> None:
+        """Remember a problem of this structure, to emit from if a role is not on disk."""
+        if self._problem is None:
+            self._problem = problem
+
+    @property
+    def emitted(self) -> bool:
+        """Whether this process has emitted the structure's SX (False: it came from the disk cache)."""
+        return self._expressions is not None
+
+    @property
+    def expressions(self) -> list[_cliques.StepExpressions]:
+        """The groups' SX (emitted on first use when the structure came from disk)."""
+        if self._expressions is None:
+            if self._problem is None:
+                raise SpecError("this structure was loaded from disk and has no problem to emit from")
+            layout = ParameterLayout(self._problem.parameter_items(include_start=False))
+            self._expressions = _expressions(self._problem, self.groups, layout)
+        return self._expressions
+
+    # --- functions ---------------------------------------------------------------------------
+    @staticmethod
+    def effective(evaluator: str) -> str:
+        """The evaluator that runs: "compiled" is "reference" where ``SYMMO_COMPILE=0``."""
+        if evaluator not in EVALUATORS:
+            raise SpecError(f"evaluator must be one of {EVALUATORS}; got {evaluator!r}")
+        if evaluator == "compiled" and not _compiled.compilation_enabled():
+            return "reference"
+        return evaluator
+
+    def functions(self, role: str, evaluator: str) -> list:
+        """The per-step functions of ``role``, one per group (None where the group has none)."""
+        evaluator = self.effective(evaluator)
+        key = (role, evaluator)
+        if key not in self._functions:
+            if evaluator == "reference":
+                self._functions[key] = self._sx_functions(role)
+            else:
+                self._functions[key] = self._compiled_functions(role)
+        return self._functions[key]
+
+    def mapped(self, role: str, evaluator: str) -> list:
+        """:meth:`functions` mapped over each group's steps (a plain serial map)."""
+        key = (role, self.effective(evaluator))
+        if key not in self._mapped:
+            fns = self.functions(role, evaluator)
+            self._mapped[key] = [
+                None if fn is None else fn.map(len(grp.steps), "serial")
+                for fn, grp in zip(fns, self.groups, strict=True)
+            ]
+        return self._mapped[key]
+
+    def is_compiled(self, role: str) -> bool:
+        """Whether ``role``'s compiled functions are C (False after a VM fallback)."""
+        fns = self._functions.get((role, "compiled"))
+        return bool(fns) and all(fn is None or fn.class_name() == "External" for fn in fns)
+
+    def _sx_functions(self, role: str) -> list:
+        cache = self._functions.setdefault(("sx", role), None)
+        if cache is None:
+            cache = [
+                _step_function(self, ex, grp, i, role)
+                for i, (ex, grp) in enumerate(zip(self.expressions, self.groups, strict=True))
+            ]
+            self._functions[("sx", role)] = cache
+        return cache
+
+    def prepare(self, roles, evaluator: str) -> None:
+        """Build the functions of several roles at once (the compiler runs on every core)."""
+        if evaluator != "compiled" or not _compiled.compilation_enabled():
+            return
+        missing = []
+        for role in roles:
+            if (role, "compiled") in self._functions:
+                continue
+            loaded = self._load_libraries(role)
+            if loaded is not None:
+                self._functions[(role, "compiled")] = loaded
+            else:
+                missing.append(role)
+        if not missing:
+            return
+        sx = {role: self._sx_functions(role) for role in missing}
+        todo = [fn for role in missing for fn in sx[role] if fn is not None]
+        flags = {id(fn): _compiled.flags_for(fn) for fn in todo}
+        built = {}
+        before = _compiled.compiler_runs()
+        try:
+            for group in {f for f in flags.values() if f is not None}:
+                fns = [fn for fn in todo if flags[id(fn)] == group]
+                for fn, done in zip(
+                    fns, _compiled.compile_functions(fns, flags=group, cache_dir=self._cache_dir), strict=True
+                ):
+                    built[id(fn)] = done
+        except (_compiled.CompileError, OSError) as exc:
+            _warn_once(f"{exc}; evaluating with CasADi's virtual machine instead")
+            for role in missing:
+                self._functions[(role, "compiled")] = sx[role]
+            return
+        finally:
+            self.compiles += _compiled.compiler_runs() - before
+        for role in missing:
+            self._functions[(role, "compiled")] = [
+                None if fn is None else built.get(id(fn), fn) for fn in sx[role]
+            ]
+            self._store_libraries(role, sx[role], flags)
+
+    def _compiled_functions(self, role: str) -> list:
+        self.prepare([role], "compiled")
+        return self._functions[(role, "compiled")]
+
+    def _load_libraries(self, role: str):
+        paths = self.libraries.get(role)
+        if paths is None:
+            return None
+        out = []
+        for i, path in enumerate(paths):
+            if path is None:
+                out.append(None)
+                continue
+            fn = _compiled.load_library(_function_name(self.key, i, role), Path(path))
+            if fn is None:
+                return None
+            out.append(fn)
+        return out
+
+    def _store_libraries(self, role: str, fns: list, flags: dict) -> None:
+        if any(fn is not None and flags[id(fn)] is None for fn in fns):
+            return  # a function kept in the VM: the next process emits this role again
+        paths = [
+            None
+            if fn is None
+            else str(_compiled.entry_path(fn, cache_dir=self._cache_dir, flags=flags[id(fn)]))
+            for fn in fns
+        ]
+        self.libraries[role] = paths
+        path = _meta_path(self.key, self._cache_dir)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with FileLock(str(path) + ".lock"):
+                try:
+                    meta = json.loads(path.read_text())
+                except (OSError, ValueError):
+                    meta = dict(self._meta, groups=[g.to_dict() for g in self.groups])
+                meta.setdefault("libraries", {})[role] = paths
+                _atomic_write(path, json.dumps(meta))
+        except OSError as exc:  # an unwritable cache: this process still has the functions
+            warnings.warn(f"could not write the structure cache at {path}: {exc}", stacklevel=5)
+
+
+def _warn_once(message: str) -> None:
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(message, stacklevel=5)
+
+
+def _meta_path(key: str, cache_dir) -> Path:
+    folder = Path(cache_dir) if cache_dir is not None else _compiled.default_cache_dir()
+    return folder / "structures" / f"{key}.json"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _expressions(problem, groups, layout: ParameterLayout) -> list[_cliques.StepExpressions]:
+    P = ca.SX.sym("P", layout.size)
+    labels = problem.parameter_labels()
+    terms = [t.symbolic_twin(layout.symbols(P, labels[("term", k)])) for k, t in enumerate(problem.terms)]
+    cons = [
+        c.symbolic_twin(layout.symbols(P, labels[("constraint", k)]))
+        for k, c in enumerate(problem.constraints)
+    ]
+    return [_cliques.step_expressions(problem, grp, P, (terms, cons)) for grp in groups]
+
+
+def _function_name(key: str, index: int, role: str) -> str:
+    return f"s{key[:12]}_g{index}_" + role.replace(":", "_")
+
+
+def _step_function(structure: Structure, ex: _cliques.StepExpressions, grp, index: int, role: str):
+    """The SX function of ``role`` for one group (see the module doc), or None."""
+    name = _function_name(structure.key, index, role)
+    c, P = ex.c, ex.P
+    opts = {"cse": True}
+    tril = _cliques.tril
+    parts = role.split(":")
+    if parts[0] == "first_order":
+        outs = [ex.f, ca.densify(ex.grad_f), ca.densify(ex.g), ca.densify(ca.jacobian(ex.g, c))]
+        outs += [ca.densify(ex.h), ca.densify(ca.jacobian(ex.h, c))]
+        return ca.Function(
+            name, [c, P], outs, ["clique", "P"], ["f", "grad_f", "g", "jac_g", "h", "jac_h"], opts
+        )
+    if parts[0] == "hessian":
+        return ca.Function(name, [c, P], [tril(ex.hess_f(parts[1]))], ["clique", "P"], ["tril_H_f"], opts)
+    if parts[0] == "residual":
+        jac = ca.densify(ca.jacobian(ex.residual, c))
+        outs = [ca.densify(ex.residual), jac]
+        return ca.Function(name, [c, P], outs, ["clique", "P"], ["r", "jac_r"], opts)
+    w_g, w_h = ca.SX.sym("w_g", ex.g.numel()), ca.SX.sym("w_h", ex.h.numel())
+    if parts[0] == "curvature":
+        if grp.linear_rows:
+            return None
+        curv = tril(ex.curvature(w_g, w_h))
+        return ca.Function(
+            name, [c, P, w_g, w_h], [curv], ["clique", "P", "w_g", "w_h"], ["tril_curvature"], opts
+        )
+    lam, kappa, mu = ca.SX.sym("lam", ex.g.numel()), ca.SX.sym("kappa", ex.h.numel()), ca.SX.sym("mu")
+    inputs, in_names = [c, P, lam, kappa, mu], ["clique", "P", "lam", "kappa", "mu"]
+    value = augmented_lagrangian(ex.f, ex.g, ex.h, lam, kappa, mu)
+    if parts[0] == "merit":
+        return ca.Function(name, inputs, [value], in_names, ["L"], opts)
+    if parts[0] != "newton":
+        raise SpecError(f"unknown per-step function role {role!r}")
+    kind, with_curvature = parts[1], parts[2] == "1"
+    inline = with_curvature and not grp.linear_rows and grp.m_h > 0
+    grad, hess = augmented_lagrangian_derivatives(
+        ex.grad_f,
+        ex.hess_f(kind),
+        ex.g,
+        ca.jacobian(ex.g, c),
+        ex.h,
+        ca.jacobian(ex.h, c),
+        lam,
+        kappa,
+        mu,
+        curvature=ex.curvature if inline else None,
+    )
+    outs = [value, ex.f, ca.densify(ex.g), ca.densify(ex.h), ca.densify(grad), tril(hess)]
+    return ca.Function(name, inputs, outs, in_names, ["L", "f", "g", "h", "grad_L", "tril_H_L"], opts)
+
+
+def active_curvature_needed(grp, with_curvature: bool) -> bool:
+    """Whether a group's curvature is added on its active steps (not inline in its Newton function).
+
+    The curvature of inequality rows (obstacles) vanishes on every step without an active row,
+    which is most of them, and costs as much as the rest of the step (second derivatives of
+    the kinematics); equality multipliers are rarely zero, so such groups keep it inline.
+    """
+    return with_curvature and not grp.linear_rows and grp.m_h == 0
