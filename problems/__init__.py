@@ -9,7 +9,7 @@ import importlib
 import importlib.util
 from pathlib import Path
 
-from symmo.errors import SpecError, UnknownNameError
+from symmo.errors import SpecError, SymmoError, UnknownNameError
 
 #: name -> module (relative to this package).
 PROBLEMS = {
@@ -22,6 +22,8 @@ PROBLEMS = {
     "grasp_cup": "grasp_cup",
     "lift_cup": "lift_cup",
     "thin_cylinders": "thin_cylinders",
+    "panda_shelf": "panda_shelf",
+    "apollo_table": "apollo_table",
 }
 
 #: The paper's system motions (T=30, dt=0.1, from the zero-motion trajectory).
@@ -55,8 +57,21 @@ def _load_spec_file(path: Path):
             f"problem spec file {str(path)!r} does not exist; give the path of a .py spec module."
         )
     spec = importlib.util.spec_from_file_location(f"symmo_user_spec_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise SpecError(f"problem spec file {str(path)!r} is not a Python module; give a .py file.")
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as exc:
+        raise SpecError(
+            f"problem spec file {str(path)!r} has a syntax error at line {exc.lineno}: {exc.msg}."
+        ) from None
+    except SymmoError:
+        raise
+    except Exception as exc:  # user code: say where it failed, in one line
+        raise SpecError(
+            f"problem spec file {str(path)!r} raised {type(exc).__name__} on import: {exc}"
+        ) from None
     if not callable(getattr(module, "build", None)):
         raise SpecError(
             f"problem spec file {str(path)!r} has no build() function; "
@@ -66,8 +81,25 @@ def _load_spec_file(path: Path):
 
 
 def build_problem(name: str, **kwargs):
-    """Build problem ``name`` (keyword arguments go to its ``build``)."""
-    return problem_module(name).build(**kwargs)
+    """Build problem ``name`` (keyword arguments go to its ``build``).
+
+    Raises:
+        SpecError: when a user spec's ``build()`` raises or returns something else than a Problem.
+    """
+    from symmo.problem import Problem
+
+    module = problem_module(name)
+    try:
+        problem = module.build(**kwargs)
+    except SymmoError:
+        raise
+    except TypeError as exc:
+        raise SpecError(f"{name}: build() does not take these arguments {sorted(kwargs)}: {exc}") from None
+    except Exception as exc:  # user code
+        raise SpecError(f"{name}: build() raised {type(exc).__name__}: {exc}") from None
+    if not isinstance(problem, Problem):
+        raise SpecError(f"{name}: build() must return a symmo.Problem; it returned {type(problem).__name__}.")
+    return problem
 
 
 def describe() -> list[dict]:

@@ -347,7 +347,76 @@ def main(args) -> int:
             print(json.dumps(row))
     else:
         print(format_table(rows), end="")
+    if getattr(args, "markdown", None):
+        from symmo.output import write_text_atomic
+
+        write_text_atomic(args.markdown, measurement_report(rows, command_line()))
     return 0
+
+
+def command_line() -> str:
+    """The command as typed (``symmo ...``)."""
+    import os
+
+    return (
+        " ".join(["symmo", *sys.argv[1:]]) if os.path.basename(sys.argv[0]) == "symmo" else " ".join(sys.argv)
+    )
+
+
+def machine() -> str:
+    """One line about this machine: CPU model, usable cores, memory, Python, CasADi."""
+    import os
+    import platform
+
+    import casadi as ca
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = _proc_meminfo_gb()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{cpu}, {cores} cores, {mem} GB, Python {platform.python_version()}, CasADi {ca.__version__}"
+
+
+def _proc_meminfo_gb() -> str:
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemTotal:"):
+                return f"{int(line.split()[1]) / 1024**2:.0f}"
+    except OSError:
+        pass
+    return "?"
+
+
+def measurement_report(rows: list[dict], command: str) -> str:
+    """The measurement file: command, date, machine, the table and every row as JSON."""
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = [
+        "# symmo bench",
+        "",
+        f"- command: `{command}`",
+        f"- date: {stamp}",
+        f"- machine: {machine()}",
+        "",
+        "Written by the command above; times are wall-clock on a shared host (min and median given).",
+        "",
+        "```",
+        format_table(rows).rstrip(),
+        "```",
+        "",
+        "Rows (JSON):",
+        "",
+        "```json",
+        *[json.dumps(r) for r in rows],
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def _child(argv) -> int:

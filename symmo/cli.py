@@ -56,7 +56,9 @@ def cmd_info(args) -> int:
     """Print a robot's frames, masses and limits."""
     from symmo.robot import load_robot
 
-    summary = load_robot(args.robot).summary()
+    robot = load_robot(args.robot)
+    summary = robot.summary()
+    summary["collision"] = robot.collision_model.summary()  # sphere counts, over-approximation (mm)
     print(json.dumps(summary, indent=None if args.json else 2, default=str))
     return 0
 
@@ -88,28 +90,30 @@ def cmd_solve(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    """Run several solvers on one built problem; print a table or JSON lines; write plot/HTML."""
+    """Run several solvers on one built problem; print a table or JSON lines; write plot/HTML.
+
+    Every output path is checked before solving and nothing is created until the solves are
+    done, so a bad path costs no solve and an interrupted comparison leaves nothing behind.
+    """
     from symmo.compare import compare, format_table, parse_solvers
-    from symmo.output import check_output_path, write_text_atomic
+    from symmo.output import check_output_folder, check_output_path, write_text_atomic
 
     solvers = parse_solvers(args.solvers)
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-    plot = args.plot or (out / "convergence.png" if out else None)
-    html = args.html or (out / "html" if out else None)
-    table_path = args.table or (out / "compare.txt" if out else None)
-    for path in (plot, table_path):
-        if path is not None:
-            check_output_path(path)
-    if html is not None:
-        html = Path(html)
-        if out is not None:
-            html.mkdir(parents=True, exist_ok=True)
-        elif not html.is_dir():
+    out = check_output_folder(args.out) if args.out else None
+    plot = Path(args.plot) if args.plot else (out / "convergence.png" if out else None)
+    html = Path(args.html) if args.html else (out / "html" if out else None)
+    table_path = Path(args.table) if args.table else (out / "compare.txt" if out else None)
+    if out is None:
+        if plot is not None:
+            check_output_path(plot, (".png",))
+        if table_path is not None:
+            check_output_path(table_path)
+        if html is not None and not html.is_dir():
             raise OutputPathError(
                 f"--html folder {str(html)!r} does not exist; create it first (mkdir -p {html})."
             )
+    elif args.plot:
+        check_output_path(plot, (".png",))
 
     problem = _problem(args.problem)
     nlp = problem.build(evaluator=_evaluator(args))
@@ -120,6 +124,8 @@ def cmd_compare(args) -> int:
             print(json.dumps(row.to_dict(problem.name)))
     else:
         print(table, end="")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
     if table_path is not None:
         write_text_atomic(table_path, table)
     if plot is not None:
@@ -127,6 +133,7 @@ def cmd_compare(args) -> int:
 
         plot_convergence({r.solver: r.result.history for r in rows}, plot)
     if html is not None:
+        html.mkdir(parents=True, exist_ok=True)
         _write_html(html, problem, rows, overlay=args.overlay)
     return 0
 
@@ -208,7 +215,7 @@ def cmd_render(args) -> int:
     from viz import render_result_file
 
     frames = [f for f in args.trail_frames.split(",") if f] if args.trail_frames else None
-    path = render_result_file(args.result, args.output, trail_frames=frames)
+    path = render_result_file(args.result, args.output, trail_frames=frames, collision=args.collision)
     print(path)
     return 0
 
@@ -247,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="a JSON array of {name, description}")
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser("info", help="a robot's frames, masses and limits")
+    p = sub.add_parser("info", help="a robot's frames, masses, limits and collision spheres")
     p.add_argument("robot", nargs="?", default="apollo", help="embedded name or URDF path (default apollo)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_info)
@@ -297,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("result")
     p.add_argument("-o", "--output", required=True, help="the .html file")
     p.add_argument("--trail-frames", help="comma-separated frames (default: the problem's)")
+    p.add_argument("--collision", action="store_true", help="also draw the robot's collision spheres")
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("experiment", help="reproduce the paper's experiments")
@@ -316,6 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--evaluators", help="compiled, reference (default: compiled)")
     p.add_argument("--no-replan", action="store_true", help="leave out the replan row")
+    p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
     p.set_defaults(func=cmd_bench)
 
     from symmo.export_cli import add_export_parser

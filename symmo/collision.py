@@ -37,7 +37,9 @@ from symmo.errors import CollisionModelError, FrameNameError
 FIT_VERSION = 1
 DEFAULT_MAX_SPHERES = 8
 #: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres).
-DEFAULT_TOLERANCE = 0.003
+#: Measured on the Panda (8 spheres at most): 0.003 m -> 53 spheres, worst moving link 26.0 mm;
+#: 0.006 m -> 45 spheres, 26.4 mm; 0.01 m -> 35 spheres, 32.4 mm.
+DEFAULT_TOLERANCE = 0.006
 
 
 class CollisionSphere(NamedTuple):
@@ -197,8 +199,13 @@ def geometry_model(robot) -> pin.GeometryModel:
     try:
         return pin.buildGeomFromUrdfString(robot.model, text, pin.GeometryType.COLLISION)
     except (ValueError, RuntimeError) as exc:
+        # coal's message spans lines (source file, function, message, hint): keep the message.
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        start = next((i for i, ln in enumerate(lines) if ln.startswith("message:")), 0)
+        detail = " ".join(ln for ln in lines[start:] if not ln.startswith("Hint")).removeprefix("message: ")
         raise CollisionModelError(
-            f'Robot "{robot.name}": Pinocchio/coal cannot read its collision geometry: {exc}'.strip()
+            f'Robot "{robot.name}": Pinocchio/coal cannot read its collision geometry: {detail} '
+            "Check that the mesh file is a valid STL, OBJ or DAE."
         ) from None
 
 

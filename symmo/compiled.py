@@ -49,12 +49,13 @@ from symmo.errors import SymmoError
 #: gcc flags of :func:`compile_function` (see the module doc for the measurements).
 DEFAULT_FLAGS = ("-O1",)
 
-#: gcc flags of small functions evaluated many times (the per-step clique functions of
-#: :mod:`symmo.clique_functions`): on the cylinder grasp's largest clique function (17k
-#: instructions) ``-O2 -march=native`` ran in 68 us per 30 steps against 92-104 us at
-#: ``-O1``, for 1.2-2.2 s of gcc against 0.8-1.6 s. ``-march=native`` is safe in this
-#: cache because the key of such code holds what it resolves to (:func:`native_target`).
-FAST_FLAGS = ("-O2", "-march=native")
+#: gcc flags of small per-step functions evaluated on many steps every Newton iteration (the
+#: clique functions of :mod:`symmo.evaluators.structure`): on the cylinder grasp's 30-step
+#: term-and-obstacle group (10k instructions) a mapped call took 85 us at ``-O3
+#: -march=native``, 102 us at ``-O2 -march=native`` and 126 us at ``-O1``. ``-march=native``
+#: is safe in this cache because the key of such code holds what it resolves to
+#: (:func:`native_target`).
+FAST_FLAGS = ("-O3", "-march=native")
 
 #: Instruction counts (``Function.n_instructions``) above which a per-step function is
 #: compiled at ``-O1`` (gcc's time grows with the optimisation level), and above which it
@@ -63,13 +64,23 @@ FAST_FLAGS = ("-O2", "-march=native")
 #: minutes of compiling for one evaluation's worth of speed.
 FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
 
+#: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
+FAST_STEPS = 4
 
-def flags_for(fn: ca.Function) -> tuple[str, ...] | None:
-    """The gcc flags of a per-step function by its size (None: too large, keep it in the VM)."""
+
+def flags_for(fn: ca.Function, hot: bool = True, steps: int = FAST_STEPS) -> tuple[str, ...] | None:
+    """The gcc flags of a per-step function (None: too large, keep it in the VM).
+
+    Args:
+        fn: the per-step function.
+        hot: it runs every Newton iteration (else once per solve: ``-O1`` is enough).
+        steps: how many steps it is mapped over.
+    """
     size = fn.n_instructions() if fn.is_a("SXFunction") else 0
     if size > MAX_INSTRUCTIONS:
         return None
-    return FAST_FLAGS if size <= FAST_INSTRUCTIONS else DEFAULT_FLAGS
+    fast = hot and steps >= FAST_STEPS and size <= FAST_INSTRUCTIONS
+    return FAST_FLAGS if fast else DEFAULT_FLAGS
 
 
 #: Name of the generated C file; fixed so the source depends only on the function.

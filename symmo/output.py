@@ -28,17 +28,21 @@ def _current_umask() -> int:
 _FILE_MODE = 0o666 & ~_current_umask()
 
 
-def check_output_path(path: str | os.PathLike) -> Path:
-    """Return ``path`` as an absolute :class:`Path` whose folder exists, or raise.
+def check_output_path(path: str | os.PathLike, suffixes: tuple[str, ...] = ()) -> Path:
+    """Return ``path`` as an absolute :class:`Path` whose folder exists and is writable, or raise.
 
     Args:
         path: the file to be written.
+        suffixes: the file endings allowed (e.g. ``(".png",)``; empty: any).
 
     Raises:
-        OutputPathError: if the folder is missing, is not a folder, or ``path``
-            names an existing folder.
+        OutputPathError: if the folder is missing, is not a folder or is not writable, ``path``
+            names an existing folder, or its ending is not one of ``suffixes``.
     """
     target = Path(path).expanduser().absolute()
+    if suffixes and target.suffix.lower() not in suffixes:
+        allowed, got = " or ".join(suffixes), target.suffix or "none"
+        raise OutputPathError(f'Cannot write "{path}": its ending must be {allowed}; got "{got}".')
     folder = target.parent
     if not folder.exists():
         raise OutputPathError(
@@ -49,7 +53,26 @@ def check_output_path(path: str | os.PathLike) -> Path:
         raise OutputPathError(f'Cannot write "{path}": "{folder}" is a file, not a folder.')
     if target.is_dir():
         raise OutputPathError(f'Cannot write "{path}": it is a folder; give a file name inside it instead.')
+    if not os.access(folder, os.W_OK):
+        raise OutputPathError(f'Cannot write "{path}": the folder "{folder}" is not writable.')
     return target
+
+
+def check_output_folder(path: str | os.PathLike) -> Path:
+    """A folder that exists or can be created (its parent exists and is writable); nothing is created.
+
+    Raises:
+        OutputPathError: if ``path`` is a file, or it is missing and cannot be created.
+    """
+    folder = Path(path).expanduser().absolute()
+    if folder.exists() and not folder.is_dir():
+        raise OutputPathError(f'Cannot write into "{path}": it is a file, not a folder.')
+    probe = folder
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK):
+        raise OutputPathError(f'Cannot write into "{path}": "{probe}" is not a writable folder.')
+    return folder
 
 
 @contextlib.contextmanager

@@ -11,8 +11,11 @@ given the NLP, the primal point :math:`x` and the multipliers, it recomputes
   residual: zero exactly when :math:`\lambda_i \ge 0`, :math:`g_i \le 0` and one of
   them vanishes, and insensitive to the multipliers' scale),
 
-and :attr:`Result.converged` compares them with :data:`TOLERANCES`. ``status`` stays
-the solver's own account of why it stopped.
+and :attr:`Result.converged` compares them with :data:`TOLERANCES`. ``status`` is the
+solver's own account of why it stopped, except that it cannot claim more than the
+residuals: a solver's ``"converged"`` whose recomputed residuals miss the tolerances
+becomes ``"stalled"`` (the solver's word is kept in ``solver_status`` and the message
+says which residual failed). So ``status == "converged"`` implies ``converged``.
 """
 
 from __future__ import annotations
@@ -32,8 +35,8 @@ TOLERANCES = {
     "complementarity": 1e-3,
 }
 
-#: The solvers' own outcomes (``Result.status``).
-STATUSES = ("converged", "max_iterations", "time_limit", "infeasible", "failed")
+#: The outcomes (``Result.status``), one table for every solver.
+STATUSES = ("converged", "stalled", "max_iterations", "time_limit", "infeasible", "failed")
 
 
 @dataclass(eq=False)
@@ -62,6 +65,7 @@ class Result:
         q: the full trajectory :math:`q_0 .. q_{T+1}`, shape (n_blocks + 1, d).
         parameters: the instance's parameter values (label -> array), ``"q0"`` first.
         evaluator: what evaluated the NLP: "compiled" or "reference" (CasADi's VM).
+        solver_status: the solver's own status, before the cap by the residuals.
     """
 
     nlp: TrajectoryNLP = field(repr=False)
@@ -84,6 +88,7 @@ class Result:
     complementarity: float = field(init=False)
     q: np.ndarray = field(init=False, repr=False)
     parameters: dict = field(init=False, repr=False)
+    solver_status: str = field(init=False)
     evaluator: str = field(init=False)
 
     def __post_init__(self):
@@ -109,6 +114,20 @@ class Result:
         else:  # a solver that returned NaN: nothing is converged
             self.objective = self.max_violation = self.stationarity = self.complementarity = math.nan
             self.worst_constraint = "x is not finite"
+        self.solver_status = self.status
+        if self.status == "converged" and not self.converged:
+            self.status = "stalled"
+            self.message = f"the solver reported convergence, but {self.unmet()}; {self.message}"
+
+    def unmet(self) -> str:
+        """Which recomputed residuals miss :data:`TOLERANCES` ("" when none)."""
+        values = {
+            "violation": self.max_violation,
+            "stationarity": self.stationarity,
+            "complementarity": self.complementarity,
+        }
+        out = [f"{k} {v:.2e} > {TOLERANCES[k]:g}" for k, v in values.items() if not v <= TOLERANCES[k]]
+        return ", ".join(out)
 
     def is_optimal(
         self,
@@ -161,6 +180,7 @@ class Result:
             "solver": self.solver,
             "evaluator": self.evaluator,
             "status": self.status,
+            "solver_status": self.solver_status,
             "converged": self.converged,
             "iterations": int(self.iterations),
             "outer_iterations": int(self.outer_iterations),

@@ -12,11 +12,13 @@ from __future__ import annotations
 import casadi as ca
 
 from symmo import task_map as tm
+from symmo.constraints.collision import Collision, SelfCollision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.torque_limits import TorqueLimits
+from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.errors import SpecError, UnknownNameError
 from symmo.geometry import shape_from_spec
 from symmo.problem import SCHEMA, Problem
@@ -47,6 +49,7 @@ def _workspace(robot, s):
 MAPS = {
     "identity": lambda r, s: r.identity(),
     "frame_position": lambda r, s: r.position(s["frame"]),
+    "frame_point": lambda r, s: r.point(s["frame"], s["offset"]),
     "frame_rotation": lambda r, s: r.rotation(s["frame"]),
     "frame_axis": lambda r, s: r.axis(s["frame"], s["axis"]),
     "com": lambda r, s: r.com(s.get("body")),
@@ -137,6 +140,19 @@ CONSTRAINTS = {
         r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]
     ),
     "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
+    "velocity_limits": lambda r, s: VelocityLimits(r, s["scale"], s["times"], s["label"]),
+    "collision": lambda r, s: Collision(
+        r,
+        [shape_from_spec(o) for o in s["obstacles"]],
+        s["margin"],
+        s["links"],
+        s["times"],
+        s["label"],
+        s["spheres"],
+    ),
+    "self_collision": lambda r, s: SelfCollision(
+        r, s["margin"], s["times"], s["label"], s["disabled"], s["spheres"]
+    ),
 }
 
 

@@ -18,11 +18,18 @@ distances from O to U and to G,
     0 \;\le\; d_G - d_U \;\le\; h = \sup_{x \in \partial U} \operatorname{dist}(x, G),
 
 (the first since :math:`G \subseteq U`; the second by the triangle inequality through the
-point of :math:`\partial U` nearest to O). :func:`over_approximation` estimates h by
-evaluating :math:`\operatorname{dist}(x, G)` with coal at a Fibonacci lattice on each
-sphere, keeping the points not inside another sphere of the link; the true supremum
-exceeds the estimate by at most the lattice spacing times the radius (1-Lipschitz), which
-is returned with it.
+point of :math:`\partial U` nearest to O). :func:`over_approximation` estimates h as the
+largest :math:`\operatorname{dist}(x, G)` (coal) over the points of a Fibonacci lattice
+on each sphere that no other sphere of the link contains; as the distance is 1-Lipschitz,
+the true value exceeds the estimate by about the lattice spacing times the radius
+(:func:`lattice_spacing`), which is reported with it.
+
+Fit. A ball about c of radius r bulges out of a convex G by exactly :math:`r + s(c)`, s
+the signed distance (negative inside). For k balls, :func:`cover` starts from the
+principal-axis bins and seeded k-means of the atom centroids and descends
+:math:`\max_a \min_j [\rho(a, c_j) + s(c_j)]` (:func:`refine_centers`, s taken on the
+pieces' convex hulls); :func:`fit_link` takes the fewest k within a tolerance of the
+largest k's bound.
 """
 
 from __future__ import annotations
@@ -45,7 +52,6 @@ KMEANS_STARTS = 3
 _REFINE_ROUNDS = 12
 _REFINE_GAIN = 1e-4  # metres: stop refining when a round gains less
 _NELDER_MEAD = {"xatol": 1e-4, "fatol": 1e-5, "maxiter": 300}
-_BALL_ITERATIONS = 400
 
 
 @dataclass
@@ -88,21 +94,6 @@ def lattice_spacing(n: int = SAMPLES_PER_SPHERE) -> float:
     probe /= np.linalg.norm(probe, axis=1, keepdims=True)
     nearest = np.sqrt(np.maximum(0.0, 2 - 2 * (probe @ lattice.T).max(axis=1)))
     return 1.1 * float(nearest.max())
-
-
-def minimal_ball(points: np.ndarray) -> tuple[np.ndarray, float]:
-    r"""A near-minimal ball holding every point, shape (n, 3) -> (centre (3,), radius).
-
-    Bădoiu-Clarkson iterations :math:`c \leftarrow c + (p_{far} - c)/(i+1)` from the
-    bounding-box centre; the radius is then the exact largest distance, so the ball holds
-    every point whatever the iterations reached.
-    """
-    pts = np.asarray(points, float)
-    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    for i in range(1, _BALL_ITERATIONS + 1):
-        far = pts[np.argmax(np.sum((pts - c) ** 2, axis=1))]
-        c = c + (far - c) / (i + 1)
-    return c, float(np.sqrt(np.max(np.sum((pts - c) ** 2, axis=1))))
 
 
 def _slab_count(long: float, short: float) -> int:
@@ -204,7 +195,10 @@ def _surface_distance(piece: Piece, points: np.ndarray) -> np.ndarray:
 
 
 def over_approximation(balls: list[tuple[np.ndarray, float]], pieces: list[Piece]) -> float:
-    r"""The sampled :math:`h = \max_{x \in \partial U} \operatorname{dist}(x, G)` of the module doc (metres).
+    r"""The sampled :math:`h = \max_{x \in \partial U} \operatorname{dist}(x, G)` of the module doc (m).
+
+    Lattice points inside another sphere of the link are not on :math:`\partial U` and are
+    skipped (they may lie inside G, where coal's mesh distance is the depth, not 0).
 
     Args:
         balls: the link's spheres, (centre (3,), radius) in the link frame.
@@ -219,10 +213,9 @@ def over_approximation(balls: list[tuple[np.ndarray, float]], pieces: list[Piece
         inside = np.sqrt(((pts[:, None, :] - centers[None]) ** 2).sum(-1)) < radii[None] - 1e-12
         inside[:, j] = False
         pts = pts[~inside.any(axis=1)]
-        if len(pts) == 0:
-            continue
-        dist = np.min([_surface_distance(p, pts) for p in pieces], axis=0)
-        worst = max(worst, float(dist.max()))
+        if len(pts):
+            dist = np.min([_surface_distance(p, pts) for p in pieces], axis=0)
+            worst = max(worst, float(dist.max()))
     return worst
 
 

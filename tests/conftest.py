@@ -4,7 +4,8 @@ symmo compiles every new problem structure by default (seconds of gcc each); the
 builds a few hundred structures, so it evaluates with CasADi's VM (``SYMMO_COMPILE=0``)
 unless a test asks for compiled code with the ``compiled`` fixture (its tests carry the
 ``gcc`` marker). Outside CI those skip, with the reason, when gcc is absent; with CI=true
-they run and fail, since `.ci/run` installs gcc.
+they run and fail, since `.ci/run` installs gcc. Tests marked ``robot_data`` need
+example-robot-data (``symmo[robots]``, in the test extra) and skip the same way.
 """
 
 from __future__ import annotations
@@ -34,7 +35,16 @@ def _session_cache(factory):
 
 
 def pytest_collection_modifyitems(config, items):
-    if shutil.which("gcc") is not None or os.environ.get("CI", "").lower() == "true":
+    ci = os.environ.get("CI", "").lower() == "true"
+    # Tests marked robot_data need example-robot-data: skipped outside CI when absent.
+    from symmo.descriptions import example_robot_data_robots
+
+    if not ci and example_robot_data_robots() is None:
+        skip = pytest.mark.skip(reason="needs example-robot-data (pip install 'symmo[robots]')")
+        for item in items:
+            if "robot_data" in item.keywords:
+                item.add_marker(skip)
+    if shutil.which("gcc") is not None or ci:
         return
     skip = pytest.mark.skip(reason="needs gcc (apt-get install gcc) for the compiled fast path")
     for item in items:

@@ -231,3 +231,43 @@ def test_damping_falls_fast_only_when_the_quadratic_model_is_accurate():
         ALNewtonOptions(damping_decrease_fast=0.0)
     with pytest.raises(SolverError, match="fast_decrease_gain"):
         ALNewtonOptions(fast_decrease_gain=0.0)
+
+
+def test_vanishing_steps_under_large_damping_are_stalled_not_converged():
+    """A huge, never-decreasing damping makes every step tiny: that is a stall, not convergence."""
+    from toy_nlp import point_robot
+
+    from symmo import terms
+    from symmo.problem import Problem
+
+    rb = point_robot(2)
+    target = terms.QuadraticPotential(rb.identity(), [1.0, 0.5], 5.0)  # at the last step, no constraint
+    nlp = Problem(rb, 6, 1.0, [0.0, 0.0], terms=[target, terms.velocity(rb.identity(), 1.0)]).build()
+    options = {"damping_init": 1e11, "damping_decrease": 1.0, "damping_decrease_fast": 1.0}
+    res = solve(nlp, "al-gn", options)
+    assert res.status == "stalled" and not res.converged, (res.status, res.message)
+    assert "stalled" in res.message and res.stationarity > 1e-3
+
+
+def test_a_two_step_potential_problem_is_never_called_converged_unless_it_is():
+    """The issue's reproduction: a palm potential and a fingertip velocity on two steps."""
+    from problems import _apollo
+    from symmo import terms
+    from symmo.problem import Problem
+    from symmo.robot import load_robot
+
+    rb = load_robot("apollo")
+    problem = Problem(
+        rb,
+        2,
+        0.1,
+        _apollo.Q_START,
+        terms=[
+            terms.UniformPotential(rb.position("palm"), [0, 0, 1], 1.0),
+            terms.velocity(rb.position("finger_1_tip"), 1.0),
+        ],
+    )
+    nlp = problem.build()
+    for name in ("al-gn", "al-exact"):
+        res = solve(nlp, name, {"max_total_iterations": 200})
+        assert (res.status == "converged") == res.converged, (name, res.status, res.stationarity)

@@ -3,6 +3,7 @@
 import json
 
 import matplotlib.image as mpimg
+import numpy as np
 import pytest
 
 from symmo.errors import UnknownNameError
@@ -26,7 +27,11 @@ def test_quick_report_writes_figures_and_markdown(tmp_path, monkeypatch):
         assert image.shape[0] > 200 and image.shape[1] > 300
     hc = out["hessian-convergence"]
     assert abs(hc["velocity"]["slope"] - 2) < 0.2 and abs(hc["acceleration"]["slope"] - 4) < 0.4
-    assert out["kinetic-energy"]["exact"]["normalised_mean"][-1] == pytest.approx(0.0)
+    ke = out["kinetic-energy"]
+    # measured energies (the normalised curve is 1 and 0 at its ends by construction)
+    energy = np.asarray(ke["exact"]["energy"])  # trials x nonzero weights
+    assert np.all(energy[:, -1] < 0.5 * np.asarray(ke["weight0_energy_al_gn"])), energy
+    assert 0.0 < ke["exact"]["normalised_mean"][1] < 1.0
     assert out["system"]["al_gn_all_converged_and_feasible"]
     report = (tmp_path / "out" / "report.md").read_text()
     assert "![](hessian_convergence.png)" in report and "| grasp_cylinder | al-gn | converged |" in report

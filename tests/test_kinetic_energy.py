@@ -27,10 +27,12 @@ def test_exact_energy_decreases_with_the_weight(rb):
         r = ke._solve_from(ke.reach_problem(rb, target, T, DT, energy=term).build(), "al-gn", q0)
         assert r.status == "converged" and r.max_violation < 1e-4, (w, r.status)
         energies.append(ke.kinetic_energy(rb, r.q, DT))
-    normalised = (np.array(energies) - energies[-1]) / (energies[0] - energies[-1])
-    assert normalised[0] == 1 and normalised[-1] == 0
+    energies = np.array(energies)
+    # measured energies, not the normalisation (which is 1 and 0 at its ends by construction)
+    assert np.all(np.diff(energies) < 0), energies
+    assert energies[-1] < 0.2 * energies[0], energies  # the largest weight removes most of the energy
+    normalised = (energies - energies[-1]) / (energies[0] - energies[-1])
     assert 0.0 < normalised[1] < 0.5, normalised
-    assert np.all(np.diff(normalised) < 0), normalised
 
 
 def test_neutral_quadrature_converges_to_the_integral(rb):

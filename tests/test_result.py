@@ -33,8 +33,10 @@ def test_a_converged_solve_is_judged_converged(solved, nlp):
 
 def test_wrong_status_and_wrong_x_are_not_converged(solved, nlp):
     lying = Result(nlp, "liar", "converged", nlp.x0, solved.lam_g, solved.lam_h)
-    assert lying.status == "converged"
     assert not lying.converged
+    # the status cannot claim more than the residuals: the solver's word is kept aside
+    assert lying.status == "stalled" and lying.solver_status == "converged"
+    assert "violation" in lying.message and lying.to_dict("p")["solver_status"] == "converged"
     assert lying.max_violation == pytest.approx(nlp.max_violation(nlp.x0), abs=TOL["recompute"])
     assert lying.worst_constraint == nlp.worst_constraint(nlp.x0)
 

@@ -22,6 +22,7 @@ import numpy as np
 from symmo.errors import FrameNameError, ResultFileError, SymmoError
 from symmo.output import check_output_path, write_text_atomic
 from symmo.result_file import ResultFile, check_robot, load_result_file
+from viz.collision_spheres import CollisionSpheres
 from viz.robot_geometry import RobotVisuals
 from viz.scene_objects import draw_scene
 from viz.shapes import homogeneous
@@ -84,8 +85,8 @@ def _frame_camera(vis, points: np.ndarray) -> None:
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
 
 
-def _animate(vis, visuals: RobotVisuals, paths: Sequence[str], q: np.ndarray, dt: float) -> None:
-    """Add a clip posing every robot node at each row of q (T+2, nq)."""
+def _animate(vis, visuals: RobotVisuals, paths: Sequence[str], q: np.ndarray, dt: float, extra=()) -> None:
+    """Add a clip posing every robot node (and those of ``extra``: collision spheres) at each row of q."""
     stride = max(1, int(np.ceil(1.0 / (dt * MAX_FPS))))
     fps = 1.0 / (dt * stride)
     animation = meshcat.animation.Animation(default_framerate=fps)
@@ -94,6 +95,8 @@ def _animate(vis, visuals: RobotVisuals, paths: Sequence[str], q: np.ndarray, dt
         rows.append(len(q) - 1)
     for frame, row in enumerate(rows):
         poses = visuals.placements(q[row])
+        for more in extra:
+            poses.update(more.placements(q[row]))
         with animation.at_frame(vis, frame) as frame_vis:
             for path in paths:
                 frame_vis[path].set_transform(poses[path.split("/", 1)[1]])
@@ -123,6 +126,7 @@ def scene_html(
     overlay: bool = False,
     package_dirs: Sequence[str] = (),
     title: str | None = None,
+    collision: bool = False,
 ) -> str:
     """Return the HTML page text of :func:`render_html` (same arguments, no file)."""
     results = _as_results(result_or_results)
@@ -135,7 +139,7 @@ def scene_html(
     robot = _robot_from_urdf(first.urdf) if robot is None else robot
     for result in results:
         check_robot(result, robot)
-    visuals = RobotVisuals(robot, package_dirs)
+    visuals = RobotVisuals(robot, package_dirs or getattr(robot, "package_dirs", ()))
     frame_names = list(robot.frame_names)
     if trail_frames is None:
         frames = default_trail_frames(first.spec, frame_names)
@@ -156,10 +160,13 @@ def scene_html(
             _draw_trail(vis, f"trails/{label}", points, color)
             all_points.append(points)
     paths = visuals.draw(vis, "robot", first.q[0])
+    spheres = [CollisionSpheres(robot)] if collision else []
+    for more in spheres:
+        paths += more.draw(vis, "robot", first.q[0])
     body_points = [pose[:3, 3] for pose in visuals.placements(first.q[0]).values()]
     _frame_camera(vis, np.vstack(all_points + [scene_points, np.array(body_points).reshape(-1, 3)]))
     if paths:
-        _animate(vis, visuals, paths, first.q, first.dt)
+        _animate(vis, visuals, paths, first.q, first.dt, spheres)
     return vis.static_html()
 
 
@@ -171,6 +178,7 @@ def render_html(
     trail_frames: Sequence[str] | None = None,
     overlay: bool = False,
     package_dirs: Sequence[str] = (),
+    collision: bool = False,
 ) -> Path:
     """Write a self-contained meshcat HTML page of a trajectory; return its path.
 
@@ -183,7 +191,8 @@ def render_html(
             ``spec.get("trail_frames", ["palm"])``, else the robot's last frame.
         overlay: draw one robot (the first result's, animated) and the trails
             of every result, in distinct colours.
-        package_dirs: folders searched for ``package://`` meshes.
+        package_dirs: folders searched for ``package://`` meshes (default the robot's).
+        collision: also draw the robot's collision spheres (:mod:`viz.collision_spheres`).
 
     Raises:
         OutputPathError: if the output folder is missing (checked before any work).
@@ -193,7 +202,12 @@ def render_html(
     """
     check_output_path(out_path)
     page = scene_html(
-        result_or_results, robot=robot, trail_frames=trail_frames, overlay=overlay, package_dirs=package_dirs
+        result_or_results,
+        robot=robot,
+        trail_frames=trail_frames,
+        overlay=overlay,
+        package_dirs=package_dirs,
+        collision=collision,
     )
     return write_text_atomic(out_path, page)
 
@@ -203,6 +217,7 @@ def render_result_file(
     out_path: str | os.PathLike,
     trail_frames: Sequence[str] | None = None,
     overlay: bool = False,
+    collision: bool = False,
 ) -> Path:
     """Load result file(s) and write their HTML page (``symmo render RESULT.npz -o motion.html``).
 
@@ -215,4 +230,6 @@ def render_result_file(
     if not paths:
         raise ResultFileError("No result file given; pass the path of a .npz written by a solve.")
     results = [load_result_file(path) for path in paths]
-    return render_html(results, out_path, trail_frames=trail_frames, overlay=overlay or len(results) > 1)
+    return render_html(
+        results, out_path, trail_frames=trail_frames, overlay=overlay or len(results) > 1, collision=collision
+    )

@@ -29,7 +29,7 @@ from symmo import times as _times
 from symmo.collision import CollisionSphere
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Shape, Sphere, _smooth_norm
+from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, _smooth_norm
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -89,12 +89,45 @@ def moving_spheres(robot, links=None, spheres=None, label: str = "collision") ->
             fit = model.link(link, robot.frame_names)
             if _body(robot, link) == 0:
                 raise SpecError(
-                    f'{label}: link "{link}" is fixed to the world, so no joint moves its spheres; leave it out.'
+                    f'{label}: link "{link}" is fixed to the world, so no joint moves its spheres; '
+                    "leave it out."
                 )
             chosen += fit.spheres
     if not chosen:
         raise SpecError(f'{label}: robot "{robot.name}" has no moving link with collision geometry.')
     return chosen
+
+
+class _StartContext:
+    """The rows' context at the fixed start q_0 (numbers only), for the start check."""
+
+    def __init__(self, q0, dt):
+        self._q0, self.dt = ca.DM(np.asarray(q0, float)), dt
+
+    def q(self, t):
+        return self._q0
+
+    def z(self, task_map, t):
+        return task_map.function(self._q0)
+
+
+def check_start(con, problem) -> None:
+    """Raise SpecError when the start q_0 violates ``con`` at step 0 (no solver can move q_0).
+
+    Raises:
+        SpecError: naming the worst rows and their values (m).
+    """
+    if 0 not in con.times.resolve(problem.T):
+        return
+    values = np.asarray(ca.DM(con.rows(_StartContext(problem.q0, problem.dt), 0))).reshape(-1)
+    bad = np.flatnonzero(values > 1e-9)
+    if bad.size:
+        names = con.row_names(0, values.size)
+        worst = [f"{names[i]} by {1000 * values[i]:.1f} mm" for i in bad[np.argsort(-values[bad])][:5]]
+        raise SpecError(
+            f"{con.label}: the start q0 is in collision by the sphere model ({bad.size} rows: "
+            f"{'; '.join(worst)}); start clear of the obstacles, lower the margin, or leave t=0 out."
+        )
 
 
 def _body(robot, link: str) -> int:
@@ -161,6 +194,10 @@ class Collision(Constraint):
     def scene(self):
         """The obstacles."""
         return [shape.scene("obstacle") for shape in self.obstacles]
+
+    def validate(self, problem):
+        """The start must be clear (:func:`check_start`)."""
+        check_start(self, problem)
 
     def check_parameter(self, field, value):
         """The margin is >= 0 (size and finiteness: the base class)."""
@@ -258,6 +295,10 @@ class SelfCollision(Constraint):
         """'<label> <link>#<i> ~ <link>#<j> t=..'."""
         s = self.spheres
         return [f"{self.label} {s[i].link}#{i} ~ {s[j].link}#{j} t={t}" for i, j in self.pairs]
+
+    def validate(self, problem):
+        """The start must be clear (:func:`check_start`)."""
+        check_start(self, problem)
 
     def check_parameter(self, field, value):
         """The margin is >= 0 and at most the pruning clearance the pairs were chosen with."""

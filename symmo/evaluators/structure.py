@@ -13,6 +13,8 @@ role                      per-step function
 ``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
 ``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
 ``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
+``active_curvature``      the same, only for the groups whose curvature AL-Newton adds on
+                          active steps (inequality rows only); the same C as ``curvature``
 ``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
                           constraints' curvature inline where the group has equality rows
 ``merit``                 (c, P, lam, kappa, mu) -> L
@@ -47,6 +49,9 @@ from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmente
 from symmo.parameters import ParameterLayout
 
 EVALUATORS = ("compiled", "reference")
+
+#: Roles evaluated every Newton iteration (the others once per solve or per Ipopt iteration).
+_HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
 
 _IN_PROCESS: dict[str, Structure] = {}
 _WARNED: set = set()  # one warning per process and message
@@ -274,7 +279,12 @@ class Structure:
             return
         sx = {role: self._sx_functions(role) for role in missing}
         todo = [fn for role in missing for fn in sx[role] if fn is not None]
-        flags = {id(fn): _compiled.flags_for(fn) for fn in todo}
+        flags = {}
+        for role in missing:
+            hot = role.split(":")[0] in _HOT_ROLES
+            for fn, grp in zip(sx[role], self.groups, strict=True):
+                if fn is not None:
+                    flags[id(fn)] = _compiled.flags_for(fn, hot, len(grp.steps))
         built = {}
         before = _compiled.compiler_runs()
         try:
@@ -375,6 +385,7 @@ def _expressions(problem, groups, layout: ParameterLayout) -> list[_cliques.Step
 
 
 def _function_name(key: str, index: int, role: str) -> str:
+    role = "curvature" if role == "active_curvature" else role  # one function, one library
     return f"s{key[:12]}_g{index}_" + role.replace(":", "_")
 
 
@@ -398,8 +409,8 @@ def _step_function(structure: Structure, ex: _cliques.StepExpressions, grp, inde
         outs = [ca.densify(ex.residual), jac]
         return ca.Function(name, [c, P], outs, ["clique", "P"], ["r", "jac_r"], opts)
     w_g, w_h = ca.SX.sym("w_g", ex.g.numel()), ca.SX.sym("w_h", ex.h.numel())
-    if parts[0] == "curvature":
-        if grp.linear_rows:
+    if parts[0] in ("curvature", "active_curvature"):
+        if grp.linear_rows or (parts[0] == "active_curvature" and not active_curvature_needed(grp, True)):
             return None
         curv = tril(ex.curvature(w_g, w_h))
         return ca.Function(

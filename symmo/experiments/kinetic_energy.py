@@ -90,8 +90,8 @@ POSTURE_WEIGHT = 1.0
 #: How much worse (in normalised energy) than exact a formulation may be before it "fails".
 FAIL_MARGIN = 0.25
 FAILURE_DEFINITION = (
-    f"at some nonzero weight the solver's status is not 'converged', or the normalised energy "
-    f"exceeds the exact formulation's by more than {FAIL_MARGIN}"
+    "at some nonzero weight the solve is not converged by its recomputed residuals "
+    f"(Result.converged), or the normalised energy exceeds the exact formulation's by more than {FAIL_MARGIN}"
 )
 #: Substeps per interval of the neutral energy quadrature.
 SUBSTEPS = 8
@@ -317,7 +317,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
             for solver in zero:
                 r = _solve_from(nlp0, solver, starts[i])
                 zero[solver][k] = kinetic_energy(rb, r.q, dt)
-                zero_conv[k] &= r.status == "converged"
+                zero_conv[k] &= r.converged
         for w, weight in enumerate(weights):
             nlps = {
                 name: reach_problem(rb, target, T, dt, energy=cls(rb, float(weight))).build()
@@ -345,7 +345,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     normalised = {name: (e - e_min[:, None]) / span[:, None] for name, e in energy.items()}
     failed = {}
     for name in FORMULATIONS:
-        bad = (~status_ok[name]) | (normalised[name] > normalised["exact"] + FAIL_MARGIN)
+        bad = (~optimal[name]) | (normalised[name] > normalised["exact"] + FAIL_MARGIN)
         failed[name] = [int(k) for k in np.flatnonzero(bad.any(axis=1))]
     out: dict = {
         "T": T,

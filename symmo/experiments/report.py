@@ -54,12 +54,49 @@ def _sweep_sentence(sweep: list[dict]) -> str:
             f"the max generalised eigenvalue stays in {min(eig):.2f}..{max(eig):.2f} and al-gn takes "
             f"{its} iterations for dt = {dts.tolist()}"
         )
-    return (
-        "dt sweep (same duration): "
-        + "; ".join(parts)
-        + ". The theorem's block-diagonal measure converges; the curvature ratio along the worst "
-        "trajectory-wide direction, which is what governs GN's step quality, does not."
+    return "dt sweep (same duration): " + "; ".join(parts) + "."
+
+
+#: The recomputed-stationarity tolerance a solution is judged by (symmo.result.TOLERANCES).
+STATIONARITY_TOLERANCE = 1e-3
+#: A generalised eigenvalue of (exact, GN) above this is "much more curvature than modelled".
+EIGENVALUE_THRESHOLD = 2.0
+#: al-gn iterations above this multiple of al-exact's count as "needs more iterations".
+ITERATION_RATIO_THRESHOLD = 1.5
+
+
+def _curvature_sentence(curv: dict, ke: dict) -> str:
+    """The curvature finding at the exact formulation's solution, chosen by the measured numbers."""
+    rows = curv["per_weight"]
+    top = max(rows, key=lambda r: r["max_generalised_eigenvalue"])
+    eig, block = top["max_generalised_eigenvalue"], top["block_frobenius_error_mean"]
+    its_gn = ke["exact"]["iterations_median"][-1]
+    its_ex = ke["traditional"]["iterations_median"][-1]
+    ratio = its_gn / max(its_ex, 1)
+    head = (
+        f"**Curvature at the exact formulation's solution** (start {curv['trial'][0]}, target "
+        f"{curv['trial'][1]}): at weight {_f(top['weight'])} the mean block Frobenius error is {_f(block)} "
+        f"and the largest generalised eigenvalue of (exact, GN) whole-trajectory Hessians is {_f(eig)} "
+        f"(threshold {EIGENVALUE_THRESHOLD:g}); at the largest weight al-gn's median is {_f(its_gn)} Newton "
+        f"iterations against {_f(its_ex)} for the traditional form with al-exact (x{ratio:.2f}; threshold "
+        f"x{ITERATION_RATIO_THRESHOLD:g}). "
     )
+    if eig > EIGENVALUE_THRESHOLD and ratio > ITERATION_RATIO_THRESHOLD:
+        return head + (
+            "So the block measure the theorem bounds is small while one trajectory-wide direction has "
+            "much more curvature than the Gauss-Newton model, and al-gn needs markedly more iterations."
+        )
+    if eig > EIGENVALUE_THRESHOLD:
+        return head + (
+            "One direction has much more curvature than the Gauss-Newton model, but al-gn's iteration "
+            "count is not markedly higher."
+        )
+    if ratio > ITERATION_RATIO_THRESHOLD:
+        return head + (
+            "The Gauss-Newton model's curvature is close to the exact one in every direction, yet al-gn "
+            "needs markedly more iterations: the curvature model does not explain it."
+        )
+    return head + "The Gauss-Newton model is close to the exact curvature and al-gn keeps pace."
 
 
 def _kinetic_energy_lines(ke: dict) -> list[str]:
@@ -105,24 +142,24 @@ def _kinetic_energy_lines(ke: dict) -> list[str]:
             f"{_f(r['status_converged_fraction'])} | "
             f"{_f(r['recomputed_optimal_fraction'])} | {_f(r['stationarity_median'])} | {_f(trimmed)} |"
         )
+    true_stat = ke["cholesky"].get("true_gradient_stationarity_median")
+    tol = STATIONARITY_TOLERANCE
+    verdict = (
+        f"above the tolerance {tol:g}: its solutions are not stationary for the energy they report"
+        if true_stat is not None and true_stat > tol
+        else f"within the tolerance {tol:g}: its solutions are stationary for the true energy too"
+    )
     lines += [
         "",
-        "The Cholesky gradient is the paper's linearised one, not the gradient of its value, so the "
-        "recomputed stationarity (with that gradient) stays large even where the solver stops on a small "
-        "step; against the true gradient of the same value (the traditional NLP) its median is "
-        f"{_f(ke['cholesky'].get('true_gradient_stationarity_median'))}.",
+        "The Cholesky gradient is the paper's linearised one, not the gradient of its value. Against the "
+        "true gradient of the same value (the traditional NLP) the median recomputed stationarity of its "
+        f"solutions is {_f(true_stat)}, {verdict}.",
     ]
     curv = ke["exact"].get("curvature")
     if curv:
         lines += [
             "",
-            "**Why al-gn needs more iterations on the exact formulation.** At the exact formulation's "
-            f"solution (start {curv['trial'][0]}, target {curv['trial'][1]}), the paper's block-diagonal "
-            "measure (mean normalised Frobenius error of the d x d diagonal blocks) is small, but the "
-            "largest generalised eigenvalue of "
-            "(exact, GN) whole-trajectory objective Hessians is not: along one slow, trajectory-wide "
-            "null-space direction the true curvature is several times the GN model's, so full GN steps "
-            "overshoot and the line search backtracks.",
+            _curvature_sentence(curv, ke),
             "",
             "| dt | T | weight | block Frobenius error | max gen. eigenvalue | min gen. eigenvalue | "
             "top mode joints 1,3 | late-half share | it. al-gn | it. al-exact |",

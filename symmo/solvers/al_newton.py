@@ -21,19 +21,23 @@ time was measured to take fewer Newton iterations on the Apollo reaches (reach,
 al-gn: 12 against 16 with the 0.25 rule) and keeps al-gn within three iterations of
 al-exact on every problem and toy in the tests.
 
-**Inexact inner solves.** An inner solve stops when the accepted step
-:math:`\|\alpha\Delta\|_\infty \le` ``step_tolerance``, when
-:math:`\|\nabla L\|_\infty \le` ``gradient_tolerance``, or (after at least one Newton
+**Inexact inner solves.** An inner solve converges when
+:math:`\|\nabla L\|_\infty \le` ``gradient_tolerance`` or (after at least one Newton
 step) when :math:`\|\nabla L\|_\infty \le \eta\, v` with v the current worst violation
 and :math:`\eta` = ``inner_tolerance_factor``: while the constraints are violated by v the
 multiplier estimates are no better than that, so polishing the inner problem is wasted.
+When the accepted step :math:`\|\alpha\Delta\|_\infty` falls below ``step_tolerance``
+without that gradient test, the inner solve has *stalled* (under a large damping every
+step is tiny): a vanishing step is never taken for convergence.
 
-**Stopping.** The solve is ``"converged"`` only when an inner solve has stopped by one
-of those rules *and* the worst violation is at most ``violation_tolerance`` (KOMO's
-defaults never check feasibility); then :math:`\|\nabla_x \mathcal{L}\|_\infty \le
+**Stopping.** The solve is ``"converged"`` only when the gradient test holds *and* the
+worst violation is at most ``violation_tolerance`` (KOMO's defaults never check
+feasibility); then :math:`\|\nabla_x \mathcal{L}\|_\infty \le
 \max(\text{gradient\_tolerance}, \eta\,\text{violation\_tolerance})` with the updated
 multipliers, since :math:`\nabla L` at the old multipliers is the Lagrangian gradient at
-the new ones. It reports
+the new ones. A stalled inner solve at a feasible point ends the solve, as ``"converged"``
+only if that same KKT bound holds there and as ``"stalled"`` otherwise; while infeasible the
+outer iterations go on. It reports
 ``"infeasible"`` once :math:`\mu` is at ``mu_max`` and the violation has stalled (less
 than 1 % decrease) for ``stall_outer`` outer iterations, and ``"max_iterations"``,
 ``"time_limit"`` or ``"failed"`` (no descent even with maximal damping) otherwise.
@@ -84,7 +88,8 @@ class ALNewtonOptions:
         max_inner: maximal Newton iterations per inner solve.
         max_total_iterations: maximal Newton iterations over the whole solve.
         time_limit_s: wall-time limit of one solve, seconds (checked every Newton iteration).
-        step_tolerance: inner solve converged when the accepted step's inf-norm is below this.
+        step_tolerance: an accepted step's inf-norm below this without the gradient test is a
+            stall (status "stalled"), never convergence.
         violation_tolerance: converged only when max(g^+, |h|) is below this.
         gradient_tolerance: inner solve converged when inf-norm of grad L is below this.
         inner_tolerance_factor: eta; an inner solve also stops (after at least one Newton
@@ -268,6 +273,17 @@ class ALNewtonSolver:
             if inner == "converged" and violation <= opt.violation_tolerance:
                 status, message = "converged", f"violation {violation:.2e} and inner solve converged"
                 break
+            if inner == "stalled" and violation <= opt.violation_tolerance:
+                # feasible where the steps vanished: converged only if the KKT bound holds there
+                kkt = max(opt.gradient_tolerance, opt.inner_tolerance_factor * opt.violation_tolerance)
+                grad_norm = self._state["grad_norm"]
+                if grad_norm <= kkt:
+                    status, message = "converged", f"violation {violation:.2e}, |grad L|_inf {grad_norm:.2e}"
+                else:
+                    status, message = "stalled", self._inner_message
+                break
+            # a stall while infeasible goes on like an unfinished inner solve: new multipliers and
+            # a larger mu change the inner problem, and the infeasibility test below applies
             if inner in ("time_limit", "max_iterations", "failed"):
                 status, message = inner, self._inner_message
                 break
@@ -313,7 +329,7 @@ class ALNewtonSolver:
         """Damped Newton on L at fixed (lam, kappa, mu); leaves f, g, h evaluated at the final x.
 
         Returns:
-            "converged", "max_inner", "max_iterations", "time_limit" or "failed".
+            "converged", "stalled", "max_inner", "max_iterations", "time_limit" or "failed".
         """
         opt, st, timings, counts, hist = self.options, self._state, self._timings, self._counts, self._history
         x, x_trial, grad, banded = self._x, self._x_trial, self._grad, self.banded
@@ -345,10 +361,18 @@ class ALNewtonSolver:
                 self._inner_message = "augmented Lagrangian is not finite at the current iterate"
                 return "failed"
             grad_norm = float(np.max(np.abs(grad))) if grad.size else 0.0
-            if grad_norm <= opt.gradient_tolerance or last_step <= opt.step_tolerance:
+            st["grad_norm"] = grad_norm
+            if grad_norm <= opt.gradient_tolerance:
                 return "converged"
             if inner_iterations and grad_norm <= opt.inner_tolerance_factor * violation:
                 return "converged"
+            if last_step <= opt.step_tolerance:
+                self._inner_message = (
+                    f"stalled: steps vanished (|step|_inf {last_step:.1e} <= step_tolerance "
+                    f"{opt.step_tolerance:g}) under damping {st['damping']:.1e} while |grad L|_inf = "
+                    f"{grad_norm:.2e} (violation {violation:.1e})"
+                )
+                return "stalled"
             if inner_iterations >= opt.max_inner:
                 return "max_inner"
             if st["total"] >= opt.max_total_iterations:

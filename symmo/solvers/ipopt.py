@@ -21,7 +21,10 @@ inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -42,6 +45,7 @@ IPOPT_STATUS = {
     "Maximum_WallTime_Exceeded": "time_limit",
     "Infeasible_Problem_Detected": "infeasible",
     "Restoration_Failed": "failed",
+    "Search_Direction_Becomes_Too_Small": "stalled",
 }
 
 
@@ -169,7 +173,8 @@ class IpoptSolver:
         p_value = np.concatenate([nlp.q0, nlp.P])
         start = time.perf_counter()
         try:
-            sol = self._solver(x0=x_start, p=p_value, lbg=self._lbg, ubg=self._ubg)
+            with _interrupts_raise():
+                sol = self._solver(x0=x_start, p=p_value, lbg=self._lbg, ubg=self._ubg)
             stats = self._solver.stats()
         except RuntimeError as exc:  # casadi raises when Ipopt errors out (e.g. NaN at x0)
             solve_s = time.perf_counter() - start
@@ -206,3 +211,29 @@ class IpoptSolver:
             timings=timings,
             message=return_status,
         )
+
+
+@contextmanager
+def _interrupts_raise():
+    """Ctrl-C during Ipopt raises KeyboardInterrupt after it returns.
+
+    CasADi turns the interrupt inside Ipopt's callbacks into a failed solve
+    ("NonIpopt_Exception_Thrown"); an interrupted solve must not look like a result.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hit = []
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        hit.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hit:
+        raise KeyboardInterrupt
