@@ -30,6 +30,9 @@ SCHEMA = "symmo.problem/1"
 
 #: The largest horizon T accepted (a problem of T steps holds O(T) configurations and rows).
 MAX_STEPS = 100_000
+#: The time steps accepted: finite differences divide by dt^3 (jerk), so 1e-6 s still leaves
+#: coefficients of 1e18, far from overflow, while 1e-300 would be inf.
+MIN_DT, MAX_DT = 1e-6, 1e3
 
 
 @dataclass
@@ -47,7 +50,8 @@ class Problem:
             zero-motion trajectory q_t = q_0).
         name: identifier (used by the CLI and in results).
         description: one line for ``symmo list``.
-        trail_frames: frames whose trails viz draws (default: the end effector "palm").
+        trail_frames: frames whose trails viz draws (default: "palm" if the robot has it, else
+            its last frame).
         parameter_aliases: alias label -> parameter labels it sets together (e.g. an object's
             centre that its obstacle, goal set and preshape surface share).
     """
@@ -61,7 +65,7 @@ class Problem:
     q_init: np.ndarray | None = None
     name: str = "problem"
     description: str = ""
-    trail_frames: list[str] = field(default_factory=lambda: ["palm"])
+    trail_frames: list[str] | None = None
     parameter_aliases: dict[str, list[str]] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -76,11 +80,41 @@ class Problem:
             dt = float(self.dt)
         except (TypeError, ValueError):
             raise SpecError(f"dt must be a number of seconds > 0; got {self.dt!r}.") from None
-        if not math.isfinite(dt) or dt <= 0:
-            raise SpecError(f"dt must be a finite number of seconds > 0; got {self.dt!r}.")
+        if not math.isfinite(dt) or not MIN_DT <= dt <= MAX_DT:
+            raise SpecError(
+                f"dt must be a finite number of seconds in [{MIN_DT:g}, {MAX_DT:g}]; got {self.dt!r}."
+            )
         self.dt = dt
+        from symmo.robot import Robot
+
+        if not isinstance(self.robot, Robot):
+            raise SpecError(
+                f"robot must be a symmo Robot (symmo.load_robot(...)); got {type(self.robot).__name__}."
+            )
         nq = self.robot.nq
         self.q0 = self._checked_start(self.q0)
+        for name in ("terms", "constraints"):
+            value = getattr(self, name)
+            if isinstance(value, (Term, Constraint)) or not isinstance(value, (list, tuple)):
+                raise SpecError(
+                    f"{name} must be a list of symmo {name[:-1].capitalize()}s; got {type(value).__name__}"
+                    + (
+                        " (wrap the single one in a list: [...])"
+                        if isinstance(value, (Term, Constraint))
+                        else ""
+                    )
+                    + "."
+                )
+            setattr(self, name, list(value))
+        if self.trail_frames is None:
+            names = list(getattr(self.robot, "frame_names", [])) or ["palm"]
+            self.trail_frames = ["palm"] if "palm" in names else names[-1:]
+        if isinstance(self.trail_frames, str) or not all(isinstance(f, str) for f in self.trail_frames):
+            raise SpecError(f"trail_frames must be a list of frame names; got {self.trail_frames!r}.")
+        unknown = [f for f in self.trail_frames if f not in getattr(self.robot, "frame_names", [f])]
+        if unknown:
+            raise SpecError(f"trail_frames {unknown} are not frames of the robot; see `symmo info`.")
+        self.trail_frames = list(self.trail_frames)
         for term in self.terms:
             if not isinstance(term, Term):
                 raise SpecError(f"terms must be symmo Terms; got {type(term).__name__} ({term!r}).")

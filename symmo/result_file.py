@@ -214,6 +214,7 @@ def load_result_file(path: str | os.PathLike) -> ResultFile:
     if file.is_dir():
         raise ResultFileError(f"{source} is a folder; give the path of a .npz result file inside it.")
     try:
+        _check_members(file, source)
         with np.load(file, allow_pickle=False) as archive:
             found = sorted(archive.files)
             missing = [key for key in REQUIRED_KEYS if key not in found]
@@ -242,11 +243,54 @@ def load_result_file(path: str | os.PathLike) -> ResultFile:
             )
     except ResultFileError:
         raise
-    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as exc:
+    except (
+        zipfile.BadZipFile,
+        zlib.error,
+        EOFError,
+        OSError,
+        ValueError,
+        KeyError,
+        MemoryError,
+        RecursionError,
+        NotImplementedError,
+        TypeError,
+    ) as exc:
         raise ResultFileError(
             f"{source} is truncated or corrupt ({type(exc).__name__}: {exc}); expected a complete .npz "
             "archive written by save_result_file. Re-run the solve that produced it."
         ) from None
+
+
+#: The largest array a result file may hold (a T=100000 trajectory of 50 joints is 40 MB).
+MAX_ARRAY_BYTES = 1 << 30
+
+
+def _check_members(file: Path, source: str) -> None:
+    """Each ``.npy`` member's header must declare what the member holds, and not more than 1 GiB.
+
+    ``np.load`` allocates what a header declares before reading: a forged header declaring
+    hundreds of GiB would exhaust memory instead of failing.
+    """
+    with zipfile.ZipFile(file) as zf:
+        for info in zf.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            with zf.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                read_header = (
+                    np.lib.format.read_array_header_1_0
+                    if version == (1, 0)
+                    else np.lib.format.read_array_header_2_0
+                )
+                shape, _, dtype = read_header(member)
+                header = member.tell()
+            declared = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+            if declared > MAX_ARRAY_BYTES or declared > info.file_size - header + 64:
+                raise ResultFileError(
+                    f'{source}: member "{info.filename}" declares a {shape} {np.dtype(dtype)} array '
+                    f"({declared} bytes) but holds {info.file_size - header} bytes "
+                    f"(limit {MAX_ARRAY_BYTES}); the file is corrupt or forged."
+                )
 
 
 def urdf_robot_name(urdf: str) -> str:

@@ -82,8 +82,9 @@ def load_robot(
         return Robot.from_urdf_string(text, name=key, srdf=srdf, locked=locked, package_dirs=dirs)
     path = Path(key)
     if not path.is_file():
+        names = ", ".join(sorted(ROBOTS))
         raise RobotModelError(
-            f'"{key}" is neither a named robot ({", ".join(sorted(ROBOTS))}) nor a URDF file '
+            f'"{key}" is neither an embedded robot nor one of example-robot-data ({names}) nor a URDF file '
             f"(no file at {path.resolve()}); pass a robot name or the path of an existing .urdf file."
         )
     try:

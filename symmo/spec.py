@@ -197,7 +197,7 @@ def problem_from_dict(spec: dict, robot) -> Problem:
             q_init=spec.get("q_init"),
             name=spec.get("name", "problem"),
             description=spec.get("description", ""),
-            trail_frames=spec.get("trail_frames", ["palm"]),
+            trail_frames=spec.get("trail_frames"),
             parameter_aliases=spec.get("parameter_aliases", {}),
         )
     except (KeyError, TypeError) as exc:

@@ -68,28 +68,40 @@ FREE = TimeSet("free")
 LAST = TimeSet("last")
 
 
+def _step(value, what: str) -> int:
+    """An integer step (an int, or a float with no fractional part); SpecError otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+        raise SpecError(f"{what} must be an integer step; got {value!r}.")
+    if isinstance(value, float) and (not math.isfinite(value) or not value.is_integer()):
+        raise SpecError(f"{what} must be an integer step; got {value!r} (it is not truncated).")
+    return int(value)
+
+
 def at(t: int) -> TimeSet:
     """The single step t."""
-    return TimeSet("at", int(t))
+    return TimeSet("at", _step(t, "{'at': t}"))
 
 
 def fraction(f: float) -> TimeSet:
     """The single step floor(f T), e.g. the paper's floor(0.75 T)."""
-    if not 0.0 <= float(f) <= 1.0:
-        raise SpecError(f"time fraction must be in [0, 1]; got {f!r}")
+    if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= float(f) <= 1.0:
+        raise SpecError(f"time fraction must be a number in [0, 1]; got {f!r}")
     return TimeSet("fraction", float(f))
 
 
 def between(a: int, b: int) -> TimeSet:
     """Steps a..b inclusive."""
-    if int(b) < int(a):
+    a, b = _step(a, "a range's start"), _step(b, "a range's end")
+    if b < a:
         raise SpecError(f"time range [{a}, {b}] is empty; give a <= b")
     return TimeSet("range", (int(a), int(b)))
 
 
 def steps(ts) -> TimeSet:
     """An explicit list of steps."""
-    return TimeSet("steps", tuple(int(t) for t in ts))
+    if isinstance(ts, (str, bytes)) or not hasattr(ts, "__iter__"):
+        raise SpecError(f"{{'steps': [...]}} takes a list of integer steps; got {ts!r}.")
+    return TimeSet("steps", tuple(_step(t, "a step in {'steps': [...]}") for t in ts))
 
 
 def parse(spec) -> TimeSet:
@@ -113,6 +125,8 @@ def parse(spec) -> TimeSet:
         if key == "fraction":
             return fraction(val)
         if key == "range":
+            if not isinstance(val, (list, tuple)) or len(val) != 2:
+                raise SpecError(f"{{'range': [a, b]}} takes two steps; got {val!r}.")
             return between(*val)
         if key == "steps":
             return steps(val)

@@ -181,7 +181,7 @@ def test_user_spec_file_solves(capsys, tmp_path):
 
 @pytest.mark.parametrize(
     "dt, weight, fragment",
-    [(0.0, 1.0, "dt must be a finite number of seconds > 0"), (0.1, "float('nan')", "weight must be finite")],
+    [(0.0, 1.0, "dt must be a finite number of seconds in"), (0.1, "float('nan')", "weight must be finite")],
 )
 def test_user_spec_errors_exit_2(capsys, tmp_path, dt, weight, fragment):
     path = tmp_path / "bad.py"

@@ -109,7 +109,7 @@ def test_missing_robot_data_names_the_extra(monkeypatch):
         RobotDataMissingError, match=r"example-robot-data, which is not installed.*symmo\[robots\]"
     ):
         load_robot("panda")
-    with pytest.raises(RobotModelError, match="neither a named robot"):
+    with pytest.raises(RobotModelError, match="neither an embedded robot nor one of example-robot-data"):
         load_robot("pandas")
 
 

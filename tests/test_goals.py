@@ -162,7 +162,7 @@ def test_point_goal_without_robot_skips_reachability(robot):
     [
         (lambda r: PointGoal(r.position("palm"), [0.1, 0.2]), "target must be 3 finite numbers"),
         (lambda r: PointGoal(r.position("palm"), [0.1, np.nan, 0.2]), "target must be 3 finite numbers"),
-        (lambda r: SetGoal(r.identity(), Sphere([0, 0, 0], 1.0)), "needs a 3-D task map; got dimension 8"),
+        (lambda r: SetGoal(r.identity(), Sphere([0, 0, 0], 1.0)), "needs a 3-D task map; got TaskMap"),
         (lambda r: SurfaceContact(r, [], Sphere([0, 0, 0], 1.0)), "give at least one frame"),
     ],
 )

@@ -28,7 +28,7 @@ def _problem(robot, **kw):
     [
         (dict(T=0), "T must be an integer in 1.."),
         (dict(T=2.5), "T must be an integer"),
-        (dict(dt=0.0), "dt must be a finite number of seconds > 0"),
+        (dict(dt=0.0), "dt must be a finite number of seconds in"),
         (dict(dt=-0.1), "dt must be a finite number"),
         (dict(dt=float("nan")), "dt must be a finite number"),
         (dict(q0=np.zeros(7)), "q0 must have 8 entries"),

@@ -185,3 +185,17 @@ def test_check_robot_refuses_other_urdf_with_same_nq(tmp_path):
     other = Robot.from_urdf_string(URDF.replace('<sphere radius="0.06"/>', '<sphere radius="0.07"/>'))
     with pytest.raises(ResultFileError, match="URDF differs"):
         check_robot(result, other)
+
+
+def test_a_forged_array_header_is_refused_before_allocating(tmp_path):
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.zeros((3, 3)))
+    forged = buf.getvalue().replace(b"(3, 3)", b"(300000, 100000)")  # 240 GB declared, 72 bytes held
+    path = tmp_path / "forged.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("q.npy", forged)
+    with pytest.raises(ResultFileError, match="declares a"):
+        load_result_file(path)

@@ -10,7 +10,6 @@ under one of ``package_dirs``), otherwise they are dropped with a warning.
 
 from __future__ import annotations
 
-import os
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -21,26 +20,11 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
+from symmo.collision import resolve_mesh
 from symmo.errors import FrameNameError, RobotModelError
 from viz.shapes import Y_TO_Z, capsule_mesh, homogeneous, rgba_to_material
 
 _MESH_LOADERS = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
-
-
-def _resolve_mesh(filename: str, package_dirs: Sequence[str]) -> Path | None:
-    if filename.startswith("file://"):
-        filename = filename[len("file://") :]
-    candidates = []
-    if filename.startswith("package://"):
-        rest = filename[len("package://") :]
-        package, _, inside = rest.partition("/")
-        for folder in package_dirs:
-            candidates += [Path(folder) / package / inside, Path(folder) / inside]
-    elif os.path.isabs(filename):
-        candidates.append(Path(filename))
-    else:
-        candidates += [Path(folder) / filename for folder in package_dirs]
-    return next((path.absolute() for path in candidates if path.is_file()), None)
 
 
 def resolve_visual_meshes(urdf: str, package_dirs: Sequence[str] = ()) -> str:
@@ -61,7 +45,7 @@ def resolve_visual_meshes(urdf: str, package_dirs: Sequence[str] = ()) -> str:
             mesh = visual.find("geometry/mesh")
             if mesh is None:
                 continue
-            path = _resolve_mesh(mesh.get("filename", ""), package_dirs)
+            path = resolve_mesh(mesh.get("filename", ""), package_dirs)
             if path is None or path.suffix.lower() not in _MESH_LOADERS:
                 dropped.append(f"{link.get('name')}: {mesh.get('filename')}")
                 link.remove(visual)

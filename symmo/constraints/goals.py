@@ -73,8 +73,10 @@ class SetGoal(Constraint):
 
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
-        if task_map.dim != 3:
-            raise SpecError(f"{label}: a goal set needs a 3-D task map; got dimension {task_map.dim}.")
+        if not isinstance(shape, Shape):
+            raise SpecError(f"{label}: shape must be a symmo.geometry shape; got {type(shape).__name__}.")
+        if not isinstance(task_map, TaskMap) or task_map.dim != 3:
+            raise SpecError(f"{label}: a goal set needs a 3-D task map; got {task_map!r}.")
         self.task_map, self.shape = task_map, shape
 
     def rows(self, ctx, t):
@@ -113,8 +115,15 @@ class SurfaceContact(Constraint):
         if not self.frames:
             raise SpecError(f"{label}: give at least one frame.")
         self.maps = [robot.position(f) for f in self.frames]
+        if not isinstance(surface, Shape):
+            raise SpecError(f"{label}: surface must be a symmo.geometry shape; got {type(surface).__name__}.")
         self.surface = surface
-        self.offset = float(offset)
+        try:
+            self.offset = float(offset)
+        except (TypeError, ValueError):
+            self.offset = float("nan")
+        if not np.isfinite(self.offset):
+            raise SpecError(f"{label}: offset must be a finite signed distance in metres; got {offset!r}.")
 
     def rows(self, ctx, t):
         """d_S(p_f) - offset per frame."""

@@ -18,6 +18,7 @@ EXPERIMENTS = {
     "hessian-convergence": "hessian_convergence",
     "kinetic-energy": "kinetic_energy",
     "system": "system_motions",
+    "gn-vs-exact": "gn_vs_exact",
     "all": "report",
 }
 

@@ -35,9 +35,10 @@ worst violation is at most ``violation_tolerance`` (KOMO's defaults never check
 feasibility); then :math:`\|\nabla_x \mathcal{L}\|_\infty \le
 \max(\text{gradient\_tolerance}, \eta\,\text{violation\_tolerance})` with the updated
 multipliers, since :math:`\nabla L` at the old multipliers is the Lagrangian gradient at
-the new ones. A stalled inner solve at a feasible point ends the solve, as ``"converged"``
-only if that same KKT bound holds there and as ``"stalled"`` otherwise; while infeasible the
-outer iterations go on. It reports
+the new ones. A stalled inner solve at a feasible point ends the solve: it is
+``"converged"`` only if the :class:`~symmo.result.Result`'s recomputed residuals (relative
+stationarity, violation, complementarity) accept the point, and ``"stalled"`` otherwise;
+while infeasible the outer iterations go on. It reports
 ``"infeasible"`` once :math:`\mu` is at ``mu_max`` and the violation has stalled (less
 than 1 % decrease) for ``stall_outer`` outer iterations, and ``"max_iterations"``,
 ``"time_limit"`` or ``"failed"`` (no descent even with maximal damping) otherwise.
@@ -154,7 +155,18 @@ class ALNewtonOptions:
             raise SolverError(
                 f"ALNewtonOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
             )
+        if not isinstance(self.constraint_curvature, bool):
+            got = self.constraint_curvature
+            raise SolverError(f"ALNewtonOptions.constraint_curvature must be True or False; got {got!r}")
+        for name in ("step_tolerance", "violation_tolerance", "gradient_tolerance", "inner_tolerance_factor"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise SolverError(f"ALNewtonOptions.{name} must be a number >= 0; got {value!r}")
         positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+                raise SolverError(f"ALNewtonOptions.{name} must be a number > 0; got {value!r}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise SolverError(f"ALNewtonOptions.{name} must be > 0; got {getattr(self, name)!r}")
@@ -274,13 +286,12 @@ class ALNewtonSolver:
                 status, message = "converged", f"violation {violation:.2e} and inner solve converged"
                 break
             if inner == "stalled" and violation <= opt.violation_tolerance:
-                # feasible where the steps vanished: converged only if the KKT bound holds there
-                kkt = max(opt.gradient_tolerance, opt.inner_tolerance_factor * opt.violation_tolerance)
-                grad_norm = self._state["grad_norm"]
-                if grad_norm <= kkt:
-                    status, message = "converged", f"violation {violation:.2e}, |grad L|_inf {grad_norm:.2e}"
-                else:
-                    status, message = "stalled", self._inner_message
+                # feasible where the steps vanished: the Result's recomputed residuals decide, and a
+                # claim they do not support becomes "stalled" there (symmo.result)
+                status = "converged"
+                message = (
+                    f"steps vanished at a feasible point (violation {violation:.2e}); {self._inner_message}"
+                )
                 break
             # a stall while infeasible goes on like an unfinished inner solve: new multipliers and
             # a larger mu change the inner problem, and the infeasibility test below applies

@@ -1,0 +1,487 @@
+r"""Gauss-Newton against exact: along which motions the GN Hessian misses curvature, and what to do.
+
+At a trajectory x, with :math:`H` the exact and :math:`\tilde H` the Gauss-Newton objective
+Hessian (in total and per term), :func:`diagnose` reports
+
+* the theorem's **block measure**: mean and max over the steps of
+  :math:`\|H_t - \tilde H_t\|_F / \|H_t\|_F` of the d x d diagonal blocks (the paper's
+  :math:`\Delta t^{2k}` scaling multiplies both blocks, so the ratio is the same scaled or not);
+* the **generalised eigenvalues** :math:`H v = \lambda \tilde H v`, the ratio of true to
+  modelled curvature along whole-trajectory directions. Newton steps on the GN model contract
+  the error locally by :math:`\rho = \max_i |1 - \lambda_i|` (the eigenvalues of
+  :math:`I - \tilde H^{-1} H`), reported as ``rate``;
+* a **temporal-frequency split**: the orthonormal DCT-II basis over the T+1 steps, per joint,
+  in octave bands of DCT index (band 0 = indices 0 and 1, the smoothest modes; then 2-3, 4-7,
+  ...); per band the range of :math:`v^T H v / v^T \tilde H v` over its subspace (the extreme
+  eigenvalues of the projected pencil). The block measure is dominated by the fast bands, whose
+  curvature grows as :math:`\Delta t^{-2k}`, and can be tiny while the smooth modes disagree;
+* the **indefiniteness** of H: its negative eigenvalues, from its band (LAPACK dsbevx);
+* per term k, with :math:`\Delta_k = H_k - \tilde H_k`: its own pencil, the total GN model with
+  only this term made exact, ``in_context`` :math:`(\tilde H + \Delta_k, \tilde H)`, and the
+  ``hybrid`` prediction :math:`(H, \tilde H + \Delta_k)`: how well GN plus the exact curvature of
+  term k models H. Terms whose in-context rate exceeds :data:`FLAG_RATE` are ``flagged``; the
+  worst eigenvector of a pencil gives its share of :math:`\|v\|^2` per joint, step and band;
+* a **recommendation** chosen from these numbers with :data:`RATE_OK` (:func:`recommend`).
+
+A term's own :math:`\tilde H_k` is often singular (a potential at one step; zero for a term
+linear in its map), so its own pencil is regularised to :math:`(H_k + \epsilon I, \tilde H_k +
+\epsilon I)`, :math:`\epsilon` = :data:`REGULARISATION` :math:`\operatorname{tr}\tilde H_k / n`:
+where neither has curvature the ratio is 1; curvature GN misses entirely gives a huge ratio.
+The objective alone: the constraints' curvature C (with a solution's multipliers) is the
+separate pencil :math:`(\tilde H + C, \tilde H)`. Dense eigen-solves up to :data:`DENSE_MAX`
+variables, ARPACK's ``eigsh`` on the sparse band with ``M`` = the GN Hessian beyond.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import scipy.fft
+import scipy.linalg
+import scipy.sparse as sp
+from scipy.sparse.linalg import ArpackNoConvergence, eigsh
+from scipy.sparse.linalg import norm as sparse_norm
+
+from symmo.errors import ResultFileError, SpecError
+
+#: Largest n for dense generalised eigen-solves; ARPACK on the sparse band beyond. Measured on
+#: the lift_cylinder solution (n = 248, 2 shared cores): LAPACK's dense sygvd 0.39 s per pencil,
+#: ARPACK 0.06 s for both extremes, equal to 1e-12; the frequency bands' pencils stay dense.
+DENSE_MAX = 128
+#: Relative regularisation of a term's own pencil (see the module doc).
+REGULARISATION = 1e-9
+#: GN suffices when every generalised eigenvalue has |1 - lambda| <= this: GN's local
+#: contraction factor, at least one bit of the error per Newton step.
+RATE_OK = 0.5
+#: A term is flagged when, made exact alone, it moves some eigenvalue of the model by more than this.
+FLAG_RATE = 0.1
+#: A term whose exact and GN Hessians differ by less than this (relative Frobenius norm) is identical.
+IDENTICAL = 1e-12
+KINDS = ("exact", "gauss_newton")
+EIGEN_KEYS = ("min_generalised_eigenvalue", "max_generalised_eigenvalue", "rate")
+
+
+def block_measure(h_exact, h_gn, d: int, steps: int) -> dict:
+    r"""The paper's :math:`\|H_t - \tilde H_t\|_F / \|H_t\|_F` over the diagonal blocks t = 1..steps.
+
+    Args:
+        h_exact, h_gn: (n, n) Hessians (sparse or dense), blocks of size d, q_1 first.
+        d: the block size.
+        steps: how many leading blocks to measure (T: the free suffix q_{T+1} is no step).
+
+    Returns:
+        ``per_step`` (None where :math:`H_t = 0`), ``mean``, ``max`` (None when no block has curvature).
+    """
+    he, hg = sp.csr_matrix(h_exact), sp.csr_matrix(h_gn)
+    norms, errors = np.zeros(steps), np.zeros(steps)
+    for t in range(steps):
+        sl = slice(t * d, (t + 1) * d)
+        a, b = he[sl][:, sl].toarray(), hg[sl][:, sl].toarray()
+        norms[t], errors[t] = np.linalg.norm(a), np.linalg.norm(a - b)
+    keep = norms > 1e-12 * max(norms.max(initial=0.0), 1e-300)
+    ratio = np.where(keep, errors / np.where(keep, norms, 1.0), np.nan)
+    out = {"per_step": [None if np.isnan(r) else float(r) for r in ratio], "mean": None, "max": None}
+    if keep.any():
+        out.update(mean=float(ratio[keep].mean()), max=float(ratio[keep].max()))
+    return out
+
+
+def _lower_band(h) -> np.ndarray:
+    """LAPACK lower band storage ab[i - j, j] = h[i, j] of symmetric h (n, n), bandwidth measured."""
+    h = sp.csc_matrix(h)
+    coo = h.tocoo()
+    band = np.zeros((int(np.max(np.abs(coo.row - coo.col), initial=0)) + 1, h.shape[0]))
+    for k in range(band.shape[0]):
+        band[k, : h.shape[0] - k] = h.diagonal(-k)
+    return band
+
+
+def generalised_extremes(a, b, vectors: bool = True) -> tuple[float, float, np.ndarray, np.ndarray]:
+    r"""Smallest and largest :math:`\lambda` of :math:`A v = \lambda B v`, and their eigenvectors.
+
+    Dense (LAPACK sygvd) up to :data:`DENSE_MAX` variables; beyond, ARPACK's ``eigsh`` on the
+    sparse matrices with ``M = b``, after a banded Cholesky has checked that b is positive
+    definite (dense again if ARPACK does not converge).
+
+    Args:
+        a, b: symmetric (n, n), sparse or dense; b positive definite.
+        vectors: also return the two eigenvectors (else None, None on the dense path).
+
+    Raises:
+        numpy.linalg.LinAlgError: when b is not positive definite.
+    """
+    n = a.shape[0]
+    if n > DENSE_MAX:
+        a, b = sp.csc_matrix(a), sp.csc_matrix(b)
+        scipy.linalg.cholesky_banded(_lower_band(b), lower=True)
+        try:
+            ends = [eigsh(a, k=1, M=b, which=w, tol=1e-10, maxiter=100 * n) for w in ("SA", "LA")]
+            return float(ends[0][0][0]), float(ends[1][0][0]), ends[0][1][:, 0], ends[1][1][:, 0]
+        except ArpackNoConvergence:
+            pass
+    a, b = (m.toarray() if sp.issparse(m) else np.asarray(m, float) for m in (a, b))
+    if not vectors:
+        vals = scipy.linalg.eigh(a, b, eigvals_only=True)
+        return float(vals[0]), float(vals[-1]), None, None
+    vals, vecs = scipy.linalg.eigh(a, b)
+    return float(vals[0]), float(vals[-1]), vecs[:, 0], vecs[:, -1]
+
+
+def dct_basis(n_steps: int) -> np.ndarray:
+    """Orthonormal DCT-II matrix, shape (n_steps, n_steps): row k is mode k over the steps."""
+    return scipy.fft.dct(np.eye(n_steps), norm="ortho", axis=0)
+
+
+def frequency_bands(n_steps: int) -> list[tuple[int, int]]:
+    """Octave bands [lo, hi) of DCT index: [0, 2), [2, 4), [4, 8), ... up to n_steps."""
+    edges = [0, min(2, n_steps)]
+    while edges[-1] < n_steps:
+        edges.append(min(2 * edges[-1], n_steps))
+    return list(zip(edges[:-1], edges[1:], strict=True))
+
+
+def band_shares(v, n_steps: int, d: int) -> list[float]:
+    """Fraction of the squared norm of v (n_steps d,) in each band of :func:`frequency_bands`."""
+    energy = ((dct_basis(n_steps) @ np.asarray(v, float).reshape(n_steps, d)) ** 2).sum(axis=1)
+    total = energy.sum()
+    return [float(energy[lo:hi].sum() / total) if total > 0 else 0.0 for lo, hi in frequency_bands(n_steps)]
+
+
+def frequency_split(a, b, n_steps: int, d: int) -> list[dict]:
+    """Per band, the range of v^T a v / v^T b v over the band's subspace (its projected pencil)."""
+    basis, a, b = dct_basis(n_steps), sp.csr_matrix(a), sp.csr_matrix(b)
+    out = []
+    for lo, hi in frequency_bands(n_steps):
+        q = np.kron(basis[lo:hi].T, np.eye(d))  # (n, (hi - lo) d): column (k, j) = mode k on joint j
+        qa, qb = q.T @ (a @ q), q.T @ (b @ q)
+        lam_min, lam_max, _, _ = generalised_extremes(qa + qa.T, qb + qb.T, vectors=False)
+        out.append({"dct_index": [lo, hi], "min": lam_min, "max": lam_max})
+    return out
+
+
+def negative_curvature(h) -> dict:
+    """Count and size of the negative eigenvalues of symmetric h (n, n), from its band (dsbevx)."""
+    band, n = _lower_band(h), h.shape[0]
+    ends = [
+        scipy.linalg.eigvals_banded(band, lower=True, select="i", select_range=(i, i))[0] for i in (0, n - 1)
+    ]
+    scale, count = max(abs(ends[0]), abs(ends[1]), 1e-300), 0
+    if ends[0] < -1e-10 * scale:
+        window = (ends[0] - 1.0, -1e-10 * scale)
+        count = scipy.linalg.eigvals_banded(band, lower=True, select="v", select_range=window).size
+    return {
+        "count": int(count),
+        "most_negative": float(min(ends[0], 0.0)) if count else 0.0,
+        "most_negative_relative": float(-ends[0] / scale) if count else 0.0,
+        "largest": float(ends[1]),
+    }
+
+
+def _mode(v, joint_names, n_steps: int, d: int) -> dict:
+    """Shares of the squared norm of v per joint, per step (q_1 .. q_{T+1}) and per band."""
+    w = np.asarray(v, float).reshape(n_steps, d) ** 2
+    w /= w.sum()
+    joints, steps = w.sum(axis=0), w.sum(axis=1)
+    return {
+        "joint_share": {joint_names[j]: round(float(joints[j]), 4) for j in range(d)},
+        "top_joints": [joint_names[j] for j in np.argsort(joints)[::-1][:3]],
+        "step_share": steps.round(4).tolist(),
+        "peak_step": int(np.argmax(steps)) + 1,
+        "late_half_share": float(steps[n_steps // 2 :].sum()),
+        "band_share": [round(s, 4) for s in band_shares(v, n_steps, d)],
+    }
+
+
+def _pencil(a, b, names, n_steps: int, d: int, *, bands: bool = True, mode: bool = True) -> dict:
+    """Extremes and rate of the pencil (a, b); optionally its worst mode and frequency split."""
+    try:
+        lo, hi, v_lo, v_hi = generalised_extremes(a, b, vectors=mode)
+    except np.linalg.LinAlgError:  # b not positive definite: no model to compare with
+        return dict.fromkeys(EIGEN_KEYS)
+    worst_hi = hi - 1.0 >= 1.0 - lo
+    out = dict(zip(EIGEN_KEYS, (lo, hi, float(max(hi - 1.0, 1.0 - lo))), strict=True))
+    out["worst_eigenvalue"] = hi if worst_hi else lo
+    if mode:
+        out["worst_mode"] = _mode(v_hi if worst_hi else v_lo, names, n_steps, d)
+    if bands:
+        out["bands"] = frequency_split(a, b, n_steps, d)
+    return out
+
+
+def check_exact_hessian(problem) -> None:
+    """Raise unless every term of ``problem`` has an exact Hessian (naming those that do not)."""
+    custom = [t for t in problem.terms if getattr(t, "custom_oracle", False)]
+    if custom:
+        names = ", ".join(f'"{t.label}" ({t.family})' for t in custom)
+        raise SpecError(
+            f'Problem "{problem.name}" has no exact Hessian to compare with Gauss-Newton: term {names} '
+            "supplies its own approximate gradient and Hessian (the paper's Cholesky kinetic energy). "
+            "Diagnose the problem with KineticEnergy (the inertial map) or TraditionalKineticEnergy instead."
+        )
+
+
+def term_nlp(problem, term, name: str):
+    """A problem holding only ``term`` (same robot, horizon and start), built on CasADi's VM."""
+    from symmo.problem import Problem
+
+    return Problem(problem.robot, problem.T, problem.dt, problem.q0, terms=[term], name=name).build(
+        evaluator="reference"
+    )
+
+
+def _term_report(term, hk, gk, h, g, total: dict, names, n_steps: int, d: int) -> dict:
+    """One term: block measure, own (regularised), in-context and hybrid pencils.
+
+    A term whose Hessians agree to :data:`IDENTICAL` needs no eigen-solve: its own and in-context
+    pencils are the identity's, its hybrid the total's.
+    """
+    delta, n = hk - gk, h.shape[0]
+    row = {"family": term.family, "block_measure": block_measure(hk, gk, d, n_steps - 1)}
+    row["delta_relative_norm"] = float(sparse_norm(delta) / max(sparse_norm(g), 1e-300))
+    row["exact_negative_eigenvalues"] = negative_curvature(hk)["count"]
+    if sparse_norm(delta) <= IDENTICAL * max(sparse_norm(gk), sparse_norm(hk)):
+        one = dict(zip(EIGEN_KEYS, (1.0, 1.0, 0.0), strict=True))
+        bands = [{"dct_index": b["dct_index"], "min": 1.0, "max": 1.0} for b in total["bands"]]
+        hybrid = {k: total[k] for k in EIGEN_KEYS}
+        row.update(one, identical=True, in_context={**one, "bands": bands}, flagged=False)
+        row["hybrid"] = {**hybrid, "model_positive_definite": True}
+        return row
+    scale = gk.diagonal().sum() / n or np.abs(hk.diagonal()).sum() / n or 1.0
+    eps = REGULARISATION * scale
+    eye = eps * sp.identity(n, format="csc")
+    row.update(_pencil(hk + eye, gk + eye, names, n_steps, d, bands=False, mode=False), regularisation=eps)
+    row["identical"] = False
+    row["in_context"] = ctx = _pencil(g + delta, g, names, n_steps, d)
+    row["hybrid"] = _pencil(h, g + delta, names, n_steps, d, bands=False, mode=False)
+    ok = ctx["rate"] is not None
+    row["hybrid"]["model_positive_definite"] = bool(ok and ctx["min_generalised_eigenvalue"] > 0)
+    row["flagged"] = bool(ok and ctx["rate"] > FLAG_RATE)
+    return row
+
+
+def diagnose(problem_or_nlp, x=None, *, terms: bool = True, lam_g=None, lam_h=None) -> dict:
+    """Exact against Gauss-Newton objective Hessians at ``x`` (see the module doc).
+
+    Args:
+        problem_or_nlp: a :class:`~symmo.problem.Problem` (built on the VM) or a built NLP.
+        x: the trajectory q_1 .. q_{T+1}, shape (n,) or (T+1, d) (default: the NLP's x0).
+        terms: also diagnose every term (one sub-problem per term).
+        lam_g, lam_h: multipliers, shapes (m_g,) and (m_h,), for the constraint-curvature pencil.
+
+    Returns:
+        JSON-able dict: ``total`` and ``terms`` (label -> report), each with
+        ``min_generalised_eigenvalue``, ``max_generalised_eigenvalue``, ``rate``, ``block_measure``
+        (and ``bands``, ``in_context``, ``hybrid``); ``recommendation``.
+
+    Raises:
+        SpecError: for a term without an exact Hessian (named), or an x of the wrong size.
+    """
+    from symmo.problem import Problem
+
+    nlp = problem_or_nlp
+    if isinstance(nlp, Problem):
+        nlp = nlp.build(evaluator="reference")
+    problem = nlp.problem
+    check_exact_hessian(problem)
+    x = nlp.check_x(nlp.x0 if x is None else x)
+    n_steps, d, names = nlp.n_blocks, nlp.block_size, list(problem.robot.joint_names)
+    h, g = (nlp.hessian(x, kind) for kind in KINDS)
+    total = {"block_measure": block_measure(h, g, d, problem.T), **_pencil(h, g, names, n_steps, d)}
+    total["exact_negative_eigenvalues"] = negative_curvature(h)
+    out = {"problem": problem.name, "n": nlp.n, "d": d, "T": problem.T, "dt": problem.dt}
+    out["bands"] = [list(b) for b in frequency_bands(n_steps)]
+    out["thresholds"] = {"rate_ok": RATE_OK, "flag_rate": FLAG_RATE, "regularisation": REGULARISATION}
+    out.update(total=total, terms={})
+    if lam_g is not None or lam_h is not None:
+        c = nlp.constraint_curvature(x, lam_g, lam_h)
+        out["constraint_curvature"] = _pencil(g + c, g, names, n_steps, d, bands=False)
+        out["constraint_curvature"]["relative_norm"] = float(sparse_norm(c) / max(sparse_norm(g), 1e-300))
+    if terms:
+        labels, h_sum = problem.parameter_labels(), sp.csc_matrix(h.shape)
+        for k, term in enumerate(problem.terms):
+            label = labels[("term", k)]
+            sub = term_nlp(problem, term, f"{problem.name}[{label}]")
+            hk, gk = (sub.hessian(x, kind) for kind in KINDS)
+            h_sum = h_sum + hk
+            out["terms"][label] = _term_report(term, hk, gk, h, g, total, names, n_steps, d)
+        out["terms_sum_relative_error"] = float(sparse_norm(h_sum - h) / max(sparse_norm(h), 1e-300))
+    out["recommendation"] = recommend(out)
+    return out
+
+
+def _span(row, lo="min_generalised_eigenvalue", hi="max_generalised_eigenvalue") -> str:
+    return "-" if row.get(lo) is None else f"[{row[lo]:.3g}, {row[hi]:.3g}]"
+
+
+def recommend(report: dict) -> dict:
+    r"""al-gn, a hybrid, or al-exact, chosen from the measured rates (thresholds in the sentence).
+
+    ``al-gn`` when GN's rate :math:`\rho = \max|1 - \lambda| \le` :data:`RATE_OK`; else
+    ``al-gn+exact:LABEL`` for the term whose hybrid model is positive definite with the smallest
+    rate, if that rate is at most :data:`RATE_OK`; else ``al-exact``.
+
+    Returns:
+        ``solver``, ``term`` (the hybrid's, or None) and the ``sentence``.
+    """
+    total, ok = report["total"], RATE_OK
+    if total["rate"] is None:
+        return {
+            "solver": "al-exact",
+            "term": None,
+            "sentence": "al-exact: the GN Hessian is not positive definite.",
+        }
+    span, rate = _span(total), total["rate"]
+    if rate <= ok:
+        sentence = (
+            f"al-gn: every generalised eigenvalue of (H, H_GN) lies in {span}, "
+            f"|1 - lambda| <= {rate:.3g} <= {ok} (GN's local contraction per Newton step)."
+        )
+        return {"solver": "al-gn", "term": None, "sentence": sentence}
+    gn = f"GN alone has generalised eigenvalues in {span} (|1 - lambda| up to {rate:.3g} > {ok})"
+    rows = report["terms"].items()
+    hybrids = [(r["hybrid"]["rate"], k) for k, r in rows if r["hybrid"]["rate"] is not None]
+    hybrids = [(v, k) for v, k in hybrids if report["terms"][k]["hybrid"]["model_positive_definite"]]
+    best = min(hybrids, default=None)
+    if best is not None and best[0] <= ok:
+        label, hyb = best[1], report["terms"][best[1]]["hybrid"]
+        sentence = (
+            f"al-gn with exact curvature of term {label}: {gn}; GN plus {label}'s exact curvature is "
+            f"positive definite and has them in {_span(hyb)} (|1 - lambda| <= {best[0]:.3g} <= {ok})."
+        )
+        return {"solver": f"al-gn+exact:{label}", "term": label, "sentence": sentence}
+    why = "no term was diagnosed" if not report["terms"] else "no single term's exact curvature gives a "
+    if report["terms"]:
+        why += f"positive-definite model within {ok}" + (f" (best: {best[1]}, {best[0]:.3g})" if best else "")
+    neg = total["exact_negative_eigenvalues"]
+    sentence = (
+        f"al-exact: {gn}, {why}; H has {neg['count']} negative eigenvalue(s) (most negative "
+        f"{neg['most_negative']:.3g}), which al-exact's damping handles."
+    )
+    return {"solver": "al-exact", "term": None, "sentence": sentence}
+
+
+# --- the command line: symmo diagnose PROBLEM|RESULT.npz [--at init|solution] [--json] [--plot] ------
+def add_diagnose_parser(subparsers) -> None:
+    """Register the ``diagnose`` subcommand on ``subparsers`` (argparse's add_subparsers)."""
+    p = subparsers.add_parser(
+        "diagnose", help="exact vs Gauss-Newton Hessians: spectra, bands, a recommendation"
+    )
+    p.add_argument("target", help="a problem name, a spec file path/to/spec.py, or a result file RESULT.npz")
+    p.add_argument(
+        "--at",
+        choices=("init", "solution"),
+        help="init (default for a problem) or solution (a problem: solved with al-gn first; a result "
+        "file: its stored trajectory, the default)",
+    )
+    p.add_argument("--problem", help="with a result file: check that it was solved for this problem")
+    p.add_argument("--json", action="store_true", help="print the whole report as one JSON object")
+    p.add_argument("--plot", help="draw the spectrum per frequency band, per term (.png, .pdf or .svg)")
+    p.add_argument("--no-terms", action="store_true", help="the total only (no per-term sub-problems)")
+    p.set_defaults(func=run_diagnose)
+
+
+def _from_result(path: str, at: str | None, named: str | None):
+    from problems import build_problem
+    from symmo.result_file import check_robot, load_result_file
+    from symmo.robot import Robot
+    from symmo.spec import problem_from_dict
+
+    rf = load_result_file(path)
+    if named is not None:
+        other = build_problem(named)
+        if rf.spec.get("name") != other.name:
+            raise ResultFileError(
+                f'Result file "{path}" holds a solution of problem "{rf.spec.get("name")}", not of '
+                f'"{other.name}"; drop --problem or name the problem it was solved for.'
+            )
+        check_robot(rf, other.robot)
+    problem = problem_from_dict(rf.spec, Robot.from_urdf_string(rf.urdf, name=rf.robot_name or "robot"))
+    if named is not None and (problem.T, problem.dt) != (other.T, other.dt):
+        raise ResultFileError(
+            f'Result file "{path}" has T={problem.T}, dt={problem.dt}; problem "{other.name}" has '
+            f"T={other.T}, dt={other.dt}. Diagnose the file without --problem, or re-solve the problem."
+        )
+    nlp = problem.build(evaluator="reference")
+    if rf.q.shape != (nlp.n_blocks + 1, nlp.block_size):
+        raise ResultFileError(
+            f'Result file "{path}" holds q of shape {rf.q.shape}; its problem needs (T+2, nq) = '
+            f"({nlp.n_blocks + 1}, {nlp.block_size})."
+        )
+    return (nlp, nlp.x0, None, "init") if at == "init" else (nlp, rf.q[1:], None, "stored trajectory")
+
+
+def _target(args):
+    """(nlp, x, Result or None, where) for the command's target."""
+    if args.target.endswith(".npz"):
+        return _from_result(args.target, args.at, args.problem)
+    from problems import build_problem
+
+    if args.problem is not None:
+        raise SpecError(
+            f"--problem checks a result file against a problem, but {args.target!r} is a problem; "
+            "give a RESULT.npz, or drop --problem."
+        )
+    nlp = build_problem(args.target).build(evaluator="reference")
+    if args.at != "solution":
+        return nlp, nlp.x0, None, "init"
+    from symmo.solvers import solve
+
+    r = solve(nlp, "al-gn")
+    return nlp, r.x, r, f"solution (al-gn: {r.status}, {r.iterations} iterations)"
+
+
+def run_diagnose(args) -> int:
+    """Check the plot path, evaluate, print the report (``--json``: one object), draw ``--plot``."""
+    from symmo.output import check_output_path
+
+    plot = check_output_path(args.plot, (".png", ".pdf", ".svg")) if args.plot else None
+    nlp, x, result, where = _target(args)
+    lam = {} if result is None else {"lam_g": result.lam_g, "lam_h": result.lam_h}
+    report = diagnose(nlp, x, terms=not args.no_terms, **lam)
+    report["at"] = where
+    if plot is not None:
+        from viz.diagnose_plot import plot_diagnosis
+
+        report["plot"] = str(plot_diagnosis(report, plot))
+    print(json.dumps(report) if args.json else format_report(report))
+    return 0
+
+
+def format_report(report: dict) -> str:
+    """The report as text: the total, its bands and worst mode, one line per term, the recommendation."""
+    t, neg = report["total"], report["total"]["exact_negative_eigenvalues"]
+    bm = t["block_measure"]
+    lines = [
+        f"{report['problem']} at {report['at']}: n={report['n']}, d={report['d']}, T={report['T']}, "
+        f"dt={report['dt']:g}",
+        f"total: block measure mean {_g(bm['mean'])}, max {_g(bm['max'])}; "
+        f"generalised eigenvalues {_span(t)}; H has {neg['count']} negative eigenvalue(s) "
+        f"(most negative {neg['most_negative']:.3g})",
+        "bands (DCT index): "
+        + "  ".join(
+            f"{b['dct_index'][0]}-{b['dct_index'][1] - 1}: {_span(b, 'min', 'max')}" for b in t["bands"]
+        ),
+    ]
+    if "worst_mode" in t:
+        m = t["worst_mode"]
+        lines.append(
+            f"worst mode (lambda {t['worst_eigenvalue']:.3g}): joints {', '.join(m['top_joints'])}; "
+            f"peak step {m['peak_step']}; band shares {m['band_share']}"
+        )
+    if report["terms"]:
+        w = max(len(k) for k in report["terms"])
+        lines.append(f"{'term':<{w}}  block mean   block max  {'own':<22}  {'in context':<18}  hybrid")
+        for label, r in report["terms"].items():
+            b = r["block_measure"]
+            lines.append(
+                f"{label:<{w}}  {_g(b['mean']):>10}  {_g(b['max']):>10}  {_span(r):<22}  "
+                f"{_span(r['in_context']):<18}  {_span(r['hybrid'])}{'  flagged' if r['flagged'] else ''}"
+            )
+    if "constraint_curvature" in report:
+        lines.append(f"constraint curvature (H_GN + C, H_GN): {_span(report['constraint_curvature'])}")
+    return "\n".join([*lines, f"recommendation: {report['recommendation']['sentence']}"])
+
+
+def _g(value) -> str:
+    return "-" if value is None else f"{value:.3g}"

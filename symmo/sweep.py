@@ -1,0 +1,572 @@
+"""Sweeps on Dask: many solves of one problem, resumable, exact and fault tolerant.
+
+``symmo sweep SWEEP.toml --out DIR`` (the file format: :mod:`symmo.sweep_file`) solves every
+run on a :class:`dask.distributed.LocalCluster` (one single-threaded worker process per core,
+bound to 127.0.0.1, no dashboard) or on the scheduler at ``--scheduler ADDRESS``. Each run
+writes its result file ``DIR/runs/<key>.npz`` atomically, from the worker (whose meta holds
+the run's row), or ``DIR/runs/<key>.error.json`` when it raised; ``DIR/results.parquet``
+(``results.csv`` without pyarrow) is rebuilt from those files once every run has one, so
+the table has exactly one row per run. A rerun skips the runs whose result file loads
+completely and redoes the rest (failures included).
+
+* **Compile once.** Runs of one structure (problem, build arguments, evaluator) are fanned
+  out only after one warm-up task has built that structure and set up its solvers, so one
+  worker compiles while the others wait for the shared cache (``SYMMO_CACHE_DIR``); each
+  worker process builds a structure once and solves instances with ``nlp.with_parameters``.
+* **Faults.** A run that raises becomes a row with status ``"error"`` and the message; a
+  worker killed mid-run has its runs moved to another worker, up to :data:`MAX_RETRIES`
+  deaths per run; Ctrl-C cancels the runs, closes the cluster and keeps the finished files.
+
+:func:`map_solves` runs any list of solves the same way and returns their summaries in memory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import os
+import socket
+import sys
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from symmo.errors import SymmoError
+from symmo.sweep_file import (
+    ERROR_STATUS,
+    SolveTask,
+    assemble_table,
+    build_problem,
+    completed_row,
+    keyed,
+    load_sweep,
+    run_paths,
+    write_table,
+)
+
+#: Deaths of a worker running a run (and exceptions escaping a task) before the run is given up.
+MAX_RETRIES = 3
+#: Runs per dask task at most, and the dask tasks per worker aimed at for each structure.
+MAX_BATCH, TASKS_PER_WORKER = 16, 4
+#: Seconds to wait for an existing scheduler (and for a worker to join it).
+CONNECT_TIMEOUT_S = 3
+
+#: Structures a process keeps built (the least recently used are dropped).
+MAX_BUILT = 32
+
+_NLPS: dict = {}  # per process: structure -> built NLP
+
+
+class SweepError(SymmoError):
+    """A scheduler that cannot be reached or used for a sweep."""
+
+
+class SweepProgress(NamedTuple):
+    """Where a sweep is: runs done (skipped ones included) of ``total``, ``failed``, ETA in seconds."""
+
+    done: int
+    total: int
+    failed: int
+    skipped: int
+    elapsed_s: float
+    eta_s: float
+
+
+@dataclass
+class SolveSummary:
+    """What :func:`map_solves` returns per task: the Result's numbers and arrays, without the NLP.
+
+    Attributes:
+        row: ``Result.to_dict`` without the trajectory (``{"status": "error", "message"}`` on error).
+        x: the solution (n,); q: the full trajectory (T+2, d); lam_g, lam_h: the multipliers.
+        history: the per-iterate lists.
+        error: ``"<type>: <message>"`` when the task raised, else None.
+    """
+
+    row: dict
+    x: np.ndarray | None = None
+    q: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+    lam_h: np.ndarray | None = None
+    history: dict = field(default_factory=dict)
+    error: str | None = None
+
+    def __getattr__(self, name):  # status, converged, iterations, objective, solve_s, ... as on Result
+        row = self.__dict__.get("row", {})
+        if name not in row:
+            raise AttributeError(name)
+        return math.nan if row[name] is None and name in _NUMBERS else row[name]
+
+
+#: The summary's numbers (None in the JSON row, NaN as attributes, as on Result).
+_NUMBERS = ("objective", "max_violation", "stationarity", "complementarity", "setup_s", "solve_s")
+
+
+# --- what runs in a worker process ------------------------------------------------------------
+def built_nlp(task: SolveTask):
+    """The task's structure built once per process (later instances come from ``with_parameters``)."""
+    nlp = _NLPS.pop(task.structure, None)
+    if nlp is None:
+        nlp = build_problem(task.problem, dict(task.build)).build(task.evaluator)
+    _NLPS[task.structure] = nlp  # the most recently used last
+    while len(_NLPS) > MAX_BUILT:
+        _NLPS.pop(next(iter(_NLPS)))
+    return nlp
+
+
+def _solve(task: SolveTask):
+    from symmo.solvers import make_solver
+
+    instance = built_nlp(task).with_parameters(task.parameters)
+    return make_solver(task.solver, task.options).solve(instance, task.x0)
+
+
+def _error_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _warm_up(task: SolveTask, solvers: list) -> dict:
+    """Build the structure and set up each (solver, options) of its runs: the compile happens here."""
+    from symmo import compiled
+    from symmo.solvers import make_solver
+
+    start, before = time.perf_counter(), compiled.compiler_runs()
+    try:
+        nlp = built_nlp(task)
+        nlp.kkt(nlp.x0)  # the Result's residuals
+        for solver, options in solvers:
+            make_solver(solver, options).setup(nlp)
+        error = None
+    except Exception as exc:  # the runs then fail one by one, each with its message
+        error = _error_text(exc)
+    return {
+        "structure": list(task.structure),
+        "compiles": compiled.compiler_runs() - before,
+        "seconds": time.perf_counter() - start,
+        "error": error,
+    }
+
+
+def _summary_task(task: SolveTask) -> SolveSummary:
+    try:
+        r = _solve(task)
+    except Exception as exc:
+        return _error_summary(task, exc)
+    row = r.to_dict(task.problem, include_trajectory=False)
+    return SolveSummary(row, r.x, r.q, r.lam_g, r.lam_h, r.history)
+
+
+def _error_summary(task: SolveTask, exc: BaseException) -> SolveSummary:
+    text = _error_text(exc)
+    row = {
+        "problem": task.problem,
+        "solver": task.solver,
+        "status": ERROR_STATUS,
+        "converged": False,
+        "message": text,
+    }
+    return SolveSummary(row, error=text)
+
+
+def _sweep_task(task: SolveTask, runs: str) -> dict:
+    """Solve one run and write its result file (or its error file); return its row."""
+    from symmo import compiled
+    from symmo.output import write_text_atomic
+    from symmo.result_file import save_result_file
+
+    path, error_path = run_paths(Path(runs), task.key)
+    row = completed_row(path, task.key)
+    if row is not None:  # a retry after this run was written by a worker that then died
+        return row
+    start, before = time.perf_counter(), compiled.compiler_runs()
+    row = None
+    try:
+        r = _solve(task)
+        problem = r.nlp.problem
+        row = _row(task, r.to_dict(task.problem, include_trajectory=False))
+        row.update(task_s=time.perf_counter() - start, compiles=compiled.compiler_runs() - before)
+        save_result_file(
+            path,
+            q=r.q,
+            dt=problem.dt,
+            urdf=problem.robot.urdf_text,
+            spec=problem.to_dict(),
+            history=r.history,
+            meta=row,
+        )
+        error_path.unlink(missing_ok=True)
+    except Exception as exc:  # the solve's row (a NaN trajectory is no result file) or an error row
+        text = _error_text(exc)
+        row = _error_row(task, text) if row is None else {**row, "error": text}
+        write_text_atomic(error_path, json.dumps(row))
+    return row
+
+
+def _row(task: SolveTask, summary: dict) -> dict:
+    row = {
+        "key": task.key,
+        "index": task.index,
+        "problem": task.problem,
+        "solver": task.solver,
+        "repeat": task.repeat,
+        "build": task.build,
+        "sweep_parameters": task.parameters,
+    }
+    row.update({k: v for k, v in summary.items() if k not in row})
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row
+
+
+def _error_row(task: SolveTask, text: str) -> dict:
+    return _row(task, {"status": ERROR_STATUS, "converged": False, "message": text, "error": text})
+
+
+# --- scheduling ----------------------------------------------------------------------------
+@contextlib.contextmanager
+def open_client(scheduler: str | None = None, workers: int | None = None):
+    """A dask Client on ``scheduler``, or on a new LocalCluster of ``workers`` processes (None: cores).
+
+    ``workers=0`` without a scheduler yields None: the tasks then run serially in this process.
+
+    Raises:
+        SweepError: a scheduler that does not answer within :data:`CONNECT_TIMEOUT_S` seconds.
+        SpecError: a worker count that is not an integer >= 0.
+    """
+    from symmo.errors import SpecError
+
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+        raise SpecError(f"--workers must be an integer >= 1 (0: serially, in this process); got {workers!r}.")
+    if scheduler is None and workers == 0:
+        yield None
+        return
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SweepError(
+                f"cannot reach the dask scheduler {scheduler!r} within {CONNECT_TIMEOUT_S} s ({exc}); "
+                "start it (dask scheduler) or leave out --scheduler to run a local cluster."
+            ) from None
+        with contextlib.closing(client):
+            yield client
+        return
+    from symmo import compiled
+
+    env = {"SYMMO_CACHE_DIR": str(compiled.default_cache_dir().absolute())}
+    if "SYMMO_COMPILE" in os.environ:
+        env["SYMMO_COMPILE"] = os.environ["SYMMO_COMPILE"]
+    n = workers or len(os.sched_getaffinity(0))
+    with dask.config.set({"distributed.scheduler.allowed-failures": MAX_RETRIES}):
+        try:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                # the scheduler serves its health routes anyway: on 127.0.0.1, any free port (not 8787)
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.ERROR,
+                env=env,
+            )
+        except RuntimeError as exc:  # a worker process that could not start
+            raise SweepError(
+                f"the local dask cluster did not start ({exc}); a script that calls sweep() or "
+                "map_solves() must do so under `if __name__ == '__main__':` (worker processes import it)."
+            ) from None
+    try:
+        with contextlib.closing(Client(cluster, set_as_default=False)) as client:
+            yield client
+    finally:
+        cluster.close(timeout=10)
+
+
+def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, progress=None, skipped=0):
+    """``function(task, *args)`` for every task, on ``client`` (None: here, serially); outputs in order.
+
+    The tasks of one structure go out in batches (one dask task each, at most :data:`MAX_BATCH`
+    runs, about :data:`TASKS_PER_WORKER` per worker), after that structure's warm-up task when
+    more than one worker would otherwise compile it at once.
+
+    Args:
+        client: a dask Client, or None.
+        tasks: the tasks.
+        function: a module-level function (it is pickled by reference).
+        args: further arguments of ``function``.
+        on_lost: (task, exception) -> output, for the tasks of a batch whose future raised (its
+            worker died more than :data:`MAX_RETRIES` times, ...); default: re-raise.
+        progress: callable(:class:`SweepProgress`) after every finished task.
+        skipped: runs done before (counted in ``done`` and ``total``).
+    """
+    start, total, count = time.perf_counter(), len(tasks) + skipped, {"done": 0, "failed": 0}
+    outputs: list = [None] * len(tasks)
+
+    def finished(position, out):
+        outputs[position] = out
+        row = out.row if isinstance(out, SolveSummary) else out
+        count["done"] += 1
+        count["failed"] += row.get("status") == ERROR_STATUS
+        if progress is not None:
+            elapsed = time.perf_counter() - start
+            eta = elapsed / count["done"] * (len(tasks) - count["done"])
+            progress(SweepProgress(count["done"] + skipped, total, count["failed"], skipped, elapsed, eta))
+
+    if client is None:
+        for position, task in enumerate(tasks):
+            finished(position, function(task, *args))
+        return outputs
+    from distributed import as_completed
+
+    groups: dict = {}
+    for position, task in enumerate(tasks):
+        groups.setdefault(task.structure, []).append(position)
+    n_workers = max(1, len(client.nthreads()))
+    token, pending, done_set = uuid.uuid4().hex[:8], {}, as_completed(loop=client.loop)
+
+    def submit(fn, *fn_args, what):
+        future = client.submit(
+            fn,
+            *fn_args,
+            key=f"symmo-{token}-{len(pending)}-{uuid.uuid4().hex[:6]}",
+            pure=False,
+            retries=MAX_RETRIES,
+        )
+        pending[future] = what
+        done_set.add(future)
+
+    def fan_out(positions):
+        size = max(1, min(MAX_BATCH, len(positions) // (TASKS_PER_WORKER * n_workers)))
+        for i in range(0, len(positions), size):
+            batch = positions[i : i + size]
+            submit(run_batch, function, [tasks[p] for p in batch], *args, what=batch)
+
+    try:
+        for structure, positions in groups.items():
+            if len(positions) > 1 and n_workers > 1 and _compiles(tasks[positions[0]]):
+                solvers = {(tasks[p].solver, json.dumps(tasks[p].options)): None for p in positions}
+                solvers = [(s, json.loads(o)) for s, o in solvers]
+                submit(_warm_up, tasks[positions[0]], solvers, what=structure)
+            else:
+                fan_out(positions)
+        for future in done_set:
+            what = pending.pop(future)
+            if isinstance(what, tuple):  # a warm-up finished (its errors are the runs' to report)
+                fan_out(groups[what])
+                continue
+            try:
+                outs = future.result()
+            except Exception as exc:
+                if on_lost is None:
+                    raise
+                outs = [on_lost(tasks[p], exc) for p in what]
+            future.release()
+            for position, out in zip(what, outs, strict=True):
+                finished(position, out)
+    except BaseException:
+        client.cancel(list(pending), force=True)
+        raise
+    return outputs
+
+
+def run_batch(function, tasks: list[SolveTask], *args) -> list:
+    """``[function(task, *args) for task in tasks]``: one dask task for several runs."""
+    return [function(task, *args) for task in tasks]
+
+
+def _compiles(task: SolveTask) -> bool:
+    from symmo import compiled
+
+    return task.evaluator == "compiled" and compiled.compilation_enabled()
+
+
+# --- the sweep -------------------------------------------------------------------------------
+def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = None, progress=None):
+    """Run the sweep ``spec`` (a sweep file path, or a :class:`~symmo.sweep_file.Sweep`) into ``out_dir``.
+
+    Args:
+        spec: the sweep file or the parsed sweep.
+        out_dir: the output folder (created); ``runs/`` and the table go there.
+        scheduler: the address of a running dask scheduler (its workers must see ``out_dir``).
+        workers: worker processes of the local cluster (default: one per core; 0: serially here).
+        progress: callable(:class:`SweepProgress`) after every finished run.
+
+    Returns:
+        The table (a pandas DataFrame; its ``attrs["sweep"]`` holds the counts and wall times).
+
+    Raises:
+        SpecError, OutputPathError, SweepError: before any run starts (nothing is written).
+    """
+    from symmo.output import check_output_folder
+    from symmo.sweep_file import Sweep
+
+    plan = spec if isinstance(spec, Sweep) else load_sweep(spec)
+    out = check_output_folder(out_dir)
+    runs = out / "runs"
+    clock = time.perf_counter()
+    todo = [t for t in plan.runs if completed_row(run_paths(runs, t.key)[0], t.key) is None]
+    timing = {"runs": len(plan.runs), "skipped": len(plan.runs) - len(todo), "scheduler": scheduler}
+    if todo:
+        with open_client(scheduler, workers) as client:
+            timing["cluster_s"] = time.perf_counter() - clock
+            created = [p for p in (runs, *runs.parents) if not p.exists()]
+            runs.mkdir(parents=True, exist_ok=True)
+            if client is not None:
+                _check_workers(client, runs, scheduler, created)
+            timing["workers"] = 0 if client is None else len(client.nthreads())
+            phase = time.perf_counter()
+            execute(client, todo, _sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
+            timing["run_phase_s"] = (closing := time.perf_counter()) - phase
+        timing["close_s"] = time.perf_counter() - closing
+    start = time.perf_counter()
+    table = assemble_table(plan, runs)
+    timing["table"] = str(write_table(table, out))
+    timing["table_s"] = time.perf_counter() - start
+    timing["wall_s"] = time.perf_counter() - clock
+    table.attrs["sweep"] = timing
+    return table
+
+
+def _check_workers(client, runs: Path, scheduler, created: list[Path]) -> None:
+    """Raise unless every worker sees ``runs`` (then remove the folders ``created`` for it)."""
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        seen = client.run(os.path.isdir, str(runs))
+    except (OSError, TimeoutError) as exc:
+        seen = {"(no worker)": f"{exc}"}
+    if all(v is True for v in seen.values()):
+        return
+    for folder in created:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+    raise SweepError(
+        f"the workers of scheduler {scheduler!r} do not see the output folder {str(runs.parent)!r} "
+        f"({seen}); runs are written by the workers, so give a folder on a file system they share."
+    )
+
+
+def _lost(runs: Path) -> Callable:
+    def on_lost(task: SolveTask, exc: BaseException) -> dict:
+        from symmo.output import write_text_atomic
+
+        done = completed_row(run_paths(runs, task.key)[0], task.key)
+        if done is not None:  # written before its worker died
+            return done
+        row = _error_row(task, f"the run was lost after {MAX_RETRIES} retries: {_error_text(exc)}")
+        write_text_atomic(run_paths(runs, task.key)[1], json.dumps(row))
+        return row
+
+    return on_lost
+
+
+def map_solves(tasks, scheduler: str | None = None, workers: int | None = None, progress=None):
+    """Solve every task through the sweep machinery (warm-up per structure, retries); keep nothing on disk.
+
+    Args:
+        tasks: :class:`~symmo.sweep_file.SolveTask` objects or ``(problem, params, solver)``
+            tuples, ``problem`` a builder spec or ``(builder spec, build kwargs)``.
+        scheduler: a dask scheduler address (None: a LocalCluster).
+        workers: worker processes of the local cluster (None: one per core; 0: serially here).
+        progress: callable(:class:`SweepProgress`).
+
+    Returns:
+        One :class:`SolveSummary` per task, in order (an ``"error"`` status where a task raised).
+
+    Raises:
+        SpecError: before any solve, for a task that does not build or an unknown parameter label.
+    """
+    checked = keyed([_as_task(t) for t in tasks])
+    with open_client(scheduler, workers) as client:
+        return execute(client, checked, _summary_task, (), _error_summary, progress)
+
+
+def _as_task(item) -> SolveTask:
+    if isinstance(item, SolveTask):
+        return item
+    problem, params, solver = item
+    problem, build = problem if isinstance(problem, tuple) else (problem, {})
+    return SolveTask(problem, dict(build), dict(params or {}), solver)
+
+
+# --- the command line -------------------------------------------------------------------------
+def progress_line(stream=sys.stderr, every_s: float = 2.0) -> Callable[[SweepProgress], None]:
+    """A progress callback printing ``sweep: done/total ... ETA`` (rewritten in place on a terminal)."""
+    tty, last = stream.isatty(), [0.0]
+
+    def show(p: SweepProgress) -> None:
+        now = time.perf_counter()
+        if not tty and now - last[0] < every_s and p.done < p.total:
+            return
+        last[0] = now
+        text = (
+            f"sweep: {p.done}/{p.total} runs ({p.failed} failed, {p.skipped} skipped), "
+            f"{p.elapsed_s:.1f} s, ETA {p.eta_s:.0f} s"
+        )
+        print(
+            ("\r" + text) if tty else text,
+            end="\n" if not tty or p.done == p.total else "",
+            file=stream,
+            flush=True,
+        )
+
+    return show
+
+
+def add_sweep_parser(subparsers) -> None:
+    """Register ``symmo sweep`` on an argparse subparsers object."""
+    p = subparsers.add_parser("sweep", help="run a sweep file's solves on dask (resumable)")
+    p.add_argument("sweep_file", help="the sweep file (TOML; see symmo/sweep_file.py)")
+    p.add_argument("--out", required=True, help="output folder (runs/<key>.npz and results.parquet)")
+    p.add_argument("--scheduler", help="address of a running dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 0: serially)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (counts and wall times)")
+    p.set_defaults(func=run_sweep)
+
+
+def run_sweep(args) -> int:
+    """``symmo sweep``: run the sweep, print its summary."""
+    table = sweep(args.sweep_file, args.out, args.scheduler, args.workers, progress_line())
+    info = dict(table.attrs["sweep"])
+    info["status_counts"] = {str(k): int(v) for k, v in table["status"].value_counts().items()}
+    info["sum_solve_s"] = float(table["solve_s"].fillna(0).sum()) if "solve_s" in table else 0.0
+    if args.json:
+        print(json.dumps(info))
+    else:
+        counts = ", ".join(f"{k} {v}" for k, v in info["status_counts"].items())
+        print(
+            f"{info['runs']} runs ({counts}; {info['skipped']} skipped) in {info['wall_s']:.1f} s; "
+            f"table {info['table']}"
+        )
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m symmo.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="symmo")
+    add_sweep_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return run_sweep(args)
+    except SymmoError as exc:
+        print(f"symmo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("symmo: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    from symmo.sweep import main as _main  # the module's own copy, so workers unpickle symmo.sweep
+
+    sys.exit(_main())
