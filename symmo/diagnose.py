@@ -30,6 +30,9 @@ where neither has curvature the ratio is 1; curvature GN misses entirely gives a
 The objective alone: the constraints' curvature C (with a solution's multipliers) is the
 separate pencil :math:`(\tilde H + C, \tilde H)`. Dense eigen-solves up to :data:`DENSE_MAX`
 variables, ARPACK's ``eigsh`` on the sparse band with ``M`` = the GN Hessian beyond.
+
+At a zero-motion initial trajectory every velocity term's gradient vanishes, so its exact
+and GN Hessians are equal there: diagnose a solution (``--at solution``) to see the difference.
 """
 
 from __future__ import annotations
@@ -284,6 +287,8 @@ def diagnose(problem_or_nlp, x=None, *, terms: bool = True, lam_g=None, lam_h=No
         nlp = nlp.build(evaluator="reference")
     problem = nlp.problem
     check_exact_hessian(problem)
+    if not nlp.has_exact_hessian:
+        raise SpecError(f'Problem "{problem.name}" has no exact Hessian to compare with Gauss-Newton.')
     x = nlp.check_x(nlp.x0 if x is None else x)
     n_steps, d, names = nlp.n_blocks, nlp.block_size, list(problem.robot.joint_names)
     h, g = (nlp.hessian(x, kind) for kind in KINDS)

@@ -69,7 +69,12 @@ class Parametric:
     def with_parameter_items(self, values: dict[str, np.ndarray]) -> Parametric:
         """A copy with the given fields (a subset of :meth:`parameter_items`) replaced, validated."""
         own = {k: v for k, v in values.items() if "." not in k and k in self.parameter_fields}
-        new = self._copy_with({f: self.check_parameter(f, np.asarray(v, float)) for f, v in own.items()})
+        new = self._copy_with(
+            {
+                f: self.check_parameter(f, _numbers(v, f"{self._parameter_owner()}.{f}"))
+                for f, v in own.items()
+            }
+        )
         for prefix, attr, index, child in self._children():
             sub = _sub_items(values, prefix)
             if sub:
@@ -120,6 +125,14 @@ class ParametricShape(Parametric):
             raise
         except (TypeError, ValueError) as exc:
             raise SpecError(f"{self.kind}: {exc}") from None
+
+
+def _numbers(value, what: str) -> np.ndarray:
+    """``value`` as a float array, or a SpecError naming the parameter."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SpecError(f"parameter {what!r} takes numbers; got {value!r}.") from None
 
 
 def _zero_like(value):

@@ -76,6 +76,8 @@ class Problem:
         ):
             raise SpecError(f"T must be an integer in 1..{MAX_STEPS}; got {self.T!r}.")
         self.T = int(self.T)
+        if isinstance(self.dt, bool):
+            raise SpecError(f"dt must be a number of seconds > 0; got {self.dt!r}.")
         try:
             dt = float(self.dt)
         except (TypeError, ValueError):
@@ -109,7 +111,9 @@ class Problem:
         if self.trail_frames is None:
             names = list(getattr(self.robot, "frame_names", [])) or ["palm"]
             self.trail_frames = ["palm"] if "palm" in names else names[-1:]
-        if isinstance(self.trail_frames, str) or not all(isinstance(f, str) for f in self.trail_frames):
+        if not isinstance(self.trail_frames, (list, tuple)) or not all(
+            isinstance(f, str) for f in self.trail_frames
+        ):
             raise SpecError(f"trail_frames must be a list of frame names; got {self.trail_frames!r}.")
         unknown = [f for f in self.trail_frames if f not in getattr(self.robot, "frame_names", [f])]
         if unknown:
@@ -132,7 +136,10 @@ class Problem:
             con.times.resolve(self.T)
             con.validate(self)
         if self.q_init is not None:
-            qi = np.asarray(self.q_init, dtype=float)
+            try:
+                qi = np.asarray(self.q_init, dtype=float)
+            except (TypeError, ValueError):
+                qi = np.zeros(0)
             if qi.shape != (self.T + 1, nq) or not np.all(np.isfinite(qi)):
                 raise SpecError(
                     f"q_init must be a finite array of shape (T+1, nq) = ({self.T + 1}, {nq}) holding "
@@ -233,7 +240,12 @@ class Problem:
                 seq = new.terms if kind == "term" else new.constraints
                 seq[k] = seq[k].with_parameter_items(sub)
         if "q0" in values:
-            new.q0 = self._checked_start(values["q0"])
+            try:
+                new.q0 = self._checked_start(np.asarray(values["q0"], dtype=float))
+            except (TypeError, ValueError):
+                raise SpecError(
+                    f"parameter 'q0' takes {self.robot.nq} numbers; got {values['q0']!r}."
+                ) from None
         return new
 
     def expand_aliases(self, values: dict) -> dict:

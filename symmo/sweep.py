@@ -23,6 +23,7 @@ completely and redoes the rest (failures included).
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import logging
 import math
@@ -58,6 +59,16 @@ MAX_BATCH, TASKS_PER_WORKER = 16, 4
 #: Seconds to wait for an existing scheduler (and for a worker to join it).
 CONNECT_TIMEOUT_S = 3
 
+#: The local cluster: single-threaded worker processes on 127.0.0.1, no dashboard (the scheduler
+#: serves its health routes anyway: on 127.0.0.1 and a free port, not 8787).
+LOCAL_CLUSTER = {
+    "threads_per_worker": 1,
+    "processes": True,
+    "host": "127.0.0.1",
+    "dashboard_address": None,
+    "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"},
+    "silence_logs": logging.ERROR,
+}
 #: Structures a process keeps built (the least recently used are dropped).
 MAX_BUILT = 32
 
@@ -268,17 +279,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
     n = workers or len(os.sched_getaffinity(0))
     with dask.config.set({"distributed.scheduler.allowed-failures": MAX_RETRIES}):
         try:
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                # the scheduler serves its health routes anyway: on 127.0.0.1, any free port (not 8787)
-                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                silence_logs=logging.ERROR,
-                env=env,
-            )
+            cluster = LocalCluster(n_workers=n, env=env, **LOCAL_CLUSTER)
         except RuntimeError as exc:  # a worker process that could not start
             raise SweepError(
                 f"the local dask cluster did not start ({exc}); a script that calls sweep() or "
@@ -331,15 +332,12 @@ def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, pro
     for position, task in enumerate(tasks):
         groups.setdefault(task.structure, []).append(position)
     n_workers = max(1, len(client.nthreads()))
-    token, pending, done_set = uuid.uuid4().hex[:8], {}, as_completed(loop=client.loop)
+    token, serial, pending = uuid.uuid4().hex[:8], itertools.count(), {}
+    done_set = as_completed(loop=client.loop)
 
     def submit(fn, *fn_args, what):
         future = client.submit(
-            fn,
-            *fn_args,
-            key=f"symmo-{token}-{len(pending)}-{uuid.uuid4().hex[:6]}",
-            pure=False,
-            retries=MAX_RETRIES,
+            fn, *fn_args, key=f"symmo-{token}-{next(serial)}", pure=False, retries=MAX_RETRIES
         )
         pending[future] = what
         done_set.add(future)

@@ -29,6 +29,7 @@ and repeat index: two runs with the same key solve exactly the same instance the
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib
 import inspect
@@ -217,22 +218,10 @@ def keyed(tasks: list[SolveTask], source: str = "tasks") -> list[SolveTask]:
             "options": task.options,
             "evaluator": task.evaluator,
             "repeat": task.repeat,
+            "x0": None if task.x0 is None else np.asarray(task.x0, float).reshape(-1).tolist(),
         }
         key = hashlib.sha256(_canonical(content).encode()).hexdigest()[:24]
-        out.append(
-            SolveTask(
-                task.problem,
-                dict(task.build),
-                params,
-                task.solver,
-                task.options,
-                task.evaluator,
-                task.x0,
-                task.repeat,
-                key,
-                index,
-            )
-        )
+        out.append(dataclasses.replace(task, build=dict(task.build), parameters=params, key=key, index=index))
     return out
 
 

@@ -226,7 +226,8 @@ def sentences(case: Case, rows: dict, diag: dict) -> list[str]:
         closed = (gn - v) / gap
         out.append(
             f"{name}, {variant}: {v:g} median iterations, closing {closed:.0%} of the al-gn - al-exact gap: "
-            f"{what} {'explains' if closed >= EXPLAINS else 'does not explain'} it (threshold {EXPLAINS:.0%})."
+            f"{what} {'explains' if closed >= EXPLAINS else 'does not explain'} it "
+            f"(threshold {EXPLAINS:.0%})."
         )
     recs = {r: d1["recommendations"].count(r) for r in sorted(set(d1["recommendations"]))}
     pd = d1["hybrid_positive_definite_fraction"]

@@ -160,13 +160,15 @@ class ALNewtonOptions:
             raise SolverError(f"ALNewtonOptions.constraint_curvature must be True or False; got {got!r}")
         for name in ("step_tolerance", "violation_tolerance", "gradient_tolerance", "inner_tolerance_factor"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-                raise SolverError(f"ALNewtonOptions.{name} must be a number >= 0; got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+                raise SolverError(f"ALNewtonOptions.{name} must be a finite number >= 0; got {value!r}")
         positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
                 raise SolverError(f"ALNewtonOptions.{name} must be a number > 0; got {value!r}")
+            if name in ("mu0", "damping_init", "min_step") and not math.isfinite(value):
+                raise SolverError(f"ALNewtonOptions.{name} must be finite; got {value!r}")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise SolverError(f"ALNewtonOptions.{name} must be > 0; got {getattr(self, name)!r}")
@@ -181,8 +183,9 @@ class ALNewtonOptions:
         if not 0 < self.armijo_c1 < 1 or not 0 <= self.violation_decrease <= 1:
             raise SolverError("ALNewtonOptions.armijo_c1 must be in (0, 1), violation_decrease in [0, 1]")
         for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
-            if not int(getattr(self, name)) >= 1:
-                raise SolverError(f"ALNewtonOptions.{name} must be >= 1; got {getattr(self, name)!r}")
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise SolverError(f"ALNewtonOptions.{name} must be an integer >= 1; got {value!r}")
 
 
 class ALNewtonSolver:
