@@ -324,7 +324,8 @@ def recommend(report: dict) -> dict:
 
     ``al-gn`` when GN's rate :math:`\rho = \max|1 - \lambda| \le` :data:`RATE_OK`; else
     ``al-gn+exact:LABEL`` for the term whose hybrid model is positive definite with the smallest
-    rate, if that rate is at most :data:`RATE_OK`; else ``al-exact``.
+    rate, if that rate is at most :data:`RATE_OK` (unless it is the only term whose Hessians
+    differ: that hybrid is al-exact); else ``al-exact``.
 
     Returns:
         ``solver``, ``term`` (the hybrid's, or None) and the ``sentence``.
@@ -348,6 +349,13 @@ def recommend(report: dict) -> dict:
     hybrids = [(r["hybrid"]["rate"], k) for k, r in rows if r["hybrid"]["rate"] is not None]
     hybrids = [(v, k) for v, k in hybrids if report["terms"][k]["hybrid"]["model_positive_definite"]]
     best = min(hybrids, default=None)
+    differing = [k for k, r in rows if not r.get("identical")]
+    if best is not None and best[0] <= ok and differing == [best[1]]:
+        sentence = (
+            f"al-exact: {gn}; {best[1]} is the only term whose exact and GN Hessians differ, so GN plus "
+            "its exact curvature is the exact Hessian, here positive definite."
+        )
+        return {"solver": "al-exact", "term": None, "sentence": sentence}
     if best is not None and best[0] <= ok:
         label, hyb = best[1], report["terms"][best[1]]["hybrid"]
         sentence = (

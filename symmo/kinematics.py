@@ -88,9 +88,29 @@ def joint_info(model: pin.Model, joint_id: int, urdf_types: dict[str, str] | Non
         raise UnsupportedJointError(name, shown, URDF_JOINT_TYPES)
     kind, axis, unbounded = JOINT_KINDS[short]
     if axis is None:
-        axis = np.asarray(jmodel.extract().axis, dtype=float).reshape(3)
-        axis = axis / np.linalg.norm(axis)
+        axis = _unaligned_axis(model, jmodel, kind)
+        norm = float(np.linalg.norm(axis))
+        if not np.isfinite(norm) or norm < 1e-12:
+            raise RobotModelError(
+                f'joint "{name}" has a zero axis {axis.tolist()}; give its <axis xyz="..."/>.'
+            )
+        axis = axis / norm
     return JointInfo(name, kind, axis, unbounded, int(jmodel.idx_q), int(jmodel.idx_v))
+
+
+def _unaligned_axis(model: pin.Model, jmodel, kind: str) -> np.ndarray:
+    """The axis of an unaligned joint (revolute: angular part of its motion subspace; prismatic: linear).
+
+    Pinocchio's Python bindings of the unbounded unaligned revolute joint (a URDF ``continuous``
+    joint off the principal axes) have no ``axis``; its motion subspace at q = 0 holds it.
+    """
+    try:
+        return np.asarray(jmodel.extract().axis, dtype=float).reshape(3)
+    except AttributeError:
+        data = jmodel.createData()
+        jmodel.calc(data, pin.neutral(model))
+        S = np.asarray(data.S, dtype=float).reshape(6)
+        return S[3:] if kind == "revolute" else S[:3]
 
 
 def axis_rotation(axis: np.ndarray, c: ca.SX, s: ca.SX) -> ca.SX:

@@ -108,6 +108,10 @@ def test_total_agrees_with_the_kinetic_energy_curvature_diagnostics(rb):
         theirs["block_frobenius_error_max"], rel=1e-10
     )
     assert ours["terms_sum_relative_error"] < 1e-10  # the per-term Hessians add up to the total
+    # only the energy's Hessians differ, so "GN plus its exact curvature" is al-exact itself
+    assert [k for k, row in ours["terms"].items() if not row["identical"]] == ["kinetic_energy"]
+    expected = "al-gn" if ours["total"]["rate"] <= dg.RATE_OK else "al-exact"
+    assert ours["recommendation"]["solver"] == expected
 
 
 @pytest.mark.parametrize("k", [0, 1])

@@ -21,6 +21,7 @@ KEYS = {
     "iterations_max",
     "evaluations_median",
     "converged_fraction",
+    "status_converged_fraction",
     "energy_median",
     "objective_median",
 }
@@ -61,6 +62,7 @@ def test_table_has_every_case_and_variant_with_the_promised_keys(study):
             assert KEYS <= set(row)
             assert 1 <= row["iterations_median"] <= row["iterations_max"] <= 1000
             assert 0.0 <= row["converged_fraction"] <= 1.0 and row["energy_median"] > 0
+            assert row["status_converged_fraction"] == np.mean([s == "converged" for s in row["statuses"]])
         base, half = _row(table, formulation, weight, "al-gn"), _row(table, formulation, weight, "al-gn dt/2")
         assert half["T"] == 2 * base["T"] and half["dt"] == pytest.approx(base["dt"] / 2)
     text = (folder / "gn_vs_exact.txt").read_text()

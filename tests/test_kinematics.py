@@ -205,3 +205,27 @@ def test_symbolic_kinematics_rejects_wrong_theta_size():
     model = pin.buildModelFromXML(MIMIC_URDF)
     with pytest.raises(RobotModelError, match="model.nv = 3"):
         SymbolicKinematics(model, ca.SX.sym("t", 2))
+
+
+@pytest.mark.parametrize("axis", ["0.6 0 0.8", "0 -1 0", "0.3 -0.4 0.866"])
+def test_unaligned_continuous_joints_match_pinocchio(axis):
+    import pinocchio as pin
+
+    from symmo.robot import Robot
+
+    urdf = (
+        '<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="j" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0 0 0.1"/>'
+        f'<axis xyz="{axis}"/></joint><link name="c"/><joint name="f" type="fixed"><parent link="b"/>'
+        '<child link="c"/><origin xyz="0.3 0.1 0"/></joint></robot>'
+    )
+    rb = Robot.from_urdf_string(urdf)
+    model, data = rb.model, rb.model.createData()
+    for theta in (-2.0, 0.3, 1.7):
+        pin.framesForwardKinematics(model, data, np.array([np.cos(theta), np.sin(theta)]))
+        frame = data.oMf[model.getFrameId("c")]
+        np.testing.assert_allclose(rb.position("c")(np.array([theta])), frame.translation, atol=1e-12)
+        np.testing.assert_allclose(
+            rb.rotation("c")(np.array([theta])).reshape(3, 3, order="F"), frame.rotation, atol=1e-12
+        )

@@ -18,15 +18,16 @@ case is solved by the variants of :data:`VARIANTS`, each isolating one cause:
 
 Each row of the table is formulation x variant (the Hessian) x weight over the trials:
 median and max Newton iterations, the median of model evaluations, the fraction converged by
-the recomputed residuals (``Result.converged``), and the median final kinetic energy by the
+the recomputed residuals (``Result.converged``; ``status`` the fraction whose solver said
+"converged"), and the median final kinetic energy by the
 neutral quadrature :func:`~symmo.experiments.kinetic_energy.kinetic_energy`. The sentences
 are chosen from the numbers with :data:`SLOW_RATIO`, :data:`EXPLAINS` and :data:`SAME`.
 
 **Evaluator.** CasADi's VM throughout: measured on the T=10 reach (2 cores), compiling one
 structure's GN and exact oracles took 10 s and 22 s, after which a solve ran about 8x faster
 (508 iterations: 0.27 s against 2.1 s). The study builds 2 dts x 3 problems and three oracle
-kinds, about 18 compiles (5-9 minutes), while all its VM solves take a few minutes; compiled
-code only pays off for repeated runs from the cache.
+kinds, about 18 compiles (5-9 minutes), while on the VM the whole full study took 345 s and
+the quick one 36 s (load 5-7 on 2 cores); compiled code only pays off for repeated runs.
 """
 
 from __future__ import annotations
@@ -138,6 +139,7 @@ def _row(case: Case, variant: str, results, T: int, dt: float) -> dict:
         "iterations_max": int(max(its)),
         "evaluations_median": _median([r.timings.get("evaluations", 0) for r in results]),
         "converged_fraction": float(np.mean([r.converged for r in results])),
+        "status_converged_fraction": float(np.mean([r.status == "converged" for r in results])),
         "statuses": [r.status for r in results],
         "energy_median": _median([ke.kinetic_energy(rb, r.q, dt) for r in results]),
         "objective_median": _median([r.objective for r in results]),
@@ -251,9 +253,10 @@ COLUMNS = (
     ("iterations_max", 6, "d"),
     ("evaluations_median", 8, "g"),
     ("converged_fraction", 6, ".2f"),
+    ("status_converged_fraction", 6, ".2f"),
     ("energy_median", 10, ".4g"),
 )
-HEADER = ("formulation", "weight", "variant", "T", "it med", "it max", "evals", "conv", "energy")
+HEADER = ("formulation", "weight", "variant", "T", "it med", "it max", "evals", "conv", "status", "energy")
 
 
 def format_table(table: list[dict]) -> str:
