@@ -28,6 +28,7 @@ import json
 import logging
 import math
 import os
+import signal
 import socket
 import sys
 import time
@@ -67,7 +68,7 @@ LOCAL_CLUSTER = {
     "host": "127.0.0.1",
     "dashboard_address": None,
     "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"},
-    "silence_logs": logging.ERROR,
+    "silence_logs": logging.CRITICAL,  # no worker tracebacks of a closing cluster on stderr
 }
 #: Structures a process keeps built (the least recently used are dropped).
 MAX_BUILT = 32
@@ -287,9 +288,27 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
             ) from None
     try:
         with contextlib.closing(Client(cluster, set_as_default=False)) as client:
+            client.register_plugin(_ignore_interrupt_plugin())
             yield client
     finally:
         cluster.close(timeout=10)
+
+
+def _ignore_interrupt_plugin():
+    """A worker plugin that ignores SIGINT in our local workers (restarted ones included).
+
+    Ctrl-C in a terminal reaches the whole process group; only this process acts on it (cancels
+    the runs, closes the cluster, exits 130), so the workers print no tracebacks.
+    """
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class IgnoreInterrupt(WorkerPlugin):
+        name = "symmo-ignore-sigint"
+
+        def setup(self, worker):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the worker's event loop: its main thread
+
+    return IgnoreInterrupt()
 
 
 def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, progress=None, skipped=0):

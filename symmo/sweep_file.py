@@ -36,6 +36,8 @@ import inspect
 import itertools
 import json
 import math
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -346,15 +348,27 @@ def run_paths(runs: Path, key: str) -> tuple[Path, Path]:
     return runs / f"{key}.npz", runs / f"{key}.error.json"
 
 
-def completed_row(path: Path, key: str) -> dict | None:
-    """The row stored in run ``key``'s result file if the file loads completely, else None."""
+def completed_row(path: Path, key: str, verify: bool = True) -> dict | None:
+    """The row stored in run ``key``'s result file, or None if there is none or it is incomplete.
+
+    Args:
+        path: the result file.
+        key: the run key its meta must hold.
+        verify: load the whole file (trajectory, texts); False reads only the meta, which still
+            fails on a truncated archive (the table is assembled so, from files just verified or
+            written atomically).
+    """
     from symmo.result_file import load_result_file
 
     try:
-        meta = load_result_file(path).meta
-    except ResultFileError:
+        if verify:
+            meta = load_result_file(path).meta
+        else:
+            with np.load(path, allow_pickle=False) as archive:
+                meta = json.loads(str(archive["meta"]))
+    except (ResultFileError, OSError, ValueError, KeyError, zipfile.BadZipFile, zlib.error):
         return None
-    return meta if meta.get("key") == key else None
+    return meta if isinstance(meta, dict) and meta.get("key") == key else None
 
 
 #: The table's leading columns, in order (then build.*, param.*, these, timings.*, the rest).
@@ -381,7 +395,7 @@ def assemble_table(plan, runs: Path):
     rows = []
     for task in plan.runs:
         path, error_path = run_paths(runs, task.key)
-        row, stored = completed_row(path, task.key), path
+        row, stored = completed_row(path, task.key, verify=False), path
         if row is None:
             try:
                 row, stored = json.loads(error_path.read_text()), None

@@ -78,6 +78,7 @@ def test_plots_are_written_as_png(tmp_path):
 
 
 def test_save_figure_missing_folder_and_failed_write_leave_nothing(tmp_path):
+    plt.close("all")  # figures other tests in this process left open are not this test's
     fig, _ = plt.subplots()
     with pytest.raises(OutputPathError, match="does not exist"):
         save_figure(fig, tmp_path / "missing" / "f.png")

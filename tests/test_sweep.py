@@ -7,7 +7,6 @@ structure compiles once for all workers.
 """
 
 import json
-import logging
 import os
 import signal
 import subprocess
@@ -46,14 +45,7 @@ def vm_only():
 
 
 def _cluster():
-    return LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    return LocalCluster(n_workers=2, **sw.LOCAL_CLUSTER)  # 127.0.0.1, single-threaded processes
 
 
 @pytest.fixture(scope="module")
@@ -185,15 +177,16 @@ def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,  # its own process group, as in a terminal
     )
     deadline = time.monotonic() + 60
     while not (out / "runs").exists() or not list((out / "runs").glob("*.npz")):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the workers too: they must stay quiet
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert err.strip().splitlines()[-1] == "symmo: interrupted"
+    assert err.strip().splitlines()[-1] == "symmo: interrupted" and "Traceback" not in err, err
     finished = _npz(out)
     assert 1 <= len(finished) < 16
     table = sw.sweep(path, out, scheduler=scheduler)
@@ -215,7 +208,7 @@ def test_failing_runs_are_rows_not_fatal(tmp_path, scheduler):
     mixed = 'problem = "reach_obstacles"\n[grid]\nT = [5]\n"sphere0.radius" = [0.05, -0.05]\n'
     good = sw.sweep(_write(tmp_path / "mixed.toml", mixed), tmp_path / "mixed", scheduler=scheduler)
     assert list(good["status"]) == ["converged", sw.ERROR_STATUS]
-    assert "radius must be a finite number > 0" in good["error"][1] and good["result_file"][1] is None
+    assert "radius must be a finite number > 0" in good["error"][1] and pd.isna(good["result_file"][1])
     assert (
         len(_npz(tmp_path / "mixed")) == 1
         and len(list((tmp_path / "mixed" / "runs").glob("*.error.json"))) == 1
