@@ -1,4 +1,4 @@
-"""The ``symmo`` command line: list, info, solve, compare, replan, render, experiment, bench, export.
+"""The ``symmo`` command line: every subcommand (``symmo --help`` lists them).
 
 Bad input (an unknown problem or solver, a bad spec, a missing file) is printed as
 one line on stderr, without a traceback, and exits with code 2; Ctrl-C prints
@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("experiment", help="reproduce the paper's experiments")
-    p.add_argument("name", help="hessian-convergence, kinetic-energy, system, or all")
+    p.add_argument("name", help="hessian-convergence, kinetic-energy, system, gn-vs-exact, or all")
     p.add_argument("--out", default="out/experiments", help="folder for plots and the report")
     p.add_argument("--json", action="store_true", help="compact JSON")
     p.add_argument("--quick", action="store_true", help="a reduced grid")
@@ -327,9 +327,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
     p.set_defaults(func=cmd_bench)
 
+    from symmo.diagnose_cli import add_diagnose_parser
     from symmo.export_cli import add_export_parser
 
     add_export_parser(sub)
+    add_diagnose_parser(sub)
     return parser
 
 

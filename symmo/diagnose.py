@@ -37,8 +37,6 @@ and GN Hessians are equal there: diagnose a solution (``--at solution``) to see 
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import scipy.fft
 import scipy.linalg
@@ -46,7 +44,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import ArpackNoConvergence, eigsh
 from scipy.sparse.linalg import norm as sparse_norm
 
-from symmo.errors import ResultFileError, SpecError
+from symmo.errors import SpecError
 
 #: Largest n for dense generalised eigen-solves; ARPACK on the sparse band beyond. Measured on
 #: the lift_cylinder solution (n = 248, 2 shared cores): LAPACK's dense sygvd 0.39 s per pencil,
@@ -315,7 +313,8 @@ def diagnose(problem_or_nlp, x=None, *, terms: bool = True, lam_g=None, lam_h=No
     return out
 
 
-def _span(row, lo="min_generalised_eigenvalue", hi="max_generalised_eigenvalue") -> str:
+def span(row, lo="min_generalised_eigenvalue", hi="max_generalised_eigenvalue") -> str:
+    """``"[lo, hi]"`` of a report row's generalised eigenvalues."""
     return "-" if row.get(lo) is None else f"[{row[lo]:.3g}, {row[hi]:.3g}]"
 
 
@@ -337,14 +336,14 @@ def recommend(report: dict) -> dict:
             "term": None,
             "sentence": "al-exact: the GN Hessian is not positive definite.",
         }
-    span, rate = _span(total), total["rate"]
+    extent, rate = span(total), total["rate"]
     if rate <= ok:
         sentence = (
-            f"al-gn: every generalised eigenvalue of (H, H_GN) lies in {span}, "
+            f"al-gn: every generalised eigenvalue of (H, H_GN) lies in {extent}, "
             f"|1 - lambda| <= {rate:.3g} <= {ok} (GN's local contraction per Newton step)."
         )
         return {"solver": "al-gn", "term": None, "sentence": sentence}
-    gn = f"GN alone has generalised eigenvalues in {span} (|1 - lambda| up to {rate:.3g} > {ok})"
+    gn = f"GN alone has generalised eigenvalues in {extent} (|1 - lambda| up to {rate:.3g} > {ok})"
     rows = report["terms"].items()
     hybrids = [(r["hybrid"]["rate"], k) for k, r in rows if r["hybrid"]["rate"] is not None]
     hybrids = [(v, k) for v, k in hybrids if report["terms"][k]["hybrid"]["model_positive_definite"]]
@@ -360,7 +359,7 @@ def recommend(report: dict) -> dict:
         label, hyb = best[1], report["terms"][best[1]]["hybrid"]
         sentence = (
             f"al-gn with exact curvature of term {label}: {gn}; GN plus {label}'s exact curvature is "
-            f"positive definite and has them in {_span(hyb)} (|1 - lambda| <= {best[0]:.3g} <= {ok})."
+            f"positive definite and has them in {span(hyb)} (|1 - lambda| <= {best[0]:.3g} <= {ok})."
         )
         return {"solver": f"al-gn+exact:{label}", "term": label, "sentence": sentence}
     why = "no term was diagnosed" if not report["terms"] else "no single term's exact curvature gives a "
@@ -372,129 +371,3 @@ def recommend(report: dict) -> dict:
         f"{neg['most_negative']:.3g}), which al-exact's damping handles."
     )
     return {"solver": "al-exact", "term": None, "sentence": sentence}
-
-
-# --- the command line: symmo diagnose PROBLEM|RESULT.npz [--at init|solution] [--json] [--plot] ------
-def add_diagnose_parser(subparsers) -> None:
-    """Register the ``diagnose`` subcommand on ``subparsers`` (argparse's add_subparsers)."""
-    p = subparsers.add_parser(
-        "diagnose", help="exact vs Gauss-Newton Hessians: spectra, bands, a recommendation"
-    )
-    p.add_argument("target", help="a problem name, a spec file path/to/spec.py, or a result file RESULT.npz")
-    p.add_argument(
-        "--at",
-        choices=("init", "solution"),
-        help="init (default for a problem) or solution (a problem: solved with al-gn first; a result "
-        "file: its stored trajectory, the default)",
-    )
-    p.add_argument("--problem", help="with a result file: check that it was solved for this problem")
-    p.add_argument("--json", action="store_true", help="print the whole report as one JSON object")
-    p.add_argument("--plot", help="draw the spectrum per frequency band, per term (.png, .pdf or .svg)")
-    p.add_argument("--no-terms", action="store_true", help="the total only (no per-term sub-problems)")
-    p.set_defaults(func=run_diagnose)
-
-
-def _from_result(path: str, at: str | None, named: str | None):
-    from problems import build_problem
-    from symmo.result_file import check_robot, load_result_file
-    from symmo.robot import Robot
-    from symmo.spec import problem_from_dict
-
-    rf = load_result_file(path)
-    if named is not None:
-        other = build_problem(named)
-        if rf.spec.get("name") != other.name:
-            raise ResultFileError(
-                f'Result file "{path}" holds a solution of problem "{rf.spec.get("name")}", not of '
-                f'"{other.name}"; drop --problem or name the problem it was solved for.'
-            )
-        check_robot(rf, other.robot)
-    problem = problem_from_dict(rf.spec, Robot.from_urdf_string(rf.urdf, name=rf.robot_name or "robot"))
-    if named is not None and (problem.T, problem.dt) != (other.T, other.dt):
-        raise ResultFileError(
-            f'Result file "{path}" has T={problem.T}, dt={problem.dt}; problem "{other.name}" has '
-            f"T={other.T}, dt={other.dt}. Diagnose the file without --problem, or re-solve the problem."
-        )
-    nlp = problem.build(evaluator="reference")
-    if rf.q.shape != (nlp.n_blocks + 1, nlp.block_size):
-        raise ResultFileError(
-            f'Result file "{path}" holds q of shape {rf.q.shape}; its problem needs (T+2, nq) = '
-            f"({nlp.n_blocks + 1}, {nlp.block_size})."
-        )
-    return (nlp, nlp.x0, None, "init") if at == "init" else (nlp, rf.q[1:], None, "stored trajectory")
-
-
-def _target(args):
-    """(nlp, x, Result or None, where) for the command's target."""
-    if args.target.endswith(".npz"):
-        return _from_result(args.target, args.at, args.problem)
-    from problems import build_problem
-
-    if args.problem is not None:
-        raise SpecError(
-            f"--problem checks a result file against a problem, but {args.target!r} is a problem; "
-            "give a RESULT.npz, or drop --problem."
-        )
-    nlp = build_problem(args.target).build(evaluator="reference")
-    if args.at != "solution":
-        return nlp, nlp.x0, None, "init"
-    from symmo.solvers import solve
-
-    r = solve(nlp, "al-gn")
-    return nlp, r.x, r, f"solution (al-gn: {r.status}, {r.iterations} iterations)"
-
-
-def run_diagnose(args) -> int:
-    """Check the plot path, evaluate, print the report (``--json``: one object), draw ``--plot``."""
-    from symmo.output import check_output_path
-
-    plot = check_output_path(args.plot, (".png", ".pdf", ".svg")) if args.plot else None
-    nlp, x, result, where = _target(args)
-    lam = {} if result is None else {"lam_g": result.lam_g, "lam_h": result.lam_h}
-    report = diagnose(nlp, x, terms=not args.no_terms, **lam)
-    report["at"] = where
-    if plot is not None:
-        from viz.diagnose_plot import plot_diagnosis
-
-        report["plot"] = str(plot_diagnosis(report, plot))
-    print(json.dumps(report) if args.json else format_report(report))
-    return 0
-
-
-def format_report(report: dict) -> str:
-    """The report as text: the total, its bands and worst mode, one line per term, the recommendation."""
-    t, neg = report["total"], report["total"]["exact_negative_eigenvalues"]
-    bm = t["block_measure"]
-    lines = [
-        f"{report['problem']} at {report['at']}: n={report['n']}, d={report['d']}, T={report['T']}, "
-        f"dt={report['dt']:g}",
-        f"total: block measure mean {_g(bm['mean'])}, max {_g(bm['max'])}; "
-        f"generalised eigenvalues {_span(t)}; H has {neg['count']} negative eigenvalue(s) "
-        f"(most negative {neg['most_negative']:.3g})",
-        "bands (DCT index): "
-        + "  ".join(
-            f"{b['dct_index'][0]}-{b['dct_index'][1] - 1}: {_span(b, 'min', 'max')}" for b in t["bands"]
-        ),
-    ]
-    if "worst_mode" in t:
-        m = t["worst_mode"]
-        lines.append(
-            f"worst mode (lambda {t['worst_eigenvalue']:.3g}): joints {', '.join(m['top_joints'])}; "
-            f"peak step {m['peak_step']}; band shares {m['band_share']}"
-        )
-    if report["terms"]:
-        w = max(len(k) for k in report["terms"])
-        lines.append(f"{'term':<{w}}  block mean   block max  {'own':<22}  {'in context':<18}  hybrid")
-        for label, r in report["terms"].items():
-            b = r["block_measure"]
-            lines.append(
-                f"{label:<{w}}  {_g(b['mean']):>10}  {_g(b['max']):>10}  {_span(r):<22}  "
-                f"{_span(r['in_context']):<18}  {_span(r['hybrid'])}{'  flagged' if r['flagged'] else ''}"
-            )
-    if "constraint_curvature" in report:
-        lines.append(f"constraint curvature (H_GN + C, H_GN): {_span(report['constraint_curvature'])}")
-    return "\n".join([*lines, f"recommendation: {report['recommendation']['sentence']}"])
-
-
-def _g(value) -> str:
-    return "-" if value is None else f"{value:.3g}"

@@ -2,7 +2,6 @@
 the banded and ARPACK paths against dense LAPACK, the lifts' smooth-mode disagreement, the plot,
 and the command line (exit 2 with one line on bad input)."""
 
-import argparse
 import json
 import textwrap
 
@@ -193,18 +192,8 @@ def test_a_term_without_exact_hessian_is_named(rb):
 
 # --- the command line ----------------------------------------------------------------------------
 @pytest.fixture
-def run_cli(monkeypatch, capsys):
-    """symmo.cli.main with the diagnose subcommand registered (until the lead wires it in)."""
-    build = cli.build_parser
-
-    def parser():
-        p = build()
-        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-        if "diagnose" not in sub.choices:
-            dg.add_diagnose_parser(sub)
-        return p
-
-    monkeypatch.setattr(cli, "build_parser", parser)
+def run_cli(capsys):
+    """symmo.cli.main's diagnose subcommand."""
 
     def run(*argv):
         rc = cli.main(["diagnose", *map(str, argv)])

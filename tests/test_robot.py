@@ -179,3 +179,16 @@ def test_load_from_path_and_continuous_joint_limits(tmp_path):
     np.testing.assert_allclose(robot.pinocchio_configuration([0.5]), [np.cos(0.5), np.sin(0.5)])
     np.testing.assert_allclose(robot.configuration_from_pinocchio([np.cos(2.0), np.sin(2.0)]), [2.0])
     np.testing.assert_allclose(robot.mass_matrix()([1.0]).full(), [[0.2]])
+
+
+def test_crossed_joint_limits_are_a_robot_model_error():
+    from symmo.errors import RobotModelError
+
+    urdf = (
+        '<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
+        '<limit lower="1" upper="-1" effort="1" velocity="1"/></joint></robot>'
+    )
+    with pytest.raises(RobotModelError, match=r"lower > upper .*'j': \(1.0, -1.0\)"):
+        Robot.from_urdf_string(urdf)

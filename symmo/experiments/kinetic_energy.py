@@ -398,7 +398,8 @@ def _plot(out, normalised, failed, path):
     from viz.plots import plt, save_figure
 
     w = np.asarray(out["weights"])
-    x = w / w.max()
+    x = np.linspace(0.0, 1.0, w.size)  # the paper's axis: 0, then the log-spaced weights at equal steps
+    ticks = [f"{v:.3g}" for v in w]
     fig, (ax, ax_it) = plt.subplots(1, 2, figsize=(10, 4.2))
     series = [("exact", "exact (al-gn)", "tab:blue", None), ("cholesky", "cholesky", "tab:red", None)]
     series.append(("cholesky", "cholesky trimmed", "tab:orange", failed["cholesky"]))
@@ -413,7 +414,8 @@ def _plot(out, normalised, failed, path):
         mean = np.concatenate([[1.0], np.nanmean(n, axis=0)])
         std = np.concatenate([[0.0], np.nanstd(n, axis=0)])
         ax.errorbar(x, mean, yerr=std, fmt="o-", ms=3, capsize=2, color=colour, label=label)
-    ax.set_xlabel("energy weight (normalised, 0 .. 500)")
+    ax.set_xlabel("energy weight (0, then log-spaced; equal steps on 0 .. 1)")
+    ax.set_xticks(x, ticks, fontsize=7)
     ax.set_ylabel("final kinetic energy (normalised)")
     ax.set_title("Kinetic-energy optimisation")
     ax.grid(True, alpha=0.3)
@@ -421,7 +423,8 @@ def _plot(out, normalised, failed, path):
     for name, _, colour, drop in series:
         if drop is None:
             ax_it.plot(x[1:], out[name]["iterations_median"], "o-", ms=3, color=colour, label=name)
-    ax_it.set_xlabel("energy weight (normalised)")
+    ax_it.set_xlabel("energy weight (0, then log-spaced; equal steps on 0 .. 1)")
+    ax_it.set_xticks(x, ticks, fontsize=7)
     ax_it.set_ylabel("Newton iterations (median over trials)")
     ax_it.set_title("Iterations")
     ax_it.grid(True, alpha=0.3)
