@@ -138,7 +138,9 @@ class Robot:
             lo.append(-np.inf if info.unbounded else model.lowerPositionLimit[info.idx_q])
             hi.append(np.inf if info.unbounded else model.upperPositionLimit[info.idx_q])
         self.lower_limits, self.upper_limits = np.array(lo), np.array(hi)
-        crossed = {n: (float(a), float(b)) for n, a, b in zip(self.joint_names, lo, hi, strict=True) if not a <= b}
+        crossed = {
+            n: (float(a), float(b)) for n, a, b in zip(self.joint_names, lo, hi, strict=True) if not a <= b
+        }
         if crossed:
             raise RobotModelError(
                 f'Robot "{name}": joint(s) with lower > upper position limits {crossed}; '

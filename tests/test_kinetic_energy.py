@@ -84,12 +84,16 @@ def test_curvature_diagnostics_against_a_direct_computation(rb):
 
 def test_plot_is_a_png_that_opens(tmp_path):
     n = np.array([[0.5, 0.0], [0.3, 0.1]])
-    out = {
-        "weights": [0.0, 1.0, 500.0],
-        **{name: {"iterations_median": [10.0, 20.0]} for name in ke.FORMULATIONS},
-    }
     normalised = {"exact": n, "cholesky": n + 0.1, "traditional": n}
-    path = ke._plot(out, normalised, {"cholesky": [1]}, tmp_path / "ke.png")
+    out = {"weights": [0.0, 1.0, 500.0]}
+    for name in ke.FORMULATIONS:
+        failed = [1] if name == "cholesky" else []
+        out[name] = {
+            "iterations_median": [10.0, 20.0],
+            "normalised": normalised[name].tolist(),
+            "failed_trials": failed,
+        }
+    path = ke.plot(out, tmp_path / "ke.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     image = mpimg.imread(path)
     assert image.shape[0] > 200 and image.shape[1] > 500

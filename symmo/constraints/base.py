@@ -7,11 +7,13 @@ row, and the scene items ``viz`` draws.
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import casadi as ca
 
 from symmo import times as _times
+from symmo.errors import SpecError
 from symmo.parameters import Parametric
 
 
@@ -63,3 +65,27 @@ class Constraint(Parametric):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.label!r}, {self.sense})"
+
+
+class ScaledLimits(Constraint):
+    """Base of limit constraints with a runtime ``scale`` on the URDF's limits (1: the limits)."""
+
+    parameter_fields = ("scale",)
+
+    def _set_scale(self, scale) -> None:
+        try:
+            s = float(scale)
+        except (TypeError, ValueError):
+            raise SpecError(f"{self.label}: scale must be a number > 0; got {scale!r}.") from None
+        if isinstance(scale, bool) or not math.isfinite(s) or s <= 0:
+            raise SpecError(
+                f"{self.label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}."
+            )
+        self.scale = s
+
+    def check_parameter(self, field, value):
+        """The scale is > 0 (size and finiteness: the base class)."""
+        value = super().check_parameter(field, value)
+        if field == "scale" and not float(value) > 0:
+            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
+        return value

@@ -8,19 +8,16 @@ The torques are :func:`symmo.dynamics.inverse_dynamics` on the problem's own ste
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
 from symmo import times as _times
-from symmo.constraints.base import Constraint
+from symmo.constraints.base import ScaledLimits
 from symmo.dynamics import inverse_dynamics, require_effort_limits
-from symmo.errors import SpecError
 from symmo.finite_difference import clique_window, difference
 
 
-class TorqueLimits(Constraint):
+class TorqueLimits(ScaledLimits):
     r"""Rows :math:`[\tau_t - s\bar\tau;\ -\tau_t - s\bar\tau] \le 0` at every active step.
 
     Args:
@@ -36,18 +33,10 @@ class TorqueLimits(Constraint):
 
     family = "torque_limits"
     window = clique_window((0, 1, 2))
-    #: Attributes that may be replaced by CasADi symbols of the same shape (parameters).
-    parameter_fields = ("scale",)
 
     def __init__(self, robot, scale: float = 1.0, times=_times.ALL, label: str = "torque_limits"):
         super().__init__("ineq", times, label)
-        try:
-            s = float(scale)
-        except (TypeError, ValueError):
-            raise SpecError(f"{label}: scale must be a number > 0; got {scale!r}.") from None
-        if not math.isfinite(s) or s <= 0:
-            raise SpecError(f"{label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}.")
-        self.scale = s
+        self._set_scale(scale)
         self.effort = require_effort_limits(robot, label)
         self.joint_names = list(robot.joint_names)
         self._tau = inverse_dynamics(robot)
@@ -64,13 +53,6 @@ class TorqueLimits(Constraint):
         return [f"{self.label} upper {n} t={t}" for n in self.joint_names] + [
             f"{self.label} lower {n} t={t}" for n in self.joint_names
         ]
-
-    def check_parameter(self, field, value):
-        """The scale is > 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        if field == "scale" and not float(value) > 0:
-            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
-        return value
 
     def params(self):
         """The scale and the effort limits (N m)."""

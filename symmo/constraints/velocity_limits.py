@@ -8,18 +8,16 @@ the URDF ``velocity`` limit of each joint in symmo's order
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
 from symmo import times as _times
-from symmo.constraints.base import Constraint
+from symmo.constraints.base import ScaledLimits
 from symmo.errors import SpecError
 from symmo.finite_difference import clique_window, difference
 
 
-class VelocityLimits(Constraint):
+class VelocityLimits(ScaledLimits):
     r"""Rows :math:`[D_1 q_t - s\bar v;\ -D_1 q_t - s\bar v] \le 0` for every joint with a limit.
 
     Args:
@@ -34,17 +32,10 @@ class VelocityLimits(Constraint):
 
     family = "velocity_limits"
     window = clique_window((1,))
-    parameter_fields = ("scale",)
 
     def __init__(self, robot, scale: float = 1.0, times=_times.FREE, label: str = "velocity_limits"):
         super().__init__("ineq", times, label)
-        try:
-            s = float(scale)
-        except (TypeError, ValueError):
-            raise SpecError(f"{label}: scale must be a number > 0; got {scale!r}.") from None
-        if not math.isfinite(s) or s <= 0:
-            raise SpecError(f"{label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}.")
-        self.scale = s
+        self._set_scale(scale)
         limits = np.asarray(robot.velocity_limits, dtype=float)
         self._bounded = np.flatnonzero(np.isfinite(limits))
         if self._bounded.size == 0:
@@ -69,13 +60,6 @@ class VelocityLimits(Constraint):
         return [f"{self.label} upper {n} t={t}" for n in names] + [
             f"{self.label} lower {n} t={t}" for n in names
         ]
-
-    def check_parameter(self, field, value):
-        """The scale is > 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        if field == "scale" and not float(value) > 0:
-            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
-        return value
 
     def params(self):
         """The scale and the limits (rad/s or m/s; inf where the URDF gives none)."""

@@ -390,13 +390,16 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     out["hessian_timing"] = hessian_timing(rb, T, dt)
     out["wall_s"] = time.perf_counter() - clock
     if out_dir is not None:
-        out["figure"] = str(_plot(out, normalised, failed, Path(out_dir) / "kinetic_energy.png"))
+        out["figure"] = str(plot(out, Path(out_dir) / "kinetic_energy.png"))
     return out
 
 
-def _plot(out, normalised, failed, path):
+def plot(out: dict, path) -> Path:
+    """Draw the kinetic-energy figure of a run's results ``out`` (what :func:`run` returns) to ``path``."""
     from viz.plots import plt, save_figure
 
+    normalised = {name: np.asarray(out[name]["normalised"], dtype=float) for name in FORMULATIONS}
+    failed = {name: out[name]["failed_trials"] for name in FORMULATIONS}
     w = np.asarray(out["weights"])
     x = np.linspace(0.0, 1.0, w.size)  # the paper's axis: 0, then the log-spaced weights at equal steps
     ticks = [f"{v:.3g}" for v in w]
