@@ -32,7 +32,7 @@ from symmo.compiled import bind_buffer
 from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import CliqueGroup
-from symmo.evaluators.structure import active_curvature_needed
+from symmo.evaluators.roles import active_curvature_needed
 
 
 class CliqueOracle:

@@ -5,21 +5,7 @@ Two problems have the same structure when they differ only in parameter values
 kinds, maps, time sets and sizes. The key is the sha256 of that record (every parameter
 replaced by zeros) and of symmo's own code. A :class:`Structure` holds, per group of
 :mod:`symmo.evaluators.cliques`, the index arrays and the per-step functions of each
-*role*:
-
-========================  =====================================================================
-role                      per-step function
-========================  =====================================================================
-``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
-``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
-``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
-``active_curvature``      the same, only for the groups whose curvature AL-Newton adds on
-                          active steps (inequality rows only); the same C as ``curvature``
-``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
-                          constraints' curvature inline where the group has equality rows
-``merit``                 (c, P, lam, kappa, mu) -> L
-``residual``              (c, P) -> (r, J_r), the weighted residuals (tests)
-========================  =====================================================================
+*role* (:mod:`symmo.evaluators.roles`).
 
 Each role is evaluated by CasADi's VM (``evaluator="reference"``) or gcc-compiled
 (``"compiled"``, :mod:`symmo.compiled`). Structures are cached in this process and on disk
@@ -45,13 +31,11 @@ from filelock import FileLock
 from symmo import compiled as _compiled
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
-from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmented_lagrangian_derivatives
+from symmo.evaluators import roles as _roles
 from symmo.parameters import ParameterLayout
 
 EVALUATORS = ("compiled", "reference")
 
-#: Roles evaluated every Newton iteration (the others once per solve or per Ipopt iteration).
-_HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
 
 _IN_PROCESS: dict[str, Structure] = {}
 _WARNED: set = set()  # one warning per process and message
@@ -256,7 +240,7 @@ class Structure:
         cache = self._functions.setdefault(("sx", role), None)
         if cache is None:
             cache = [
-                _step_function(self, ex, grp, i, role)
+                _roles.step_function(self.key, ex, grp, i, role)
                 for i, (ex, grp) in enumerate(zip(self.expressions, self.groups, strict=True))
             ]
             self._functions[("sx", role)] = cache
@@ -281,7 +265,7 @@ class Structure:
         todo = [fn for role in missing for fn in sx[role] if fn is not None]
         flags = {}
         for role in missing:
-            hot = role.split(":")[0] in _HOT_ROLES
+            hot = role.split(":")[0] in _roles.HOT_ROLES
             for fn, grp in zip(sx[role], self.groups, strict=True):
                 if fn is not None:
                     flags[id(fn)] = _compiled.flags_for(fn, hot, len(grp.steps))
@@ -320,7 +304,7 @@ class Structure:
             if path is None:
                 out.append(None)
                 continue
-            fn = _compiled.load_library(_function_name(self.key, i, role), Path(path))
+            fn = _compiled.load_library(_roles.function_name(self.key, i, role), Path(path))
             if fn is None:
                 return None
             out.append(fn)
@@ -382,70 +366,3 @@ def _expressions(problem, groups, layout: ParameterLayout) -> list[_cliques.Step
         for k, c in enumerate(problem.constraints)
     ]
     return [_cliques.step_expressions(problem, grp, P, (terms, cons)) for grp in groups]
-
-
-def _function_name(key: str, index: int, role: str) -> str:
-    role = "curvature" if role == "active_curvature" else role  # one function, one library
-    return f"s{key[:12]}_g{index}_" + role.replace(":", "_")
-
-
-def _step_function(structure: Structure, ex: _cliques.StepExpressions, grp, index: int, role: str):
-    """The SX function of ``role`` for one group (see the module doc), or None."""
-    name = _function_name(structure.key, index, role)
-    c, P = ex.c, ex.P
-    opts = {"cse": True}
-    tril = _cliques.tril
-    parts = role.split(":")
-    if parts[0] == "first_order":
-        outs = [ex.f, ca.densify(ex.grad_f), ca.densify(ex.g), ca.densify(ca.jacobian(ex.g, c))]
-        outs += [ca.densify(ex.h), ca.densify(ca.jacobian(ex.h, c))]
-        return ca.Function(
-            name, [c, P], outs, ["clique", "P"], ["f", "grad_f", "g", "jac_g", "h", "jac_h"], opts
-        )
-    if parts[0] == "hessian":
-        return ca.Function(name, [c, P], [tril(ex.hess_f(parts[1]))], ["clique", "P"], ["tril_H_f"], opts)
-    if parts[0] == "residual":
-        jac = ca.densify(ca.jacobian(ex.residual, c))
-        outs = [ca.densify(ex.residual), jac]
-        return ca.Function(name, [c, P], outs, ["clique", "P"], ["r", "jac_r"], opts)
-    w_g, w_h = ca.SX.sym("w_g", ex.g.numel()), ca.SX.sym("w_h", ex.h.numel())
-    if parts[0] in ("curvature", "active_curvature"):
-        if grp.linear_rows or (parts[0] == "active_curvature" and not active_curvature_needed(grp, True)):
-            return None
-        curv = tril(ex.curvature(w_g, w_h))
-        return ca.Function(
-            name, [c, P, w_g, w_h], [curv], ["clique", "P", "w_g", "w_h"], ["tril_curvature"], opts
-        )
-    lam, kappa, mu = ca.SX.sym("lam", ex.g.numel()), ca.SX.sym("kappa", ex.h.numel()), ca.SX.sym("mu")
-    inputs, in_names = [c, P, lam, kappa, mu], ["clique", "P", "lam", "kappa", "mu"]
-    value = augmented_lagrangian(ex.f, ex.g, ex.h, lam, kappa, mu)
-    if parts[0] == "merit":
-        return ca.Function(name, inputs, [value], in_names, ["L"], opts)
-    if parts[0] != "newton":
-        raise SpecError(f"unknown per-step function role {role!r}")
-    kind, with_curvature = parts[1], parts[2] == "1"
-    inline = with_curvature and not grp.linear_rows and grp.m_h > 0
-    grad, hess = augmented_lagrangian_derivatives(
-        ex.grad_f,
-        ex.hess_f(kind),
-        ex.g,
-        ca.jacobian(ex.g, c),
-        ex.h,
-        ca.jacobian(ex.h, c),
-        lam,
-        kappa,
-        mu,
-        curvature=ex.curvature if inline else None,
-    )
-    outs = [value, ex.f, ca.densify(ex.g), ca.densify(ex.h), ca.densify(grad), tril(hess)]
-    return ca.Function(name, inputs, outs, in_names, ["L", "f", "g", "h", "grad_L", "tril_H_L"], opts)
-
-
-def active_curvature_needed(grp, with_curvature: bool) -> bool:
-    """Whether a group's curvature is added on its active steps (not inline in its Newton function).
-
-    The curvature of inequality rows (obstacles) vanishes on every step without an active row,
-    which is most of them, and costs as much as the rest of the step (second derivatives of
-    the kinematics); equality multipliers are rarely zero, so such groups keep it inline.
-    """
-    return with_curvature and not grp.linear_rows and grp.m_h == 0

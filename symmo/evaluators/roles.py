@@ -1,0 +1,95 @@
+"""The per-step functions of each *role*, built from a group's clique SX (:mod:`.cliques`).
+
+========================  =====================================================================
+role                      per-step function
+========================  =====================================================================
+``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
+``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
+``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
+``active_curvature``      the same, only for the groups whose curvature AL-Newton adds on
+                          active steps (inequality rows only); the same C as ``curvature``
+``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
+                          constraints' curvature inline where the group has equality rows
+``merit``                 (c, P, lam, kappa, mu) -> L
+``residual``              (c, P) -> (r, J_r), the weighted residuals (tests)
+========================  =====================================================================
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from symmo.errors import SpecError
+from symmo.evaluators import cliques as _cliques
+from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmented_lagrangian_derivatives
+
+#: Roles evaluated every Newton iteration (the others once per solve or per Ipopt iteration).
+HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
+
+
+def function_name(key: str, index: int, role: str) -> str:
+    """The CasADi name of group ``index``'s function of ``role`` in structure ``key`` (the C symbol)."""
+    role = "curvature" if role == "active_curvature" else role  # one function, one library
+    return f"s{key[:12]}_g{index}_" + role.replace(":", "_")
+
+
+def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role: str):
+    """The SX function of ``role`` for one group (see the module doc), or None."""
+    name = function_name(key, index, role)
+    c, P = ex.c, ex.P
+    opts = {"cse": True}
+    tril = _cliques.tril
+    parts = role.split(":")
+    if parts[0] == "first_order":
+        outs = [ex.f, ca.densify(ex.grad_f), ca.densify(ex.g), ca.densify(ca.jacobian(ex.g, c))]
+        outs += [ca.densify(ex.h), ca.densify(ca.jacobian(ex.h, c))]
+        return ca.Function(
+            name, [c, P], outs, ["clique", "P"], ["f", "grad_f", "g", "jac_g", "h", "jac_h"], opts
+        )
+    if parts[0] == "hessian":
+        return ca.Function(name, [c, P], [tril(ex.hess_f(parts[1]))], ["clique", "P"], ["tril_H_f"], opts)
+    if parts[0] == "residual":
+        jac = ca.densify(ca.jacobian(ex.residual, c))
+        outs = [ca.densify(ex.residual), jac]
+        return ca.Function(name, [c, P], outs, ["clique", "P"], ["r", "jac_r"], opts)
+    w_g, w_h = ca.SX.sym("w_g", ex.g.numel()), ca.SX.sym("w_h", ex.h.numel())
+    if parts[0] in ("curvature", "active_curvature"):
+        if grp.linear_rows or (parts[0] == "active_curvature" and not active_curvature_needed(grp, True)):
+            return None
+        curv = tril(ex.curvature(w_g, w_h))
+        return ca.Function(
+            name, [c, P, w_g, w_h], [curv], ["clique", "P", "w_g", "w_h"], ["tril_curvature"], opts
+        )
+    lam, kappa, mu = ca.SX.sym("lam", ex.g.numel()), ca.SX.sym("kappa", ex.h.numel()), ca.SX.sym("mu")
+    inputs, in_names = [c, P, lam, kappa, mu], ["clique", "P", "lam", "kappa", "mu"]
+    value = augmented_lagrangian(ex.f, ex.g, ex.h, lam, kappa, mu)
+    if parts[0] == "merit":
+        return ca.Function(name, inputs, [value], in_names, ["L"], opts)
+    if parts[0] != "newton":
+        raise SpecError(f"unknown per-step function role {role!r}")
+    kind, with_curvature = parts[1], parts[2] == "1"
+    inline = with_curvature and not grp.linear_rows and grp.m_h > 0
+    grad, hess = augmented_lagrangian_derivatives(
+        ex.grad_f,
+        ex.hess_f(kind),
+        ex.g,
+        ca.jacobian(ex.g, c),
+        ex.h,
+        ca.jacobian(ex.h, c),
+        lam,
+        kappa,
+        mu,
+        curvature=ex.curvature if inline else None,
+    )
+    outs = [value, ex.f, ca.densify(ex.g), ca.densify(ex.h), ca.densify(grad), tril(hess)]
+    return ca.Function(name, inputs, outs, in_names, ["L", "f", "g", "h", "grad_L", "tril_H_L"], opts)
+
+
+def active_curvature_needed(grp, with_curvature: bool) -> bool:
+    """Whether a group's curvature is added on its active steps (not inline in its Newton function).
+
+    The curvature of inequality rows (obstacles) vanishes on every step without an active row,
+    which is most of them, and costs as much as the rest of the step (second derivatives of
+    the kinematics); equality multipliers are rarely zero, so such groups keep it inline.
+    """
+    return with_curvature and not grp.linear_rows and grp.m_h == 0
