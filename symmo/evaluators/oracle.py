@@ -1,7 +1,7 @@
 r"""The augmented Lagrangian of a problem evaluated clique by clique, into banded storage.
 
 A :class:`CliqueOracle` evaluates L, its gradient and the band of its Hessian from the
-per-step ``newton`` functions of a :class:`~symmo.evaluators.structure.Structure`
+per-step ``newton`` and ``merit`` functions of a :class:`~symmo.evaluators.structure.Structure`
 (the augmented Lagrangian of :mod:`symmo.solvers.augmented_lagrangian` over each step's
 clique pieces). The parameters of the instance (q_0 and P) are set by
 :meth:`CliqueOracle.set_instance`; an oracle is built once per structure and options and
@@ -77,16 +77,14 @@ class CliqueOracle:
         self.d, self.T, self.n = structure.d, structure.T, structure.n
         self.groups = structure.groups
         self.m_g, self.m_h, self.bandwidth = structure.m_g, structure.m_h, structure.bandwidth
-        roles = [f"newton:{hessian}:{int(constraint_curvature)}"]
+        roles = [f"newton:{hessian}:{int(constraint_curvature)}", "merit"]
         curvature_groups = [active_curvature_needed(grp, constraint_curvature) for grp in self.groups]
         if any(curvature_groups):
             roles.append("active_curvature")
         # everything this oracle needs compiled at once: gcc runs on every core
         structure.prepare(roles, evaluator)
         newton = structure.mapped(roles[0], evaluator)
-        # the line search's merit at a trial point is the same per-step function, bound to the
-        # trial's buffers: backtracking is rare (the full step's test evaluates everything)
-        merit = newton
+        merit = structure.mapped("merit", evaluator)
         curvature = structure.functions("active_curvature", evaluator) if any(curvature_groups) else None
         self.compiled = evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
         self._cache_dir = cache_dir
@@ -146,11 +144,9 @@ class CliqueOracle:
                 [qc[k], P[k], lam[k], kappa[k], mu[k]],
                 [L[k], f[k], g_out[k], h_out[k], grad_all[k], hess_all[k]],
             )
-            scratch = [np.zeros(a.size) for a in (f[k], g_out[k], h_out[k], grad_all[k], hess_all[k])]
             merit_buf, merit_call = bind_buffer(
-                merit[k], [qc_trial[k], P[k], lam[k], kappa[k], mu[k]], [L_trial[k], *scratch]
+                merit[k], [qc_trial[k], P[k], lam[k], kappa[k], mu[k]], [L_trial[k]]
             )
-            self._buffers.append(scratch)
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
             active = None
             if curvature_groups[k]:
