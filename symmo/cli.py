@@ -226,7 +226,7 @@ def cmd_experiment(args) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    figures = run_experiment(args.name, out, quick=args.quick)
+    figures = run_experiment(args.name, out, quick=args.quick, workers=args.workers, scheduler=args.scheduler)
     print(json.dumps(figures, indent=None if args.json else 2, default=str))
     return 0
 
@@ -312,6 +312,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/experiments", help="folder for plots and the report")
     p.add_argument("--json", action="store_true", help="compact JSON")
     p.add_argument("--quick", action="store_true", help="a reduced grid")
+    p.add_argument(
+        "--workers", type=int, default=0, help="worker processes for the solves (0: serially here)"
+    )
+    p.add_argument("--scheduler", help="address of a dask scheduler for the solves")
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser("bench", help="benchmark solvers (median times, ratios to ipopt-exact)")
@@ -329,9 +333,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from symmo.diagnose_cli import add_diagnose_parser
     from symmo.export_cli import add_export_parser
+    from symmo.sweep_cli import add_sweep_parser
 
     add_export_parser(sub)
     add_diagnose_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 

@@ -30,7 +30,6 @@ import math
 import os
 import signal
 import socket
-import sys
 import time
 import uuid
 from collections.abc import Callable
@@ -515,75 +514,3 @@ def _as_task(item) -> SolveTask:
 
 
 # --- the command line -------------------------------------------------------------------------
-def progress_line(stream=sys.stderr, every_s: float = 2.0) -> Callable[[SweepProgress], None]:
-    """A progress callback printing ``sweep: done/total ... ETA`` (rewritten in place on a terminal)."""
-    tty, last = stream.isatty(), [0.0]
-
-    def show(p: SweepProgress) -> None:
-        now = time.perf_counter()
-        if not tty and now - last[0] < every_s and p.done < p.total:
-            return
-        last[0] = now
-        text = (
-            f"sweep: {p.done}/{p.total} runs ({p.failed} failed, {p.skipped} skipped), "
-            f"{p.elapsed_s:.1f} s, ETA {p.eta_s:.0f} s"
-        )
-        print(
-            ("\r" + text) if tty else text,
-            end="\n" if not tty or p.done == p.total else "",
-            file=stream,
-            flush=True,
-        )
-
-    return show
-
-
-def add_sweep_parser(subparsers) -> None:
-    """Register ``symmo sweep`` on an argparse subparsers object."""
-    p = subparsers.add_parser("sweep", help="run a sweep file's solves on dask (resumable)")
-    p.add_argument("sweep_file", help="the sweep file (TOML; see symmo/sweep_file.py)")
-    p.add_argument("--out", required=True, help="output folder (runs/<key>.npz and results.parquet)")
-    p.add_argument("--scheduler", help="address of a running dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 0: serially)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (counts and wall times)")
-    p.set_defaults(func=run_sweep)
-
-
-def run_sweep(args) -> int:
-    """``symmo sweep``: run the sweep, print its summary."""
-    table = sweep(args.sweep_file, args.out, args.scheduler, args.workers, progress_line())
-    info = dict(table.attrs["sweep"])
-    info["status_counts"] = {str(k): int(v) for k, v in table["status"].value_counts().items()}
-    info["sum_solve_s"] = float(table["solve_s"].fillna(0).sum()) if "solve_s" in table else 0.0
-    if args.json:
-        print(json.dumps(info))
-    else:
-        counts = ", ".join(f"{k} {v}" for k, v in info["status_counts"].items())
-        print(
-            f"{info['runs']} runs ({counts}; {info['skipped']} skipped) in {info['wall_s']:.1f} s; "
-            f"table {info['table']}"
-        )
-    return 0
-
-
-def main(argv=None) -> int:
-    """``python -m symmo.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
-    import argparse
-
-    parser = argparse.ArgumentParser(prog="symmo")
-    add_sweep_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return run_sweep(args)
-    except SymmoError as exc:
-        print(f"symmo: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("symmo: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    from symmo.sweep import main as _main  # the module's own copy, so workers unpickle symmo.sweep
-
-    sys.exit(_main())

@@ -23,6 +23,7 @@ from distributed import Client, LocalCluster
 import symmo
 from problems import build_problem
 from symmo import sweep as sw
+from symmo import sweep_cli
 from symmo.errors import SpecError
 from symmo.result_file import load_result_file
 from symmo.sweep_file import load_sweep, parse_sweep
@@ -173,7 +174,7 @@ def test_interrupt_then_rerun_does_only_the_rest(tmp_path, scheduler):
 def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler):
     out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "symmo.sweep", str(path), "--out", str(out), "--workers", "2"],
+        [sys.executable, "-m", "symmo.sweep_cli", str(path), "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -217,7 +218,7 @@ def test_failing_runs_are_rows_not_fatal(tmp_path, scheduler):
 
 def test_scheduler_flag_of_the_command_line(tmp_path, scheduler, capsys):
     out = tmp_path / "out"
-    code = sw.main(
+    code = sweep_cli.main(
         [
             str(_reach_sweep(tmp_path, solvers='["al-gn"]')),
             "--out",
@@ -258,7 +259,7 @@ BAD_INPUT = {
 @pytest.mark.parametrize("case", sorted(BAD_INPUT))
 def test_bad_sweep_files_are_one_line_and_exit_2(tmp_path, capsys, case):
     text, message = BAD_INPUT[case]
-    code = sw.main([str(_write(tmp_path / "bad.toml", text)), "--out", str(tmp_path / "out")])
+    code = sweep_cli.main([str(_write(tmp_path / "bad.toml", text)), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and err.startswith("symmo: error:") and message in err, err
     assert not (tmp_path / "out").exists()
@@ -267,12 +268,12 @@ def test_bad_sweep_files_are_one_line_and_exit_2(tmp_path, capsys, case):
 def test_unreachable_scheduler_and_bad_output_folder(tmp_path, capsys):
     path = _reach_sweep(tmp_path, solvers='["al-gn"]')
     start = time.monotonic()
-    code = sw.main([str(path), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
+    code = sweep_cli.main([str(path), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "cannot reach the dask scheduler" in err, err
     assert time.monotonic() - start < 15 and not (tmp_path / "out").exists()
     a_file = _write(tmp_path / "a_file", "keep")
-    code = sw.main([str(path), "--out", str(a_file)])
+    code = sweep_cli.main([str(path), "--out", str(a_file)])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "it is a file" in err and a_file.read_text() == "keep"
 

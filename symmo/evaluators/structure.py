@@ -43,7 +43,19 @@ _WARNED: set = set()  # one warning per process and message
 
 #: Modules that cannot change what a structure emits (front ends, solvers, results, I/O):
 #: editing them keeps the compiled structures; any other symmo source is part of the key.
-_NOT_EMISSION = ("cli", "bench", "compare", "replan", "result", "output", "export", "experiments", "solvers")
+_NOT_EMISSION = (
+    "cli",
+    "bench",
+    "compare",
+    "replan",
+    "result",
+    "output",
+    "export",
+    "experiments",
+    "solvers",
+    "sweep",
+    "diagnose",
+)
 
 
 @lru_cache(maxsize=1)

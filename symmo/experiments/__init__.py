@@ -27,8 +27,17 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def run_experiment(name: str, out_dir=".", *, quick: bool = False, progress=_stderr) -> dict:
+#: The experiments whose solves can run on a dask cluster (``workers``, ``scheduler``).
+ON_SWEEP = ("kinetic-energy", "system", "all")
+
+
+def run_experiment(
+    name: str, out_dir=".", *, quick: bool = False, progress=_stderr, workers: int | None = 0, scheduler=None
+) -> dict:
     """Run experiment ``name`` writing its figures into ``out_dir`` (created if missing).
+
+    ``workers`` (0: serially in this process; None: one per core) and ``scheduler`` (a dask
+    scheduler address) apply to :data:`ON_SWEEP`; the others run in this process.
 
     Raises:
         UnknownNameError: for a name not in :data:`EXPERIMENTS`.
@@ -38,4 +47,5 @@ def run_experiment(name: str, out_dir=".", *, quick: bool = False, progress=_std
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     module = importlib.import_module(f"symmo.experiments.{EXPERIMENTS[name]}")
-    return module.run(out, quick=quick, progress=progress)
+    cluster = {"workers": workers, "scheduler": scheduler} if name in ON_SWEEP else {}
+    return module.run(out, quick=quick, progress=progress, **cluster)

@@ -44,8 +44,10 @@ measure, falling as :math:`\Delta t^2`) and the largest generalised eigenvalue o
 along any whole-trajectory direction, with the joint and time profile of that
 direction. In full mode it is repeated for one trial at smaller dt (same duration).
 
-The NLPs depend on the start only through the parameter q_0 (``p``), so one NLP per
-(formulation, weight, target) serves every start configuration.
+Start, target and weight are parameters (``q0``, ``goal.target``, ``<energy term>.weight``), so
+one structure per formulation (:func:`trial_problem`) serves every trial; the solves go through
+:func:`symmo.sweep.map_solves` (``workers=0``: serially in this process, the default; ``workers``
+or ``scheduler``: on a dask cluster, each structure compiled once).
 """
 
 from __future__ import annotations
@@ -64,6 +66,8 @@ from symmo.problem import Problem
 from symmo.result import Result
 from symmo.robot import load_robot
 from symmo.solvers import solve
+from symmo.sweep import built_nlp, map_solves
+from symmo.sweep_file import SolveTask
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.potentials import posture
@@ -132,6 +136,54 @@ def reach_problem(rb, target, T: int, dt: float, energy=None, q0=None, posture_w
         constraints=[JointLimits(rb), PointGoal(rb.position("palm"), target, times=LAST, robot=rb)],
         name="ke_reach",
     )
+
+
+#: The energy term's label per formulation (its weight is the parameter ``<label>.weight``).
+ENERGY_LABELS = {
+    "exact": "kinetic_energy",
+    "cholesky": "cholesky_kinetic_energy",
+    "traditional": "traditional_kinetic_energy",
+}
+#: The builder of the trial structures, importable in worker processes.
+TRIAL_BUILDER = "symmo.experiments.kinetic_energy:trial_problem"
+
+
+def trial_problem(formulation: str | None = None, T: int = 20, dt: float = 0.1) -> Problem:
+    """The trial structure of a formulation (None: no energy term); start, target, weight are parameters."""
+    rb = load_robot("apollo")
+    energy = None if formulation is None else FORMULATIONS[formulation][0](rb, 1.0)
+    return reach_problem(rb, TARGETS[0], T, dt, energy=energy)
+
+
+def trial_task(formulation, solver: str, target, q0, weight: float, T: int, dt: float) -> SolveTask:
+    """One trial solve: the structure of ``formulation`` at (q0, target, weight)."""
+    params = {"q0": np.asarray(q0, float), "goal.target": list(map(float, target))}
+    if formulation is not None:
+        params[f"{ENERGY_LABELS[formulation]}.weight"] = float(weight)
+    build = {"formulation": formulation, "T": int(T), "dt": float(dt)}
+    return SolveTask(TRIAL_BUILDER, build, params, solver, SOLVER_OPTIONS)
+
+
+def _solved(tasks, workers, scheduler, say, what: str) -> list:
+    """map_solves, with a progress line every 10 % and every failure raised (as a serial solve would)."""
+    marks = set()
+
+    def show(p):
+        tenth = 10 * p.done // p.total
+        if tenth not in marks:
+            marks.add(tenth)
+            say(f"{what}: {p.done}/{p.total} solves ({p.elapsed_s:.0f} s, ETA {p.eta_s:.0f} s)")
+
+    results = map_solves(tasks, scheduler=scheduler, workers=workers, progress=show)
+    for r in results:
+        if r.error is not None:
+            raise RuntimeError(f"{what}: a solve raised {r.error}")
+    return results
+
+
+def _instance(task: SolveTask):
+    """The task's NLP instance in this process (for diagnostics at a worker's solution)."""
+    return built_nlp(task).with_parameters(task.parameters)
 
 
 def _energy_density(rb) -> ca.Function:
@@ -218,34 +270,37 @@ def curvature_diagnostics(nlp, x) -> dict:
     }
 
 
-def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None) -> list[dict]:
+def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None, workers=0, scheduler=None):
     """Curvature diagnostics and iterations of the exact formulation vs dt, on the representative trial.
 
     For each dt (T = duration / dt) and weight: al-gn and al-exact from the same start; the
     diagnostics at al-exact's solution.
     """
     i, j = REPRESENTATIVE
+    cases = [(dt, int(round(duration / dt)), float(w)) for dt in dts for w in weights]
+    tasks = [
+        trial_task("exact", solver, TARGETS[j], STARTS[i], w, T, dt)
+        for dt, T, w in cases
+        for solver in ("al-exact", "al-gn")
+    ]
+    results = _solved(tasks, workers, scheduler, say or (lambda s: None), "kinetic-energy: dt sweep")
     rows = []
-    for dt in dts:
-        T = int(round(duration / dt))
-        for weight in weights:
-            nlp = reach_problem(rb, TARGETS[j], T, dt, energy=KineticEnergy(rb, float(weight))).build()
-            r_exact = _solve_from(nlp, "al-exact", STARTS[i])
-            r_gn = _solve_from(nlp, "al-gn", STARTS[i])
-            row = {"dt": dt, "T": T, "weight": float(weight)}
-            row.update(curvature_diagnostics(nlp, r_exact.x))
-            row.update(
-                iterations_al_gn=int(r_gn.iterations),
-                status_al_gn=r_gn.status,
-                iterations_al_exact=int(r_exact.iterations),
-                status_al_exact=r_exact.status,
+    for c, (dt, T, weight) in enumerate(cases):
+        r_exact, r_gn = results[2 * c], results[2 * c + 1]
+        row = {"dt": dt, "T": T, "weight": weight}
+        row.update(curvature_diagnostics(_instance(tasks[2 * c]), r_exact.x))
+        row.update(
+            iterations_al_gn=int(r_gn.iterations),
+            status_al_gn=r_gn.status,
+            iterations_al_exact=int(r_exact.iterations),
+            status_al_exact=r_exact.status,
+        )
+        rows.append(row)
+        if say:
+            say(
+                f"kinetic-energy: dt sweep dt={dt} w={weight:g}: max eig "
+                f"{row['max_generalised_eigenvalue']:.2f}, al-gn {r_gn.iterations} it"
             )
-            rows.append(row)
-            if say:
-                say(
-                    f"kinetic-energy: dt sweep dt={dt} w={weight:g}: max eig "
-                    f"{row['max_generalised_eigenvalue']:.2f}, al-gn {r_gn.iterations} it"
-                )
     return rows
 
 
@@ -282,7 +337,7 @@ def _true_stationarity(nlp_true, r: Result, q0) -> float:
     return float(judged.stationarity)
 
 
-def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
+def run(out_dir=None, *, quick: bool = False, progress=None, workers: int | None = 0, scheduler=None) -> dict:
     """Run the experiment; write ``kinetic_energy.png`` into ``out_dir`` if given.
 
     Args:
@@ -290,6 +345,8 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
         quick: 2 starts x 2 targets, weights 1 and 500, T=10, no dt sweep (instead of 3 x 4,
             6 weights, T=20 and the dt sweep).
         progress: callable(str) (default: stderr).
+        workers: worker processes for the solves (0: serially in this process; None: one per core).
+        scheduler: the address of a dask scheduler to run the solves on instead.
     """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
     rb = load_robot("apollo")
@@ -309,36 +366,41 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     curvature = [None] * len(weights)
     rep = trials.index(REPRESENTATIVE) if REPRESENTATIVE in trials else 0
     clock = time.perf_counter()
-    for j, target in enumerate(targets):
-        members = [(k, i) for k, (i, jj) in enumerate(trials) if jj == j]
-        nlp0 = reach_problem(rb, target, T, dt).build()
-        for k, i in members:
-            zero_conv[k] = True
-            for solver in zero:
-                r = _solve_from(nlp0, solver, starts[i])
-                zero[solver][k] = kinetic_energy(rb, r.q, dt)
-                zero_conv[k] &= r.converged
+    tasks, slots = [], []
+    for k, (i, j) in enumerate(trials):
+        for solver in zero:
+            tasks.append(trial_task(None, solver, targets[j], starts[i], 0.0, T, dt))
+            slots.append((None, solver, k, None))
         for w, weight in enumerate(weights):
-            nlps = {
-                name: reach_problem(rb, target, T, dt, energy=cls(rb, float(weight))).build()
-                for name, (cls, _) in FORMULATIONS.items()
-            }
             for name, (_, solver) in FORMULATIONS.items():
-                for k, i in members:
-                    r = _solve_from(nlps[name], solver, starts[i])
-                    energy[name][k, w] = kinetic_energy(rb, r.q, dt)
-                    iters[name][k, w] = r.iterations
-                    status_ok[name][k, w] = r.status == "converged"
-                    optimal[name][k, w] = r.converged
-                    stat[name][k, w] = r.stationarity
-                    if name == "cholesky":
-                        true_stat[k, w] = _true_stationarity(nlps["traditional"], r, starts[i])
-                    if name == "exact" and k == rep:
-                        curvature[w] = {"weight": float(weight), **curvature_diagnostics(nlps[name], r.x)}
-            say(
-                f"kinetic-energy: target {j + 1}/{len(targets)} weight {weight:g} done "
-                f"({time.perf_counter() - clock:.0f} s)"
+                tasks.append(trial_task(name, solver, targets[j], starts[i], weight, T, dt))
+                slots.append((name, solver, k, w))
+    zero_conv[:] = True
+    for task, (name, solver, k, w), r in zip(
+        tasks, slots, _solved(tasks, workers, scheduler, say, "kinetic-energy"), strict=True
+    ):
+        if name is None:
+            zero[solver][k] = kinetic_energy(rb, r.q, dt)
+            zero_conv[k] &= r.converged
+            continue
+        energy[name][k, w] = kinetic_energy(rb, r.q, dt)
+        iters[name][k, w] = r.iterations
+        status_ok[name][k, w] = r.status == "converged"
+        optimal[name][k, w] = r.converged
+        stat[name][k, w] = r.stationarity
+        if name == "cholesky":
+            traditional = trial_task(
+                "traditional",
+                "al-exact",
+                task.parameters["goal.target"],
+                task.parameters["q0"],
+                weights[w],
+                T,
+                dt,
             )
+            true_stat[k, w] = _true_stationarity(_instance(traditional), r, task.parameters["q0"])
+        if name == "exact" and k == rep:
+            curvature[w] = {"weight": float(weights[w]), **curvature_diagnostics(_instance(task), r.x)}
     e_max = zero["al-gn"]
     e_min = energy["exact"][:, -1]
     span = np.where(np.abs(e_max - e_min) > 1e-12, e_max - e_min, 1.0)
@@ -385,7 +447,9 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
     out["exact"]["curvature"] = {"trial": trials[rep], "per_weight": curvature}
     out["main_wall_s"] = time.perf_counter() - clock
     if not quick:
-        out["exact"]["curvature"]["dt_sweep"] = dt_sweep(rb, weights[[0, -1]], duration=T * dt, say=say)
+        out["exact"]["curvature"]["dt_sweep"] = dt_sweep(
+            rb, weights[[0, -1]], duration=T * dt, say=say, workers=workers, scheduler=scheduler
+        )
     say("kinetic-energy: Hessian timing")
     out["hessian_timing"] = hessian_timing(rb, T, dt)
     out["wall_s"] = time.perf_counter() - clock

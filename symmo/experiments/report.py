@@ -18,14 +18,19 @@ from symmo.experiments import hessian_convergence, kinetic_energy, system_motion
 from symmo.output import write_text_atomic
 
 
-def run(out_dir, *, quick: bool = False, progress=None) -> dict:
-    """Run the three experiments into ``out_dir`` and write ``report.md`` and ``report.json``."""
+def run(out_dir, *, quick: bool = False, progress=None, workers: int | None = 0, scheduler=None) -> dict:
+    """Run the three experiments into ``out_dir`` and write ``report.md`` and ``report.json``.
+
+    ``workers`` and ``scheduler`` go to the experiments whose solves run through
+    :func:`symmo.sweep.map_solves` (kinetic-energy, system).
+    """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
     out_dir = Path(out_dir)
+    cluster = {"workers": workers, "scheduler": scheduler}
     results = {
         "hessian-convergence": hessian_convergence.run(out_dir, quick=quick, progress=say),
-        "kinetic-energy": kinetic_energy.run(out_dir, quick=quick, progress=say),
-        "system": system_motions.run(out_dir, quick=quick, progress=say),
+        "kinetic-energy": kinetic_energy.run(out_dir, quick=quick, progress=say, **cluster),
+        "system": system_motions.run(out_dir, quick=quick, progress=say, **cluster),
     }
     results["quick"] = quick
     results["report"] = str(write_text_atomic(out_dir / "report.md", markdown(results)))

@@ -4,7 +4,9 @@ For each problem in :data:`problems.SYSTEM_PROBLEMS` (T=30, dt=0.1): solve with 
 solver (al-gn always; the others unless ``quick``), report status, the recomputed
 convergence and worst violation, iterations, setup and solve wall times, and save the
 al-gn result file (``<name>.npz``) into ``out_dir``. The paper reports 0.3 to 1 s per
-motion (about 0.7 s for the grasps).
+motion (about 0.7 s for the grasps). The solves go through :func:`symmo.sweep.map_solves`
+(``workers=0``, the default: serially in this process; on a cluster, solve times include the
+contention of the workers for the cores).
 """
 
 from __future__ import annotations
@@ -14,14 +16,17 @@ from pathlib import Path
 
 from problems import SYSTEM_PROBLEMS, build_problem
 from symmo.result_file import save_result_file
-from symmo.solvers import solve
+from symmo.sweep import map_solves
+from symmo.sweep_file import SolveTask
 
 #: The paper's quoted optimisation times per system motion, seconds.
 PAPER_SECONDS = (0.3, 1.0)
 FEASIBILITY = 1e-4
 
 
-def run(out_dir=None, *, quick: bool = False, progress=None, solvers=None) -> dict:
+def run(
+    out_dir=None, *, quick: bool = False, progress=None, solvers=None, workers: int | None = 0, scheduler=None
+) -> dict:
     """Solve every system problem; returns {"problems": {name: {solver: {...}}}, ...}.
 
     Args:
@@ -29,16 +34,21 @@ def run(out_dir=None, *, quick: bool = False, progress=None, solvers=None) -> di
         quick: al-gn only.
         progress: callable(str) (default: stderr).
         solvers: solver names (default al-gn, plus al-exact and ipopt-gn unless quick).
+        workers: worker processes for the solves (0: serially in this process; None: one per core).
+        scheduler: the address of a dask scheduler to run the solves on instead.
     """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
     solvers = solvers or (["al-gn"] if quick else ["al-gn", "al-exact", "ipopt-gn"])
     out: dict = {"solvers": list(solvers), "paper_seconds": list(PAPER_SECONDS), "problems": {}}
+    tasks = [SolveTask(name, solver=solver) for name in SYSTEM_PROBLEMS for solver in solvers]
+    results = iter(map_solves(tasks, scheduler=scheduler, workers=workers))
     for name in SYSTEM_PROBLEMS:
         problem = build_problem(name)
-        nlp = problem.build()
         rows = {}
         for solver in solvers:
-            r = solve(nlp, solver)
+            r = next(results)
+            if r.error is not None:
+                raise RuntimeError(f"system: {name} {solver} raised {r.error}")
             rows[solver] = {
                 "status": r.status,
                 "converged": bool(r.converged),
