@@ -46,8 +46,10 @@ REFERENCE_SOLVER = "ipopt-exact"
 #: Solver of the scaling run and the problem it scales.
 SCALING_SOLVER, SCALING_PROBLEM = "al-gn", "reach"
 
-#: The replan row: problem, solver, replans, the moving parameter and its step per replan.
-REPLAN = ("grasp_cylinder", "al-gn", 50, "can.center", (0.01, 0.0, 0.0))
+#: The replan row: problem, solver, replans, the moving parameter and its step per replan. The
+#: can moves 5 mm sideways per replan (25 cm in all): 1 cm per replan away from the robot
+#: would carry it past the arm's reach within the 50 replans (measured: 64 % converged).
+REPLAN = ("grasp_cylinder", "al-gn", 50, "can.center", (0.0, 0.005, 0.0))
 
 #: The parameter a row's instance measurement moves, per problem (default: the start q0).
 INSTANCE_MOVES = {"grasp_cylinder": ("can.center", (0.01, 0.0, 0.0))}
@@ -253,7 +255,7 @@ def rows_for(
             rows.append(run_child(spec))
     for T in scaling:
         _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} ...")
-        rows.append(run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T))
+        rows.append({**run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T), "ratio_to_ipopt_exact": None})
     return rows
 
 
@@ -300,7 +302,7 @@ def format_table(rows: list[dict]) -> str:
         ]
         + [f"{r['setup_cold_s']:.2f}", f"{r['setup_cached_s']:.3f}", ms(r["setup_instance_s"])]
         + [str(r["iterations"]), ms(r["per_iteration_s"])]
-        + ["-" if r["ratio_to_ipopt_exact"] is None else f"{r['ratio_to_ipopt_exact']:.3f}"]
+        + ["-" if r.get("ratio_to_ipopt_exact") is None else f"{r['ratio_to_ipopt_exact']:.3f}"]
         + ["yes" if r["converged"] else "no", f"{r['objective']:.6g}", f"{r['max_violation']:.1e}"]
         + ["-" if r["peak_memory_mb"] is None else f"{r['peak_memory_mb']:.0f}"]
         for r in solve

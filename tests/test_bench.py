@@ -99,6 +99,16 @@ def test_main_prints_one_json_row_per_problem_solver_replan_and_t(monkeypatch, c
     assert rows[2]["replans"] == bench.REPLAN[2] and rows[2]["compiles"] == 0
 
 
+def test_the_table_prints_scaling_and_replan_rows(monkeypatch, capsys):
+    monkeypatch.setattr(bench, "run_row", _fake_run_row)
+    monkeypatch.setattr(bench, "run_child", _fake_child)
+    args = argparse.Namespace(json=False, repeat=1, problems="reach", solvers="al-gn", scaling="30,100")
+    assert bench.main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 + 4 + 1  # header, rule, al-gn + ipopt-exact + two scaling rows, the replan line
+    assert lines[-1].startswith("replan reach") or lines[-1].startswith("replan grasp_cylinder")
+
+
 def test_main_table_has_one_line_per_row(monkeypatch, capsys):
     monkeypatch.setattr(bench, "run_row", _fake_run_row)
     args = argparse.Namespace(
