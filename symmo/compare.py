@@ -88,6 +88,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
     """An aligned text table: solver, status, iterations, setup s, solve s, objective, max violation."""
     header = [
         "solver",
+        "evaluator",
         "status",
         "converged",
         "iterations",
@@ -99,6 +100,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
     body = [
         [
             r.solver,
+            r.result.evaluator,
             r.result.status,
             "yes" if r.result.converged else "no",
             str(r.result.iterations),
@@ -113,4 +115,29 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
     lines = [f"problem: {problem_name}", "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(b, widths, strict=True)) for b in body]
+    lines += stopping_rules([r.solver for r in rows])
     return "\n".join(lines) + "\n"
+
+
+def stopping_rules(solvers) -> list[str]:
+    """Lines saying how each solver stops (from its options) and the one judgment every row gets."""
+    from symmo.result import TOLERANCES
+
+    rules = {}
+    for name in solvers:
+        opt = make_solver(name).options
+        if hasattr(opt, "violation_tolerance"):
+            rule = (
+                f"violation <= {opt.violation_tolerance:g} and |grad L|_inf <= {opt.gradient_tolerance:g} "
+                f"(or {opt.inner_tolerance_factor:g} x violation)"
+            )
+        else:
+            rule = f"Ipopt tol {opt.tol:g} (scaled), constr_viol_tol {opt.constr_viol_tol:g}"
+        rules.setdefault(rule, []).append(name)
+    judged = ", ".join(f"{k} <= {v:g}" for k, v in TOLERANCES.items())
+    lines = [""]
+    if len(rules) > 1:
+        lines.append("The solvers stop by different rules:")
+    lines += [f"  {', '.join(names)}: {rule}" for rule, names in rules.items()]
+    lines.append(f"Every row is judged by the same recomputed residuals ('converged'): {judged}.")
+    return lines

@@ -29,13 +29,17 @@ def test_timings_are_medians_of_the_repeats(rows):
 
 
 def test_table_columns_line_up(rows):
-    lines = format_table(rows, "reach").splitlines()
-    header, rule, *body = lines[1:]
+    text = format_table(rows, "reach")
+    table, notes = text.split("\n\n", 1)
+    header, rule, *body = table.splitlines()[1:]
     starts = [i for i, c in enumerate(rule) if c == "-" and (i == 0 or rule[i - 1] == " ")]
     for line in (header, *body):
         for s in starts[1:]:
             assert line[s - 1] == " "  # every column starts after a gap
     assert len(body) == 2 and body[0].startswith("al-gn")
+    # the stopping rules come from the solvers' options; the judgment is the residuals'
+    assert "The solvers stop by different rules:" in notes and "violation <= 1e-05" in notes
+    assert "stationarity <= 0.001" in notes
 
 
 def test_parse_solvers():
