@@ -11,10 +11,16 @@ from __future__ import annotations
 
 import statistics
 from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
 
 from symmo.errors import SpecError, UnknownNameError
 from symmo.result import Result
 from symmo.solvers import make_solver, solver_names
+
+#: Sampling rate of the motion whose torques the table checks against the effort limits (Hz).
+EFFORT_RATE = 1000.0
 
 #: Solvers ``symmo compare`` runs when none are named.
 DEFAULT_SOLVERS = ("al-gn", "al-exact", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs")
@@ -34,6 +40,22 @@ class Comparison:
         """Median wall time of the repeated solves."""
         return statistics.median(self.solve_times)
 
+    @cached_property
+    def max_effort_ratio(self) -> float | None:
+        """The largest |tau| / effort limit over the executed motion, None without effort limits.
+
+        The motion is the export's: the quintic spline through the knots sampled at 1 kHz, with
+        tau from Pinocchio's RNEA (:mod:`symmo.export`).
+        """
+        from symmo.export import MotionLimits, knot_spline, limit_ratios, sample
+
+        robot = self.result.nlp.problem.robot
+        limits = MotionLimits.of(robot)
+        if not np.any(np.isfinite(limits.effort)) or not np.all(np.isfinite(self.result.q)):
+            return None
+        motion = sample(knot_spline(self.result.q, self.result.nlp.problem.dt), robot, EFFORT_RATE)
+        return float(np.nanmax(limit_ratios(motion, limits)["effort"]))
+
     def to_dict(self, problem_name: str) -> dict:
         """The result's JSON summary with the comparison's timings."""
         out = self.result.to_dict(problem_name, include_trajectory=False)
@@ -43,6 +65,7 @@ class Comparison:
             repeats=len(self.solve_times),
             min_solve_s=min(self.solve_times),
             max_solve_s=max(self.solve_times),
+            max_effort_ratio=self.max_effort_ratio,
         )
         return out
 
@@ -96,6 +119,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
         "solve s",
         "objective",
         "max violation",
+        "effort ratio",
     ]
     body = [
         [
@@ -108,6 +132,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
             f"{r.median_solve_s:.4f}",
             f"{r.result.objective:.6g}",
             f"{r.result.max_violation:.2e}",
+            "-" if r.max_effort_ratio is None else f"{r.max_effort_ratio:.2f}",
         ]
         for r in rows
     ]

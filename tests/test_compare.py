@@ -1,5 +1,6 @@
 """The comparison loop: one NLP, every solver, median timings, an aligned table."""
 
+import numpy as np
 import pytest
 
 from problems import build_problem
@@ -54,3 +55,15 @@ def test_parse_solvers():
 def test_repeat_must_be_positive():
     with pytest.raises(SpecError, match="--repeat"):
         compare(None, ["al-gn"], repeat=0)
+
+
+def test_effort_ratio_is_the_exported_motions(rows):
+    from symmo.export import MotionLimits, knot_spline, limit_ratios, sample
+
+    row = rows[0]
+    robot = row.result.nlp.problem.robot
+    motion = sample(knot_spline(row.result.q, row.result.nlp.problem.dt), robot, 1000.0)
+    expected = float(np.nanmax(limit_ratios(motion, MotionLimits.of(robot))["effort"]))
+    assert row.max_effort_ratio == pytest.approx(expected, rel=1e-12)
+    assert 0.0 < row.max_effort_ratio < 1.0  # the reach stays within Apollo's effort limits
+    assert row.to_dict("reach")["max_effort_ratio"] == row.max_effort_ratio
