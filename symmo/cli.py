@@ -68,7 +68,7 @@ def cmd_solve(args) -> int:
     from symmo.solvers import make_solver
 
     problem = _problem(args.problem)
-    solver = make_solver(args.solver)
+    solver = make_solver(args.solver, _limit(args.solver, args))
     if args.output:
         from symmo.output import check_output_path
 
@@ -117,7 +117,8 @@ def cmd_compare(args) -> int:
 
     problem = _problem(args.problem)
     nlp = problem.build(evaluator=_evaluator(args))
-    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr)
+    options = {name: _limit(name, args) for name in solvers}
+    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr, options=options)
     table = format_table(rows, problem.name)
     if args.json:
         for row in rows:
@@ -156,6 +157,14 @@ def _write_html(folder: Path, problem, rows, overlay: bool) -> None:
             render_html(files, folder / "overlay.html", robot=problem.robot, overlay=True)
 
 
+def _limit(solver: str, args) -> dict | None:
+    """The solver options of ``--time-limit`` (None without it)."""
+    from symmo.solvers import time_limit_options
+
+    seconds = getattr(args, "time_limit", None)
+    return None if seconds is None else time_limit_options(solver, seconds)
+
+
 def _evaluator(args) -> str:
     return "reference" if getattr(args, "reference", False) else "compiled"
 
@@ -170,7 +179,8 @@ def cmd_replan(args) -> int:
 
         check_output_path(args.output)
     nlp = problem.build(evaluator=_evaluator(args))
-    run = replan(nlp, args.solver, args.steps, parse_moves(args.move, nlp), shift=args.shift)
+    moves = parse_moves(args.move, nlp)
+    run = replan(nlp, args.solver, args.steps, moves, shift=args.shift, options=_limit(args.solver, args))
     summary = run.summary(problem.name, args.solver)
     if args.json:
         print(json.dumps(summary))
@@ -265,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="write the result file (.npz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("compare", help="compare solvers on one built problem")
@@ -280,6 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--table", help="write the table (text)")
     p.add_argument("--out", help="folder for table, plot and HTML (compare.txt, convergence.png, html/)")
     p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("replan", help="re-solve while parameters move, warm-started (receding horizon)")
@@ -298,6 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="write the executed motion as one meshcat page (.html)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the bench replan row)")
     p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
     p.set_defaults(func=cmd_replan)
 
     p = sub.add_parser("render", help="render a result file to HTML")

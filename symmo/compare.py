@@ -82,7 +82,7 @@ def parse_solvers(text: str | None) -> list[str]:
     return names
 
 
-def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
+def compare(nlp, solvers, repeat: int = 1, progress=None, options=None) -> list[Comparison]:
     """Solve ``nlp`` with each solver ``repeat`` times, every solver on the NLP's own evaluator.
 
     Args:
@@ -90,6 +90,7 @@ def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
         solvers: solver names.
         repeat: solves per solver (>= 1); the first one's setup is the cold setup.
         progress: a text stream for progress lines (default: none).
+        options: solver name -> its options (see :func:`symmo.solvers.make_solver`).
     """
     if int(repeat) < 1:
         raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
@@ -97,7 +98,7 @@ def compare(nlp, solvers, repeat: int = 1, progress=None) -> list[Comparison]:
     for name in solvers:
         if progress is not None:
             print(f"[compare] {name} ...", file=progress, flush=True)
-        solver = make_solver(name)
+        solver = make_solver(name, (options or {}).get(name))
         times, setup, result = [], None, None
         for _ in range(int(repeat)):
             result = solver.solve(nlp, nlp.x0)

@@ -218,3 +218,32 @@ def test_compare_compiled_default_matches_the_reference_path(capsys, compiled):
         assert a["converged"] and a["iterations"] == b["iterations"]
         assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
         assert a["evaluator"] == "compiled" and b["evaluator"] == "reference"
+
+
+def test_time_limit_reaches_every_solver_and_bad_values_exit_2(capsys):
+    code, out, _ = run(
+        capsys,
+        "solve",
+        "reach_obstacles",
+        "--solver",
+        "ipopt-lbfgs",
+        "--time-limit",
+        "0.05",
+        "--json",
+        "--reference",
+    )
+    assert code == 0 and json.loads(out)["status"] == "time_limit"
+    code, out, _ = run(
+        capsys,
+        "solve",
+        "reach_obstacles",
+        "--solver",
+        "al-gn",
+        "--time-limit",
+        "0.001",
+        "--json",
+        "--reference",
+    )
+    assert code == 0 and json.loads(out)["status"] == "time_limit"
+    code, _, err = run(capsys, "solve", "reach", "--time-limit", "-1")
+    assert code == 2 and "--time-limit" in err and err.count("\n") == 1

@@ -64,6 +64,21 @@ def make_solver(solver: str, options=None):
     return cls(options, name=solver)
 
 
+def time_limit_options(solver: str, seconds) -> dict:
+    """Options limiting ``solver``'s wall time to ``seconds`` (AL: time_limit_s; Ipopt: max_wall_time).
+
+    Raises:
+        SolverError: unless ``seconds`` is a finite number > 0.
+        UnknownNameError: for an unknown solver.
+    """
+    if solver not in SOLVERS:
+        raise UnknownNameError("solver", solver, SOLVERS)
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds < float("inf"):
+        raise SolverError(f"--time-limit must be a finite number of seconds > 0; got {seconds!r}")
+    field = "time_limit_s" if SOLVERS[solver][0] is ALNewtonSolver else "max_wall_time"
+    return {field: float(seconds)}
+
+
 def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict | None = None) -> Result:
     """Solve an instance of ``nlp`` with the named solver.
 
@@ -97,5 +112,6 @@ __all__ = [
     "IpoptSolver",
     "make_solver",
     "solve",
+    "time_limit_options",
     "solver_names",
 ]
