@@ -11,6 +11,10 @@ through :math:`\theta = A q + b` (see :mod:`symmo.kinematics`).
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from functools import cached_property
 from pathlib import Path
@@ -185,10 +189,15 @@ class Robot:
         if locked:
             text = _descriptions.lock_joints(root, locked)
             root = ET.fromstring(text)
-        try:
-            model = pin.buildModelFromXML(text)
-        except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
-            raise RobotModelError(f"Pinocchio could not parse {source}: {exc}") from None
+        with _captured_stderr() as chatter:
+            try:
+                model = pin.buildModelFromXML(text)
+            except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
+                model, error = None, exc
+        if model is None:
+            said = " ".join(line.strip() for line in chatter() if line.strip().startswith("Error:"))
+            detail = f" (urdfdom: {said})" if said else ""
+            raise RobotModelError(f"Pinocchio could not parse {source}: {error}{detail}") from None
         robot = cls(model, text, root, name)
         robot.locked = {k: float(v) for k, v in (locked or {}).items()}
         robot.package_dirs = list(dict.fromkeys([*map(str, package_dirs), *robot.package_dirs]))
@@ -393,3 +402,26 @@ class Robot:
         from symmo.dynamics import inverse_dynamics
 
         return inverse_dynamics(self)
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's ``Error:`` lines).
+
+    Yields a callable returning the captured lines, so a failure folds them into one
+    ``RobotModelError`` line instead of printing them before it.
+    """
+    fd = 2  # the C++ libraries write to the process's descriptor 2, whatever sys.stderr is
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield lambda: lines
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode(errors="replace").splitlines())

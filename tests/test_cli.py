@@ -247,3 +247,15 @@ def test_time_limit_reaches_every_solver_and_bad_values_exit_2(capsys):
     assert code == 0 and json.loads(out)["status"] == "time_limit"
     code, _, err = run(capsys, "solve", "reach", "--time-limit", "-1")
     assert code == 2 and "--time-limit" in err and err.count("\n") == 1
+
+
+def test_urdfdom_chatter_is_folded_into_the_one_error_line(tmp_path, capfd):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(
+        '<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
+        '<child link="zz"/></joint></robot>'
+    )
+    code = main(["info", str(bad)])
+    out, err = capfd.readouterr()
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith("symmo: error:") and "urdfdom: Error:" in err and "does not specify limits" in err
