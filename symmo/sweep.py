@@ -26,30 +26,33 @@ import contextlib
 import itertools
 import json
 import logging
-import math
 import os
 import signal
-import socket
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
-
-import numpy as np
 
 from symmo.errors import SymmoError
 from symmo.sweep_file import (
     ERROR_STATUS,
     SolveTask,
     assemble_table,
-    build_problem,
     completed_row,
     keyed,
     load_sweep,
     run_paths,
     write_table,
+)
+from symmo.sweep_runs import (
+    SolveSummary,
+    error_run_row,
+    error_summary,
+    error_text,
+    summary_task,
+    sweep_task,
+    warm_up,
 )
 
 #: Deaths of a worker running a run (and exceptions escaping a task) before the run is given up.
@@ -69,10 +72,6 @@ LOCAL_CLUSTER = {
     "scheduler_kwargs": {"dashboard_address": "127.0.0.1:0"},
     "silence_logs": logging.CRITICAL,  # no worker tracebacks of a closing cluster on stderr
 }
-#: Structures a process keeps built (the least recently used are dropped).
-MAX_BUILT = 32
-
-_NLPS: dict = {}  # per process: structure -> built NLP
 
 
 class SweepError(SymmoError):
@@ -88,155 +87,6 @@ class SweepProgress(NamedTuple):
     skipped: int
     elapsed_s: float
     eta_s: float
-
-
-@dataclass
-class SolveSummary:
-    """What :func:`map_solves` returns per task: the Result's numbers and arrays, without the NLP.
-
-    Attributes:
-        row: ``Result.to_dict`` without the trajectory (``{"status": "error", "message"}`` on error).
-        x: the solution (n,); q: the full trajectory (T+2, d); lam_g, lam_h: the multipliers.
-        history: the per-iterate lists.
-        error: ``"<type>: <message>"`` when the task raised, else None.
-    """
-
-    row: dict
-    x: np.ndarray | None = None
-    q: np.ndarray | None = None
-    lam_g: np.ndarray | None = None
-    lam_h: np.ndarray | None = None
-    history: dict = field(default_factory=dict)
-    error: str | None = None
-
-    def __getattr__(self, name):  # status, converged, iterations, objective, solve_s, ... as on Result
-        row = self.__dict__.get("row", {})
-        if name not in row:
-            raise AttributeError(name)
-        return math.nan if row[name] is None and name in _NUMBERS else row[name]
-
-
-#: The summary's numbers (None in the JSON row, NaN as attributes, as on Result).
-_NUMBERS = ("objective", "max_violation", "stationarity", "complementarity", "setup_s", "solve_s")
-
-
-# --- what runs in a worker process ------------------------------------------------------------
-def built_nlp(task: SolveTask):
-    """The task's structure built once per process (later instances come from ``with_parameters``)."""
-    nlp = _NLPS.pop(task.structure, None)
-    if nlp is None:
-        nlp = build_problem(task.problem, dict(task.build)).build(task.evaluator)
-    _NLPS[task.structure] = nlp  # the most recently used last
-    while len(_NLPS) > MAX_BUILT:
-        _NLPS.pop(next(iter(_NLPS)))
-    return nlp
-
-
-def _solve(task: SolveTask):
-    from symmo.solvers import make_solver
-
-    instance = built_nlp(task).with_parameters(task.parameters)
-    return make_solver(task.solver, task.options).solve(instance, task.x0)
-
-
-def _error_text(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {exc}"
-
-
-def _warm_up(task: SolveTask, solvers: list) -> dict:
-    """Build the structure and set up each (solver, options) of its runs: the compile happens here."""
-    from symmo import compiled
-    from symmo.solvers import make_solver
-
-    start, before = time.perf_counter(), compiled.compiler_runs()
-    try:
-        nlp = built_nlp(task)
-        nlp.kkt(nlp.x0)  # the Result's residuals
-        for solver, options in solvers:
-            make_solver(solver, options).setup(nlp)
-        error = None
-    except Exception as exc:  # the runs then fail one by one, each with its message
-        error = _error_text(exc)
-    return {
-        "structure": list(task.structure),
-        "compiles": compiled.compiler_runs() - before,
-        "seconds": time.perf_counter() - start,
-        "error": error,
-    }
-
-
-def _summary_task(task: SolveTask) -> SolveSummary:
-    try:
-        r = _solve(task)
-    except Exception as exc:
-        return _error_summary(task, exc)
-    row = r.to_dict(task.problem, include_trajectory=False)
-    return SolveSummary(row, r.x, r.q, r.lam_g, r.lam_h, r.history)
-
-
-def _error_summary(task: SolveTask, exc: BaseException) -> SolveSummary:
-    text = _error_text(exc)
-    row = {
-        "problem": task.problem,
-        "solver": task.solver,
-        "status": ERROR_STATUS,
-        "converged": False,
-        "message": text,
-    }
-    return SolveSummary(row, error=text)
-
-
-def _sweep_task(task: SolveTask, runs: str) -> dict:
-    """Solve one run and write its result file (or its error file); return its row."""
-    from symmo import compiled
-    from symmo.output import write_text_atomic
-    from symmo.result_file import save_result_file
-
-    path, error_path = run_paths(Path(runs), task.key)
-    row = completed_row(path, task.key)
-    if row is not None:  # a retry after this run was written by a worker that then died
-        return row
-    start, before = time.perf_counter(), compiled.compiler_runs()
-    row = None
-    try:
-        r = _solve(task)
-        problem = r.nlp.problem
-        row = _row(task, r.to_dict(task.problem, include_trajectory=False))
-        row.update(task_s=time.perf_counter() - start, compiles=compiled.compiler_runs() - before)
-        save_result_file(
-            path,
-            q=r.q,
-            dt=problem.dt,
-            urdf=problem.robot.urdf_text,
-            spec=problem.to_dict(),
-            history=r.history,
-            meta=row,
-        )
-        error_path.unlink(missing_ok=True)
-    except Exception as exc:  # the solve's row (a NaN trajectory is no result file) or an error row
-        text = _error_text(exc)
-        row = _error_row(task, text) if row is None else {**row, "error": text}
-        write_text_atomic(error_path, json.dumps(row))
-    return row
-
-
-def _row(task: SolveTask, summary: dict) -> dict:
-    row = {
-        "key": task.key,
-        "index": task.index,
-        "problem": task.problem,
-        "solver": task.solver,
-        "repeat": task.repeat,
-        "build": task.build,
-        "sweep_parameters": task.parameters,
-    }
-    row.update({k: v for k, v in summary.items() if k not in row})
-    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
-    return row
-
-
-def _error_row(task: SolveTask, text: str) -> dict:
-    return _row(task, {"status": ERROR_STATUS, "converged": False, "message": text, "error": text})
 
 
 # --- scheduling ----------------------------------------------------------------------------
@@ -371,7 +221,7 @@ def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, pro
             if len(positions) > 1 and n_workers > 1 and _compiles(tasks[positions[0]]):
                 solvers = {(tasks[p].solver, json.dumps(tasks[p].options)): None for p in positions}
                 solvers = [(s, json.loads(o)) for s, o in solvers]
-                submit(_warm_up, tasks[positions[0]], solvers, what=structure)
+                submit(warm_up, tasks[positions[0]], solvers, what=structure)
             else:
                 fan_out(positions)
         for future in done_set:
@@ -440,7 +290,7 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
                 _check_workers(client, runs, scheduler, created)
             timing["workers"] = 0 if client is None else len(client.nthreads())
             phase = time.perf_counter()
-            execute(client, todo, _sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
+            execute(client, todo, sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
             timing["run_phase_s"] = (closing := time.perf_counter()) - phase
         timing["close_s"] = time.perf_counter() - closing
     start = time.perf_counter()
@@ -477,7 +327,7 @@ def _lost(runs: Path) -> Callable:
         done = completed_row(run_paths(runs, task.key)[0], task.key)
         if done is not None:  # written before its worker died
             return done
-        row = _error_row(task, f"the run was lost after {MAX_RETRIES} retries: {_error_text(exc)}")
+        row = error_run_row(task, f"the run was lost after {MAX_RETRIES} retries: {error_text(exc)}")
         write_text_atomic(run_paths(runs, task.key)[1], json.dumps(row))
         return row
 
@@ -502,7 +352,7 @@ def map_solves(tasks, scheduler: str | None = None, workers: int | None = None, 
     """
     checked = keyed([_as_task(t) for t in tasks])
     with open_client(scheduler, workers) as client:
-        return execute(client, checked, _summary_task, (), _error_summary, progress)
+        return execute(client, checked, summary_task, (), error_summary, progress)
 
 
 def _as_task(item) -> SolveTask:

@@ -66,8 +66,9 @@ from symmo.problem import Problem
 from symmo.result import Result
 from symmo.robot import load_robot
 from symmo.solvers import solve
-from symmo.sweep import built_nlp, map_solves
+from symmo.sweep import map_solves
 from symmo.sweep_file import SolveTask
+from symmo.sweep_runs import built_nlp
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.potentials import posture
