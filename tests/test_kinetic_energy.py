@@ -7,6 +7,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+from symmo.experiments import energy_measures as em
 from symmo.experiments import kinetic_energy as ke
 from symmo.robot import load_robot
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
@@ -26,7 +27,7 @@ def test_exact_energy_decreases_with_the_weight(rb):
         term = KineticEnergy(rb, w) if w else None
         r = ke._solve_from(ke.reach_problem(rb, target, T, DT, energy=term).build(), "al-gn", q0)
         assert r.status == "converged" and r.max_violation < 1e-4, (w, r.status)
-        energies.append(ke.kinetic_energy(rb, r.q, DT))
+        energies.append(em.kinetic_energy(rb, r.q, DT))
     energies = np.array(energies)
     # measured energies, not the normalisation (which is 1 and 0 at its ends by construction)
     assert np.all(np.diff(energies) < 0), energies
@@ -40,8 +41,8 @@ def test_neutral_quadrature_converges_to_the_integral(rb):
     q = np.linspace(ke.STARTS[1], ke.STARTS[2], 6)
     q = np.vstack([q, q[-1]])  # q_0 .. q_{T+1}, T = 5
     dt = 0.2
-    reference = ke.kinetic_energy(rb, q, dt, substeps=512)
-    errors = [abs(ke.kinetic_energy(rb, q, dt, substeps=s) - reference) for s in (2, 4, 8, 16)]
+    reference = em.kinetic_energy(rb, q, dt, substeps=512)
+    errors = [abs(em.kinetic_energy(rb, q, dt, substeps=s) - reference) for s in (2, 4, 8, 16)]
     # midpoint rule: error ~ S^-2, so each doubling divides it by about 4
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all((ratios > 3.5) & (ratios < 4.5)), ratios
@@ -53,10 +54,10 @@ def test_neutral_quadrature_converges_to_the_integral(rb):
         for k in range(8):
             qs = q[t - 1] + (k + 0.5) / 8 * (q[t] - q[t - 1])
             total += 0.5 * float(qd @ np.asarray(mass(qs)) @ qd) * dt / 8
-    assert ke.kinetic_energy(rb, q, dt) == pytest.approx(total, rel=1e-12)
+    assert em.kinetic_energy(rb, q, dt) == pytest.approx(total, rel=1e-12)
     # one substep at the interval midpoint differs from the knot rule of the traditional term
-    assert ke.kinetic_energy(rb, q, dt, substeps=1) != pytest.approx(
-        ke.knot_kinetic_energy(rb, q, dt), rel=1e-3
+    assert em.kinetic_energy(rb, q, dt, substeps=1) != pytest.approx(
+        em.knot_kinetic_energy(rb, q, dt), rel=1e-3
     )
 
 
@@ -106,7 +107,7 @@ def test_formulations_agree_at_weight_zero(rb):
         nlp = ke.reach_problem(rb, target, T, DT, energy=cls(rb, 0.0)).build()
         r = ke._solve_from(nlp, solver, q0)
         assert r.status == "converged"
-        energies[name] = ke.kinetic_energy(rb, r.q, DT)
+        energies[name] = em.kinetic_energy(rb, r.q, DT)
     ref = energies["exact"]
     for name, e in energies.items():
         assert e == pytest.approx(ref, rel=1e-3), (name, energies)
@@ -140,4 +141,4 @@ def test_cholesky_oracle_is_the_paper_formula_and_its_value_the_traditional_ener
         trad_value = w * dt * float(ca.Function("c", [ys := ca.SX.sym("y", 2 * rb.nq)], [trad.cost(ys)])(y))
         assert value == pytest.approx(trad_value, rel=1e-12)
         qfull = np.vstack([qa, qb, qb])
-        assert value == pytest.approx(w * ke.knot_kinetic_energy(rb, qfull, dt), rel=1e-12)
+        assert value == pytest.approx(w * em.knot_kinetic_energy(rb, qfull, dt), rel=1e-12)

@@ -20,7 +20,7 @@ Each row of the table is formulation x variant (the Hessian) x weight over the t
 median and max Newton iterations, the median of model evaluations, the fraction converged by
 the recomputed residuals (``Result.converged``; ``status`` the fraction whose solver said
 "converged"), and the median final kinetic energy by the
-neutral quadrature :func:`~symmo.experiments.kinetic_energy.kinetic_energy`. The sentences
+neutral quadrature :func:`~symmo.experiments.energy_measures.kinetic_energy`. The sentences
 are chosen from the numbers with :data:`SLOW_RATIO`, :data:`EXPLAINS` and :data:`SAME`.
 
 **Evaluator.** CasADi's VM throughout: measured on the T=10 reach (2 cores), compiling one

@@ -56,12 +56,12 @@ import sys
 import time
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import scipy.linalg
 
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
+from symmo.experiments.energy_measures import SUBSTEPS, hessian_timing, kinetic_energy
 from symmo.problem import Problem
 from symmo.result import Result
 from symmo.robot import load_robot
@@ -98,8 +98,6 @@ FAILURE_DEFINITION = (
     "at some nonzero weight the solve is not converged by its recomputed residuals "
     f"(Result.converged), or the normalised energy exceeds the exact formulation's by more than {FAIL_MARGIN}"
 )
-#: Substeps per interval of the neutral energy quadrature.
-SUBSTEPS = 8
 FORMULATIONS = {
     "exact": (KineticEnergy, "al-gn"),
     "cholesky": (CholeskyKineticEnergy, "al-gn"),
@@ -187,52 +185,6 @@ def _instance(task: SolveTask):
     return built_nlp(task).with_parameters(task.parameters)
 
 
-def _energy_density(rb) -> ca.Function:
-    """(q, qd) -> 1/2 qd^T M(q) qd, q and qd of shape (nq,)."""
-    q, qd = ca.SX.sym("q", rb.nq), ca.SX.sym("qd", rb.nq)
-    mass = rb.mass_matrix()
-    return ca.Function("energy_density", [q, qd], [0.5 * ca.dot(qd, ca.mtimes(mass(q), qd))])
-
-
-def kinetic_energy(rb, q, dt: float, substeps: int = SUBSTEPS) -> float:
-    r"""Neutral kinetic energy of the piecewise-linear motion (midpoint rule, see the module doc).
-
-    :math:`\sum_{t=1}^{T}\sum_{k} \frac12 \dot q_t^T M(q_{t-1} + s_k (q_t - q_{t-1})) \dot q_t\,
-    \Delta t / S` with :math:`s_k = (k + \frac12)/S`; one mapped CasADi call for all T S points.
-
-    Args:
-        rb: the robot.
-        q: rows q_0 .. q_{T+1}, shape (T+2, d) (the free suffix interval is not counted).
-        dt: the time step, seconds.
-        substeps: S >= 1.
-    """
-    q = np.asarray(q, float)
-    q_prev, q_next = q[:-2], q[1:-1]
-    s = (np.arange(substeps) + 0.5) / substeps
-    points = q_prev[:, None, :] + s[None, :, None] * (q_next - q_prev)[:, None, :]  # (T, S, d)
-    qd = np.repeat((q_next - q_prev) / dt, substeps, axis=0)  # (T S, d)
-    density = _energy_density(rb).map(points.shape[0] * substeps)
-    values = np.asarray(density(points.reshape(-1, q.shape[1]).T, qd.T))
-    return float(values.sum() * dt / substeps)
-
-
-def knot_kinetic_energy(rb, q, dt: float) -> float:
-    r"""The traditional term's own discretisation, the knot rule (biased; not the measure).
-
-    :math:`\sum_{t=1}^{T} \frac12 \dot q_t^T M(q_t) \dot q_t \Delta t`: the value of the traditional
-    and Cholesky terms at weight 1.
-
-    Args:
-        rb: the robot.
-        q: rows q_0 .. q_{T+1}, shape (T+2, d).
-        dt: the time step, seconds.
-    """
-    q = np.asarray(q, float)
-    qd = (q[1:-1] - q[:-2]) / dt
-    density = _energy_density(rb).map(qd.shape[0])
-    return float(np.asarray(density(q[1:-1].T, qd.T)).sum() * dt)
-
-
 def _solve_from(nlp, solver, q0):
     x0 = np.tile(q0, nlp.n_blocks)
     return solve(nlp, solver, options=SOLVER_OPTIONS, x0=x0, params={"q0": np.asarray(q0, float)})
@@ -303,32 +255,6 @@ def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None, wor
                 f"{row['max_generalised_eigenvalue']:.2f}, al-gn {r_gn.iterations} it"
             )
     return rows
-
-
-def hessian_timing(rb, T: int, dt: float, repeats: int = 20) -> dict:
-    """Median wall time of the whole-trajectory GN Hessian (inertial map) vs exact Hessian (traditional)."""
-    out = {}
-    cases = {
-        "inertial_map_gauss_newton": (KineticEnergy, "gauss_newton"),
-        "traditional_exact": (TraditionalKineticEnergy, "exact"),
-    }
-    x = None
-    for name, (cls, kind) in cases.items():
-        prob = Problem(rb, T, dt, STARTS[0], terms=[cls(rb, 1.0)], name=f"timing_{name}")
-        nlp = prob.build()
-        if x is None:
-            x = np.linspace(STARTS[0], STARTS[0] + 0.4, T + 1).reshape(-1)
-        nlp.hessian(x, kind)
-        samples = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            nlp.hessian(x, kind)
-            samples.append(time.perf_counter() - start)
-        out[name] = {"median_s": float(np.median(samples)), "repeats": repeats}
-    out["ratio_traditional_over_inertial"] = (
-        out["traditional_exact"]["median_s"] / out["inertial_map_gauss_newton"]["median_s"]
-    )
-    return out
 
 
 def _true_stationarity(nlp_true, r: Result, q0) -> float:
@@ -452,7 +378,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None, workers: int | None
             rb, weights[[0, -1]], duration=T * dt, say=say, workers=workers, scheduler=scheduler
         )
     say("kinetic-energy: Hessian timing")
-    out["hessian_timing"] = hessian_timing(rb, T, dt)
+    out["hessian_timing"] = hessian_timing(rb, T, dt, STARTS[0])
     out["wall_s"] = time.perf_counter() - clock
     if out_dir is not None:
         out["figure"] = str(plot(out, Path(out_dir) / "kinetic_energy.png"))

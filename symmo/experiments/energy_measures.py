@@ -1,0 +1,93 @@
+"""How the kinetic-energy experiment measures: one neutral energy quadrature, and Hessian costs.
+
+* :func:`kinetic_energy`: the energy of a motion by the midpoint rule on the piecewise-linear
+  motion, the same for every formulation (so they are compared on one measure);
+* :func:`knot_kinetic_energy`: the knot rule of the traditional term;
+* :func:`hessian_timing`: the whole-trajectory GN Hessian of the inertial-map term against the
+  exact Hessian of the traditional form.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from symmo.problem import Problem
+from symmo.terms.energy import KineticEnergy, TraditionalKineticEnergy
+
+#: Substeps per interval of the neutral energy quadrature.
+SUBSTEPS = 8
+
+
+def _energy_density(rb) -> ca.Function:
+    """(q, qd) -> 1/2 qd^T M(q) qd, q and qd of shape (nq,)."""
+    q, qd = ca.SX.sym("q", rb.nq), ca.SX.sym("qd", rb.nq)
+    mass = rb.mass_matrix()
+    return ca.Function("energy_density", [q, qd], [0.5 * ca.dot(qd, ca.mtimes(mass(q), qd))])
+
+
+def kinetic_energy(rb, q, dt: float, substeps: int = SUBSTEPS) -> float:
+    r"""Neutral kinetic energy of the piecewise-linear motion (midpoint rule, see the module doc).
+
+    :math:`\sum_{t=1}^{T}\sum_{k} \frac12 \dot q_t^T M(q_{t-1} + s_k (q_t - q_{t-1})) \dot q_t\,
+    \Delta t / S` with :math:`s_k = (k + \frac12)/S`; one mapped CasADi call for all T S points.
+
+    Args:
+        rb: the robot.
+        q: rows q_0 .. q_{T+1}, shape (T+2, d) (the free suffix interval is not counted).
+        dt: the time step, seconds.
+        substeps: S >= 1.
+    """
+    q = np.asarray(q, float)
+    q_prev, q_next = q[:-2], q[1:-1]
+    s = (np.arange(substeps) + 0.5) / substeps
+    points = q_prev[:, None, :] + s[None, :, None] * (q_next - q_prev)[:, None, :]  # (T, S, d)
+    qd = np.repeat((q_next - q_prev) / dt, substeps, axis=0)  # (T S, d)
+    density = _energy_density(rb).map(points.shape[0] * substeps)
+    values = np.asarray(density(points.reshape(-1, q.shape[1]).T, qd.T))
+    return float(values.sum() * dt / substeps)
+
+
+def knot_kinetic_energy(rb, q, dt: float) -> float:
+    r"""The traditional term's own discretisation, the knot rule (biased; not the measure).
+
+    :math:`\sum_{t=1}^{T} \frac12 \dot q_t^T M(q_t) \dot q_t \Delta t`: the value of the traditional
+    and Cholesky terms at weight 1.
+
+    Args:
+        rb: the robot.
+        q: rows q_0 .. q_{T+1}, shape (T+2, d).
+        dt: the time step, seconds.
+    """
+    q = np.asarray(q, float)
+    qd = (q[1:-1] - q[:-2]) / dt
+    density = _energy_density(rb).map(qd.shape[0])
+    return float(np.asarray(density(q[1:-1].T, qd.T)).sum() * dt)
+
+
+def hessian_timing(rb, T: int, dt: float, q0, repeats: int = 20) -> dict:
+    """Median wall time of the whole-trajectory GN Hessian (inertial map) vs exact Hessian (traditional)."""
+    out = {}
+    cases = {
+        "inertial_map_gauss_newton": (KineticEnergy, "gauss_newton"),
+        "traditional_exact": (TraditionalKineticEnergy, "exact"),
+    }
+    x = None
+    for name, (cls, kind) in cases.items():
+        prob = Problem(rb, T, dt, np.asarray(q0, dtype=float), terms=[cls(rb, 1.0)], name=f"timing_{name}")
+        nlp = prob.build()
+        if x is None:
+            x = np.linspace(np.asarray(q0, dtype=float), np.asarray(q0, dtype=float) + 0.4, T + 1).reshape(-1)
+        nlp.hessian(x, kind)
+        samples = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            nlp.hessian(x, kind)
+            samples.append(time.perf_counter() - start)
+        out[name] = {"median_s": float(np.median(samples)), "repeats": repeats}
+    out["ratio_traditional_over_inertial"] = (
+        out["traditional_exact"]["median_s"] / out["inertial_map_gauss_newton"]["median_s"]
+    )
+    return out
