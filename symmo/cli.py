@@ -251,6 +251,12 @@ def cmd_bench(args) -> int:
 REFERENCE_HELP = "evaluate with CasADi's VM (the reference path) instead of compiled code"
 
 
+def _evaluation_options(p) -> None:
+    """``--reference`` and ``--time-limit``, shared by the commands that solve."""
+    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     from problems import DEFAULT_PROBLEM
@@ -274,8 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="al-gn")
     p.add_argument("-o", "--output", help="write the result file (.npz)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
-    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
+    _evaluation_options(p)
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("compare", help="compare solvers on one built problem")
@@ -290,8 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overlay", action="store_true", help="also draw every solver's trail in one page")
     p.add_argument("--table", help="write the table (text)")
     p.add_argument("--out", help="folder for table, plot and HTML (compare.txt, convergence.png, html/)")
-    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
-    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
+    _evaluation_options(p)
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("replan", help="re-solve while parameters move, warm-started (receding horizon)")
@@ -309,8 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", default="al-gn")
     p.add_argument("-o", "--output", help="write the executed motion as one meshcat page (.html)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the bench replan row)")
-    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
-    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
+    _evaluation_options(p)
     p.set_defaults(func=cmd_replan)
 
     p = sub.add_parser("render", help="render a result file to HTML")

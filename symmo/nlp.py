@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 
-from symmo.errors import SpecError
+from symmo.errors import SolverError, SpecError
 from symmo.evaluators.structure import EVALUATORS, Structure
 from symmo.evaluators.trajectory import TrajectoryEvaluator
 
@@ -91,6 +91,14 @@ class TrajectoryNLP:
         if not params:
             return self
         return TrajectoryNLP(self.structure, self.problem.with_parameters(params), self.evaluator)
+
+    def require_exact_hessian(self, alternatives: str) -> None:
+        """Raise SolverError when a term supplies its own approximate gradient (no exact Hessian)."""
+        if not self.has_exact_hessian:
+            raise SolverError(
+                f"NLP {self.name!r} holds a term with its own approximate gradient (the Cholesky kinetic "
+                f"energy), so it has no exact Hessian; use {alternatives}."
+            )
 
     def with_evaluator(self, evaluator: Evaluator | None) -> TrajectoryNLP:
         """The same instance evaluated by ``evaluator`` (None keeps this one's)."""
@@ -211,6 +219,16 @@ class TrajectoryNLP:
     def lagrangian_gradient(self, x, lam_g, lam_h) -> np.ndarray:
         r""":math:`\nabla f + J_g^T \lambda + J_h^T \kappa` at x, shape (n,)."""
         return self.kkt(x, lam_g, lam_h)["grad_lagrangian"]
+
+
+def require_nlp(value, who: str = "solvers") -> TrajectoryNLP:
+    """``value`` if it is a built NLP, else a SolverError saying to call ``Problem.build()``."""
+    if not isinstance(value, TrajectoryNLP):
+        raise SolverError(
+            f"{who} take the NLP that Problem.build() returns; got {type(value).__name__}"
+            + (" (call .build() on the problem first)" if hasattr(value, "build") else "")
+        )
+    return value
 
 
 def worst_label(violations: np.ndarray, g_labels, h_labels) -> str:

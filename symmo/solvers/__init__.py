@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from symmo.errors import SolverError, UnknownNameError
-from symmo.nlp import TrajectoryNLP
+from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
 from symmo.solvers.ipopt import IpoptOptions, IpoptSolver
@@ -93,12 +93,7 @@ def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict |
             lists them, e.g. ``{"object.center": [0.71, -0.3, 0.45]}``); the structure, and its
             compiled code, is reused.
     """
-    if not isinstance(nlp, TrajectoryNLP):
-        raise SolverError(
-            f"symmo.solve takes the NLP that Problem.build() returns; got {type(nlp).__name__}"
-            + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
-        )
-    nlp = nlp.with_parameters(params)
+    nlp = require_nlp(nlp, "symmo.solve and the solvers").with_parameters(params)
     if isinstance(x0, Result):
         x0 = x0.x
     return make_solver(solver, options).solve(nlp, x0)

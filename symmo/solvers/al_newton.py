@@ -66,7 +66,7 @@ from symmo.banded import NotPositiveDefiniteError
 from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.oracle import CliqueOracle
-from symmo.nlp import TrajectoryNLP
+from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.solvers.al_options import ALNewtonOptions
 
@@ -95,20 +95,13 @@ class ALNewtonSolver:
         the same structure (moved obstacle, new start or weight) only copies its parameters.
         """
         start = time.perf_counter()
-        if not isinstance(nlp, TrajectoryNLP):
-            raise SolverError(
-                f"solvers take the NLP that Problem.build() returns; got {type(nlp).__name__}"
-                + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
-            )
+        require_nlp(nlp)
         opt = self.options
         nlp = nlp.with_evaluator(opt.evaluator)
         self.nlp = nlp
         curvature = opt.constraint_curvature or opt.hessian == "exact"
-        if opt.hessian == "exact" and not nlp.has_exact_hessian:
-            raise SolverError(
-                f"NLP {nlp.name!r} holds a term with its own approximate gradient (the Cholesky kinetic "
-                "energy), so it has no exact Hessian; use a Gauss-Newton solver (al-gn, ipopt-gn)."
-            )
+        if opt.hessian == "exact":
+            nlp.require_exact_hessian("a Gauss-Newton solver (al-gn, ipopt-gn)")
         key = ("oracle", opt.hessian, curvature, nlp.structure.effective(nlp.evaluator))
         oracle = nlp.structure.cache.get(key)
         if oracle is None:

@@ -33,7 +33,7 @@ import numpy as np
 
 from symmo.errors import SolverError
 from symmo.evaluators.trajectory import ipopt_functions
-from symmo.nlp import TrajectoryNLP
+from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 
 #: Ipopt's return status -> symmo's status.
@@ -127,18 +127,10 @@ class IpoptSolver:
     def setup(self, nlp: TrajectoryNLP) -> IpoptSolver:
         """Fetch (or build once per structure, evaluator and options) the nlpsol instance."""
         start = time.perf_counter()
-        if not isinstance(nlp, TrajectoryNLP):
-            raise SolverError(
-                f"solvers take the NLP that Problem.build() returns; got {type(nlp).__name__}"
-                + (" (call .build() on the problem first)" if hasattr(nlp, "build") else "")
-            )
-        nlp = nlp.with_evaluator(self.options.evaluator)
+        nlp = require_nlp(nlp).with_evaluator(self.options.evaluator)
         self.nlp = nlp
-        if self.options.hessian == "exact" and not nlp.has_exact_hessian:
-            raise SolverError(
-                f"NLP {nlp.name!r} holds a term with its own approximate gradient (the Cholesky kinetic "
-                "energy), so it has no exact Hessian; use ipopt-gn, ipopt-lbfgs or al-gn."
-            )
+        if self.options.hessian == "exact":
+            nlp.require_exact_hessian("ipopt-gn, ipopt-lbfgs or al-gn")
         cache = nlp.structure.cache
         key = (self.options.cache_key(), nlp.structure.effective(nlp.evaluator))
         if key not in cache:
