@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 from symmo.terms.derivatives import SquaredDerivative, velocity
 from symmo.terms.energy import KineticEnergy
 from symmo.terms.potentials import JointLimitProximity, posture

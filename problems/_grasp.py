@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from problems import _apollo
 from symmo.constraints.goals import SurfaceContact
-from symmo.task_map import weighted_average
+from symmo.maps.task_map import weighted_average
 from symmo.terms.potentials import QuadraticPotential, UniformPotential
 from symmo.times import ALL, LAST, fraction
 

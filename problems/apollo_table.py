@@ -12,7 +12,7 @@ from problems import _apollo
 from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
-from symmo.geometry import Box, HalfSpace
+from symmo.maps.geometry import Box, HalfSpace
 from symmo.problem import Problem
 
 DESCRIPTION = "Reach past a box on a table; whole-arm sphere collision with both (T=30)"

@@ -14,7 +14,7 @@ from problems import _apollo, _grasp
 from symmo.constraints.goals import SetGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.geometry import Cylinder, Ellipsoid, Sphere
+from symmo.maps.geometry import Cylinder, Ellipsoid, Sphere
 from symmo.problem import Problem
 
 DESCRIPTION = "Reach and preshape onto an ellipsoid around a cup, no orientation constraint (T=30)"

@@ -25,7 +25,7 @@ from symmo.constraints.goals import SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
-from symmo.geometry import Cylinder, Sphere
+from symmo.maps.geometry import Cylinder, Sphere
 from symmo.problem import Problem
 from symmo.times import LAST
 

@@ -16,9 +16,9 @@ from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.velocity_limits import VelocityLimits
-from symmo.geometry import Box
+from symmo.maps.geometry import Box
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.terms.derivatives import SquaredDerivative, velocity
 from symmo.terms.potentials import JointLimitProximity, posture
 

@@ -13,7 +13,7 @@ from problems.reach import TARGET
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.torque_limits import TorqueLimits
-from symmo.dynamics import require_effort_limits
+from symmo.model.dynamics import require_effort_limits
 from symmo.problem import Problem
 from symmo.terms.torque import Torque
 

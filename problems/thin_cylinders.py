@@ -1,6 +1,6 @@
 """Reach among two thin vertical cylinders with a latent Euclidean workspace geometry (row 3).
 
-The task-space velocity term runs through :func:`symmo.workspace.workspace_geometry_map`,
+The task-space velocity term runs through :func:`symmo.maps.workspace.workspace_geometry_map`,
 the 9-D latent space [x; bump(cylinder 1); bump(cylinder 2)] whose pullback metric grows
 toward the cylinders (RieMO); the cylinders are also obstacle constraints for the hand
 and wrist frames with the paper's margins.
@@ -14,9 +14,9 @@ from problems import _apollo
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.geometry import Cylinder
+from symmo.maps.geometry import Cylinder
+from symmo.maps.workspace import workspace_geometry_map
 from symmo.problem import Problem
-from symmo.workspace import workspace_geometry_map
 
 DESCRIPTION = "Reach between two thin upright cylinders, 9-D workspace geometry map (T=30)"
 TARGET = [0.3, -0.5, 0.5]

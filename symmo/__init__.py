@@ -21,12 +21,12 @@ Example:
 """
 
 from symmo.errors import SymmoError
+from symmo.maps.task_map import TaskMap
+from symmo.model.robot import Robot, load_robot
 from symmo.nlp import TrajectoryNLP
 from symmo.problem import Problem
 from symmo.result import Result
-from symmo.robot import Robot, load_robot
 from symmo.solvers import solve, solver_names
-from symmo.task_map import TaskMap
 
 __all__ = [
     "Problem",

@@ -105,7 +105,7 @@ def measure_cold(problem: str, solver: str, T: int | None, evaluator: str, cache
 
 def measure_row(problem: str, solver: str, repeat: int, T: int | None, evaluator: str, cache: str) -> dict:
     """Measure one row in this process with a warm ``cache`` (see the module doc)."""
-    from symmo import compiled as _compiled
+    from symmo.evaluators import compiled as _compiled
     from symmo.solvers import make_solver
 
     base = _proc_status_mb("VmRSS")
@@ -350,7 +350,7 @@ def main(args) -> int:
     else:
         print(format_table(rows), end="")
     if getattr(args, "markdown", None):
-        from symmo.output import write_text_atomic
+        from symmo.io.output import write_text_atomic
 
         write_text_atomic(args.markdown, measurement_report(rows, command_line()))
     return 0

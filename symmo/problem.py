@@ -23,7 +23,7 @@ import numpy as np
 
 from symmo.constraints.base import Constraint
 from symmo.errors import ConfigurationError, SpecError, check_finite_vector
-from symmo.finite_difference import MAX_ORDER, stencil
+from symmo.maps.finite_difference import MAX_ORDER, stencil
 from symmo.terms.base import Term
 
 SCHEMA = "symmo.problem/1"
@@ -40,7 +40,7 @@ class Problem:
     """A declarative trajectory problem.
 
     Args:
-        robot: a :class:`symmo.robot.Robot`.
+        robot: a :class:`symmo.model.robot.Robot`.
         T: number of steps; the free configurations are q_1 .. q_{T+1}.
         dt: time step in seconds (> 0).
         q0: the fixed prefix configuration, shape (nq,), inside the joint limits.
@@ -87,7 +87,7 @@ class Problem:
                 f"dt must be a finite number of seconds in [{MIN_DT:g}, {MAX_DT:g}]; got {self.dt!r}."
             )
         self.dt = dt
-        from symmo.robot import Robot
+        from symmo.model.robot import Robot
 
         if not isinstance(self.robot, Robot):
             raise SpecError(

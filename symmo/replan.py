@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symmo import compiled as _compiled
 from symmo.errors import SpecError
+from symmo.evaluators import compiled as _compiled
 from symmo.result import Result
 from symmo.solvers import make_solver
 

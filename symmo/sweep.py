@@ -1,6 +1,6 @@
 """Sweeps on Dask: many solves of one problem, resumable, exact and fault tolerant.
 
-``symmo sweep SWEEP.toml --out DIR`` (the file format: :mod:`symmo.sweep_file`) solves every
+``symmo sweep SWEEP.toml --out DIR`` (the file format: :mod:`symmo.io.sweep_file`) solves every
 run on a :class:`dask.distributed.LocalCluster` (one single-threaded worker process per core,
 bound to 127.0.0.1, no dashboard) or on the scheduler at ``--scheduler ADDRESS``. Each run
 writes its result file ``DIR/runs/<key>.npz`` atomically, from the worker (whose meta holds
@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from symmo.errors import SymmoError
-from symmo.sweep_file import (
+from symmo.io.sweep_file import (
     ERROR_STATUS,
     SolveTask,
     assemble_table,
@@ -121,7 +121,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
         with contextlib.closing(client):
             yield client
         return
-    from symmo import compiled
+    from symmo.evaluators import compiled
 
     env = {"SYMMO_CACHE_DIR": str(compiled.default_cache_dir().absolute())}
     if "SYMMO_COMPILE" in os.environ:
@@ -250,14 +250,14 @@ def run_batch(function, tasks: list[SolveTask], *args) -> list:
 
 
 def _compiles(task: SolveTask) -> bool:
-    from symmo import compiled
+    from symmo.evaluators import compiled
 
     return task.evaluator == "compiled" and compiled.compilation_enabled()
 
 
 # --- the sweep -------------------------------------------------------------------------------
 def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = None, progress=None):
-    """Run the sweep ``spec`` (a sweep file path, or a :class:`~symmo.sweep_file.Sweep`) into ``out_dir``.
+    """Run the sweep ``spec`` (a sweep file path, or a :class:`~symmo.io.sweep_file.Sweep`) into ``out_dir``.
 
     Args:
         spec: the sweep file or the parsed sweep.
@@ -272,8 +272,8 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
     Raises:
         SpecError, OutputPathError, SweepError: before any run starts (nothing is written).
     """
-    from symmo.output import check_output_folder
-    from symmo.sweep_file import Sweep
+    from symmo.io.output import check_output_folder
+    from symmo.io.sweep_file import Sweep
 
     plan = spec if isinstance(spec, Sweep) else load_sweep(spec)
     out = check_output_folder(out_dir)
@@ -322,7 +322,7 @@ def _check_workers(client, runs: Path, scheduler, created: list[Path]) -> None:
 
 def _lost(runs: Path) -> Callable:
     def on_lost(task: SolveTask, exc: BaseException) -> dict:
-        from symmo.output import write_text_atomic
+        from symmo.io.output import write_text_atomic
 
         done = completed_row(run_paths(runs, task.key)[0], task.key)
         if done is not None:  # written before its worker died
@@ -338,7 +338,7 @@ def map_solves(tasks, scheduler: str | None = None, workers: int | None = None, 
     """Solve every task through the sweep machinery (warm-up per structure, retries); keep nothing on disk.
 
     Args:
-        tasks: :class:`~symmo.sweep_file.SolveTask` objects or ``(problem, params, solver)``
+        tasks: :class:`~symmo.io.sweep_file.SolveTask` objects or ``(problem, params, solver)``
             tuples, ``problem`` a builder spec or ``(builder spec, build kwargs)``.
         scheduler: a dask scheduler address (None: a LocalCluster).
         workers: worker processes of the local cluster (None: one per core; 0: serially here).

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symmo.sweep_file import (
+from symmo.io.sweep_file import (
     ERROR_STATUS,
     SolveTask,
     build_problem,
@@ -88,7 +88,7 @@ def error_text(exc: BaseException) -> str:
 
 def warm_up(task: SolveTask, solvers: list) -> dict:
     """Build the structure and set up each (solver, options) of its runs: the compile happens here."""
-    from symmo import compiled
+    from symmo.evaluators import compiled
     from symmo.solvers import make_solver
 
     start, before = time.perf_counter(), compiled.compiler_runs()
@@ -133,9 +133,9 @@ def error_summary(task: SolveTask, exc: BaseException) -> SolveSummary:
 
 def sweep_task(task: SolveTask, runs: str) -> dict:
     """Solve one run and write its result file (or its error file); return its row."""
-    from symmo import compiled
-    from symmo.output import write_text_atomic
-    from symmo.result_file import save_result_file
+    from symmo.evaluators import compiled
+    from symmo.io.output import write_text_atomic
+    from symmo.io.result_file import save_result_file
 
     path, error_path = run_paths(Path(runs), task.key)
     row = completed_row(path, task.key)

@@ -37,7 +37,7 @@ def _session_cache(factory):
 def pytest_collection_modifyitems(config, items):
     ci = os.environ.get("CI", "").lower() == "true"
     # Tests marked robot_data need example-robot-data: skipped outside CI when absent.
-    from symmo.descriptions import example_robot_data_robots
+    from symmo.model.descriptions import example_robot_data_robots
 
     if not ci and example_robot_data_robots() is None:
         skip = pytest.mark.skip(reason="needs example-robot-data (pip install 'symmo[robots]')")

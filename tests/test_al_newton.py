@@ -253,8 +253,8 @@ def test_a_two_step_potential_problem_is_never_called_converged_unless_it_is():
     """The issue's reproduction: a palm potential and a fingertip velocity on two steps."""
     from problems import _apollo
     from symmo import terms
+    from symmo.model.robot import load_robot
     from symmo.problem import Problem
-    from symmo.robot import load_robot
 
     rb = load_robot("apollo")
     problem = Problem(

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from symmo.banded import (
+from symmo.linalg.banded import (
     BandedMatrix,
     NotPositiveDefiniteError,
     band_from_dense,

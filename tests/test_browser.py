@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import Robot
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.model.robot import Robot
 from viz.meshcat_html import render_html
 from viz.static_scene import static_visualizer
 

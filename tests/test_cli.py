@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from symmo.cli import main
+from symmo.cli.main import main
 
 SUMMARY_KEYS = {
     "problem",
@@ -112,7 +112,7 @@ def test_bad_input_exits_2_without_traceback(capsys, argv, fragment):
 
 def test_console_script_exit_code():
     proc = subprocess.run(
-        [sys.executable, "-m", "symmo.cli", "solve", "no_such_problem"], capture_output=True, text=True
+        [sys.executable, "-m", "symmo.cli.main", "solve", "no_such_problem"], capture_output=True, text=True
     )
     assert proc.returncode == 2
     assert "Unknown problem" in proc.stderr and "Traceback" not in proc.stderr

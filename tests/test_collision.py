@@ -1,4 +1,4 @@
-"""Collision spheres (symmo.collision) and the collision constraints (symmo.constraints.collision).
+"""Collision spheres (symmo.model.collision) and the collision constraints (symmo.constraints.collision).
 
 The sphere model is checked against coal on the URDF's own collision geometry: at 20
 seeded Panda configurations every link's sphere distance to a box is at most coal's mesh
@@ -16,12 +16,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo import sphere_fit
-from symmo.collision import CollisionSphere, cache_key, geometry_model, sphere_model
 from symmo.constraints.collision import Collision, SelfCollision, _StartContext
 from symmo.errors import CollisionModelError, FrameNameError, SpecError
-from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
-from symmo.robot import Robot, load_robot
+from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
+from symmo.model import sphere_fit
+from symmo.model.collision import CollisionSphere, cache_key, geometry_model, sphere_model
+from symmo.model.robot import Robot, load_robot
 
 robot_data = pytest.mark.robot_data
 SEEDS = range(20)

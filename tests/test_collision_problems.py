@@ -15,11 +15,11 @@ import pytest
 
 import symmo
 from problems import apollo_table, panda_shelf
-from symmo.collision import geometry_model
-from symmo.descriptions import example_robot_data_robots
-from symmo.geometry import Box, HalfSpace
-from symmo.robot import ROBOTS, Robot
-from symmo.spec import problem_from_dict
+from symmo.io.spec import problem_from_dict
+from symmo.maps.geometry import Box, HalfSpace
+from symmo.model.collision import geometry_model
+from symmo.model.descriptions import example_robot_data_robots
+from symmo.model.robot import ROBOTS, Robot
 
 TOLERANCE = 1e-3  # metres of penetration allowed by the checks
 SUBSTEPS = 5  # knots and 4 interpolated points per interval

@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from symmo.cli import main
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import load_robot
+from symmo.cli.main import main
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.model.robot import load_robot
 from viz.collision_spheres import CollisionSpheres
 from viz.meshcat_html import scene_html
 

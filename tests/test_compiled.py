@@ -10,9 +10,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import symmo.compiled as compiled
+import symmo.evaluators.compiled as compiled
 from problems import build_problem
-from symmo.compiled import CompileError, compile_function, entry_path
+from symmo.evaluators.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
 
 pytestmark = pytest.mark.gcc
@@ -97,7 +97,7 @@ def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
 _RACER = textwrap.dedent(
     """
     import sys, casadi as ca
-    from symmo.compiled import compile_function
+    from symmo.evaluators.compiled import compile_function
     x = ca.SX.sym("x", 8)
     y = x
     for k in range(400):  # big enough that the two compilers overlap

@@ -1,4 +1,4 @@
-"""Robot descriptions (symmo.descriptions): named robots, SRDF pairs, locked joints, URDF limits."""
+"""Robot descriptions (symmo.model.descriptions): named robots, SRDF pairs, locked joints, URDF limits."""
 
 import re
 import xml.etree.ElementTree as ET
@@ -7,9 +7,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo import descriptions
 from symmo.errors import RobotDataMissingError, RobotModelError, SrdfError
-from symmo.robot import ROBOTS, Robot, load_robot
+from symmo.model import descriptions
+from symmo.model.robot import ROBOTS, Robot, load_robot
 
 robot_data = pytest.mark.robot_data
 PANDA_LOCKED = {"panda_finger_joint1": 0.04}

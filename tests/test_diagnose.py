@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from symmo import cli
 from symmo import diagnose as dg
+from symmo.cli import main as cli
 from symmo.errors import SpecError
 from symmo.experiments import hessian_convergence as hc
 from symmo.experiments import kinetic_energy as ke
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import load_robot
 from symmo.solvers import solve
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy
@@ -193,7 +193,7 @@ def test_a_term_without_exact_hessian_is_named(rb):
 # --- the command line ----------------------------------------------------------------------------
 @pytest.fixture
 def run_cli(capsys):
-    """symmo.cli.main's diagnose subcommand."""
+    """symmo.cli.main.main's diagnose subcommand."""
 
     def run(*argv):
         rc = cli.main(["diagnose", *map(str, argv)])
@@ -216,8 +216,8 @@ def test_cli_json_on_a_result_file_matches_the_library(run_cli, result_file, tmp
     report = json.loads(out)
     assert report["at"] == "stored trajectory" and (tmp_path / "d.png").stat().st_size > 0
     rf = load_result_file(result_file)
-    from symmo.robot import Robot
-    from symmo.spec import problem_from_dict
+    from symmo.io.spec import problem_from_dict
+    from symmo.model.robot import Robot
 
     direct = dg.diagnose(problem_from_dict(rf.spec, Robot.from_urdf_string(rf.urdf)), rf.q[1:])
     for key in dg.EIGEN_KEYS:
@@ -233,7 +233,7 @@ def _cholesky_spec(tmp_path):
             """
             from symmo.experiments.kinetic_energy import STARTS
             from symmo.problem import Problem
-            from symmo.robot import load_robot
+            from symmo.model.robot import load_robot
             from symmo.terms.energy import CholeskyKineticEnergy
 
             DESCRIPTION = "a Cholesky energy"

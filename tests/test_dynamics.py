@@ -12,15 +12,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo.dynamics import (
+from symmo.errors import ConfigurationError, RobotModelError, SpecError
+from symmo.model.dynamics import (
     effort_limits,
     inverse_dynamics,
     require_effort_limits,
     torques,
     velocity_limits,
 )
-from symmo.errors import ConfigurationError, RobotModelError, SpecError
-from symmo.robot import Robot, load_robot
+from symmo.model.robot import Robot, load_robot
 
 N_STATES = 10
 TOL = 1e-10

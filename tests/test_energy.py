@@ -8,8 +8,8 @@ import pinocchio as pin
 import pytest
 
 from symmo.errors import SpecError
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy, cholesky_upper
 
 T, DT = 3, 0.1

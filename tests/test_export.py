@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline, PPoly
 
-from symmo.cli import main
-from symmo.dynamics import inverse_dynamics
+from symmo.cli.main import main
 from symmo.errors import ExportError
-from symmo.export import (
+from symmo.io.export import (
     MotionLimits,
     check_format,
     check_rate,
@@ -19,8 +18,9 @@ from symmo.export import (
     retime,
     sample,
 )
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import Robot, load_robot
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.model.dynamics import inverse_dynamics
+from symmo.model.robot import Robot, load_robot
 
 #: Tolerances, one table.
 TOL = {"knots": 1e-12, "c2": 1e-9, "torque": 1e-10, "shortest": 1e-5}

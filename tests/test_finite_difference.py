@@ -5,7 +5,7 @@ from math import factorial
 import numpy as np
 import pytest
 
-from symmo.finite_difference import MAX_ORDER, clique_window, difference, stencil
+from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference, stencil
 
 TOLERANCES = {
     "exact": 1e-8,  # stencils applied to polynomials of degree <= k (relative)

@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 import symmo
 from problems import _apollo
 from symmo import constraints, terms, times
-from symmo.cli import main
+from symmo.cli.main import main
 from symmo.errors import SymmoError
-from symmo.geometry import Box, Capsule, Cylinder, HalfSpace, Sphere
+from symmo.maps.geometry import Box, Capsule, Cylinder, HalfSpace, Sphere
 
 ROBOT = symmo.load_robot("apollo")
 FRAMES = ["palm", "finger_1_tip", "wrist_lower", "flange", "link_3"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from symmo.errors import SpecError
-from symmo.geometry import SHAPES, Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, shape_from_spec
+from symmo.maps.geometry import SHAPES, Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, shape_from_spec
 
 TOLERANCES = {
     "distance": 1e-8,  # analytic values at known points (the smoothing eps is 1e-9)

@@ -9,10 +9,10 @@ import pytest
 
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact, check_reachable, frames_in_spec
 from symmo.errors import FrameNameError, SpecError
-from symmo.geometry import Cylinder, Sphere
+from symmo.maps.geometry import Cylinder, Sphere
+from symmo.maps.task_map import weighted_average
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
-from symmo.task_map import weighted_average
 
 T, DT = 4, 0.1
 FD_STEP = 1e-6

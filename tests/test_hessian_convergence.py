@@ -3,7 +3,7 @@
 import numpy as np
 
 from symmo.experiments import hessian_convergence as hc
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 
 
 def test_slopes_match_theory_on_a_reduced_grid():

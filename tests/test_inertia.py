@@ -4,13 +4,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo.inertia import (
+from symmo.model.inertia import (
     cylinder_inertia,
     distributional_inertia,
     inertia_from_distributional,
     principal_axes,
 )
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 
 N_CONFIGS = 10
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from symmo.constraints.joint_limits import JointLimits
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 
 T, DT = 4, 0.1
 FD_STEP = 1e-6
@@ -87,7 +87,7 @@ def test_unbounded_joints_get_no_rows():
       <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>
       <joint name="j2" type="revolute"><parent link="b"/><child link="c"/><axis xyz="0 1 0"/>
         <limit lower="-1" upper="2" effort="1" velocity="1"/></joint></robot>"""
-    from symmo.robot import Robot
+    from symmo.model.robot import Robot
 
     robot = Robot.from_urdf_string(urdf)
     nlp = Problem(robot, 2, DT, np.zeros(2), constraints=[JointLimits(robot)], trail_frames=[]).build()

@@ -13,8 +13,8 @@ import pinocchio as pin
 import pytest
 
 from symmo.errors import RobotModelError, UnsupportedJointError
-from symmo.kinematics import SymbolicKinematics, axis_rotation, coordinate_map, parse_mimic
-from symmo.robot import Robot, load_robot
+from symmo.model.kinematics import SymbolicKinematics, axis_rotation, coordinate_map, parse_mimic
+from symmo.model.robot import Robot, load_robot
 
 N_CONFIGS = 10
 TOL = 1e-10
@@ -211,7 +211,7 @@ def test_symbolic_kinematics_rejects_wrong_theta_size():
 def test_unaligned_continuous_joints_match_pinocchio(axis):
     import pinocchio as pin
 
-    from symmo.robot import Robot
+    from symmo.model.robot import Robot
 
     urdf = (
         '<robot name="r"><link name="a"/><link name="b"><inertial><mass value="1"/>'

@@ -9,7 +9,7 @@ import pytest
 
 from symmo.experiments import energy_measures as em
 from symmo.experiments import kinetic_energy as ke
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 
 T, DT = 8, 0.1

@@ -12,8 +12,8 @@ import pytest
 import umsgpack
 
 from symmo.errors import FrameNameError, OutputPathError, ResultFileError, SpecError, SymmoError
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import Robot, load_robot
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.model.robot import Robot, load_robot
 from viz.meshcat_html import render_html, render_result_file, scene_html
 from viz.scene_objects import HALFSPACE_THICKNESS, INFINITE_LENGTH, scene_object
 from viz.shapes import capsule_mesh, rotation_y_to, rotation_z_to

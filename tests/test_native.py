@@ -7,10 +7,10 @@ import pytest
 from scipy.linalg import lapack
 from test_banded import casadi_lower, random_banded_spd
 
-import symmo.compiled as compiled
-from symmo import native
-from symmo.banded import BandedMatrix, NotPositiveDefiniteError, band_from_dense, dense_damped_solve
-from symmo.compiled import CompileError
+import symmo.evaluators.compiled as compiled
+from symmo.evaluators.compiled import CompileError
+from symmo.linalg import native
+from symmo.linalg.banded import BandedMatrix, NotPositiveDefiniteError, band_from_dense, dense_damped_solve
 
 pytestmark = pytest.mark.gcc
 

@@ -7,9 +7,9 @@ import pytest
 
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.errors import FrameNameError, SpecError
-from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
+from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 
 T, DT = 4, 0.1
 FD_STEP = 1e-6
@@ -111,7 +111,7 @@ def test_bad_frame_raises_with_close_matches(robot):
         (SHAPES["sphere"], {"palm": -0.1}, "margin of frame 'palm' must be finite and >= 0"),
         (SHAPES["sphere"], {"palm": np.nan}, "must be finite and >= 0"),
         (SHAPES["sphere"], {}, "give at least one frame"),
-        ({"kind": "sphere"}, {"palm": 0.0}, "shape must be a symmo.geometry shape; got dict"),
+        ({"kind": "sphere"}, {"palm": 0.0}, "shape must be a geometry shape \\(symmo.maps.geometry\\), got dict"),
     ],
 )
 def test_bad_inputs_raise(robot, shape, margins, match):

@@ -10,8 +10,8 @@ from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.errors import SolverError, SpecError
 from symmo.evaluators.oracle import CliqueOracle
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.solvers.al_newton import ALNewtonOptions
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy

@@ -7,8 +7,8 @@ import pytest
 
 from symmo.constraints.orientation import AxisAlignment
 from symmo.errors import FrameNameError, SpecError
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 
 T, DT = 3, 0.1
 FD_STEP = 1e-6

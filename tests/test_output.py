@@ -1,11 +1,11 @@
-"""Tests of symmo.output: a file is written completely or not at all."""
+"""Tests of symmo.io.output: a file is written completely or not at all."""
 
 import os
 
 import pytest
 
 from symmo.errors import OutputPathError
-from symmo.output import atomic_output, write_bytes_atomic, write_text_atomic
+from symmo.io.output import atomic_output, write_bytes_atomic, write_text_atomic
 
 
 def test_atomic_output_renames_complete_file(tmp_path):

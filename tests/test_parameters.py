@@ -9,8 +9,8 @@ import symmo
 from problems import build_problem
 from symmo.errors import SpecError
 from symmo.evaluators import structure as structure_module
+from symmo.io.spec import problem_from_dict
 from symmo.parameters import ParameterLayout
-from symmo.spec import problem_from_dict
 
 MOVE = np.array([0.02, -0.01, 0.015])
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from symmo.errors import SpecError
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.terms.potentials import JointLimitProximity, QuadraticPotential, UniformPotential, posture
 
 T, DT = 4, 0.1

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from problems import build_problem
-from symmo.cli import main
+from symmo.cli.main import main
 from symmo.errors import SpecError
 from symmo.replan import parse_moves, replan
 

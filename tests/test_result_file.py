@@ -1,4 +1,4 @@
-"""Tests of symmo.result_file: round trip, and the errors on bad files."""
+"""Tests of symmo.io.result_file: round trip, and the errors on bad files."""
 
 import math
 import os
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from symmo.errors import ConfigurationError, OutputPathError, ResultFileError
-from symmo.result_file import REQUIRED_KEYS, check_robot, load_result_file, save_result_file
-from symmo.robot import Robot, load_robot
+from symmo.io.result_file import REQUIRED_KEYS, check_robot, load_result_file, save_result_file
+from symmo.model.robot import Robot, load_robot
 
 URDF = (Path(__file__).parent / "data" / "primitive_arm.urdf").read_text()
 T, DT = 30, 0.05

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from symmo.errors import ConfigurationError, FrameNameError, RobotModelError, SpecError
-from symmo.robot import DEFAULT_ROBOT, ROBOTS, Robot, load_robot
+from symmo.model.robot import DEFAULT_ROBOT, ROBOTS, Robot, load_robot
 
 APOLLO_FRAMES = (
     ["palm", "flange", "wrist_lower", "wrist_upper"]

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from problems import PROBLEMS, _apollo, build_problem
-from symmo import task_map as tm
 from symmo.errors import SpecError, UnknownNameError
+from symmo.io.spec import problem_from_dict
+from symmo.maps import task_map as tm
 from symmo.problem import Problem
-from symmo.spec import problem_from_dict
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.general import FunctionTerm
 

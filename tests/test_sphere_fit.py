@@ -1,11 +1,11 @@
-"""The sphere-cover pieces (symmo.sphere_fit): exact atoms, exact covers, the measured bulge."""
+"""The sphere-cover pieces (symmo.model.sphere_fit): exact atoms, exact covers, the measured bulge."""
 
 import coal
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo import sphere_fit
+from symmo.model import sphere_fit
 
 
 def _inside_hull(points, atoms):

@@ -13,7 +13,7 @@ import pytest
 
 import symmo
 from problems import build_problem
-from symmo import compiled as compiled_module
+from symmo.evaluators import compiled as compiled_module
 from symmo.evaluators import structure as structure_module
 from symmo.evaluators.trajectory import ipopt_functions
 
@@ -98,7 +98,7 @@ _CHILD = textwrap.dedent(
     """
     import json, sys
     from problems import build_problem
-    from symmo import compiled
+    from symmo.evaluators import compiled
     import symmo
     nlp = build_problem("reach").build()
     result = symmo.solve(nlp, "al-gn")

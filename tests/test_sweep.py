@@ -23,10 +23,10 @@ from distributed import Client, LocalCluster
 import symmo
 from problems import build_problem
 from symmo import sweep as sw
-from symmo import sweep_cli
+from symmo.cli import sweep as sweep_cli
 from symmo.errors import SpecError
-from symmo.result_file import load_result_file
-from symmo.sweep_file import load_sweep, parse_sweep
+from symmo.io.result_file import load_result_file
+from symmo.io.sweep_file import load_sweep, parse_sweep
 
 TARGETS = [[0.35, -0.45, 0.7], [0.3, -0.4, 0.75], [0.4, -0.4, 0.65]]
 #: Objectives of the same instance solved by the same code: equal to rounding.
@@ -174,7 +174,7 @@ def test_interrupt_then_rerun_does_only_the_rest(tmp_path, scheduler):
 def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler):
     out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "symmo.sweep_cli", str(path), "--out", str(out), "--workers", "2"],
+        [sys.executable, "-m", "symmo.cli.sweep", str(path), "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -7,11 +7,11 @@ import pinocchio as pin
 import pytest
 
 from problems import SYSTEM_PROBLEMS, build_problem, grasp_cylinder, lift_cup, lift_cylinder
-from symmo.geometry import shape_from_spec
-from symmo.result_file import load_result_file, save_result_file
-from symmo.robot import Robot
+from symmo.io.result_file import load_result_file, save_result_file
+from symmo.io.spec import problem_from_dict
+from symmo.maps.geometry import shape_from_spec
+from symmo.model.robot import Robot
 from symmo.solvers import solve
-from symmo.spec import problem_from_dict
 
 FEASIBLE = 1e-4
 #: A fresh grasp solve lands this close (rad) to the stored lift start.

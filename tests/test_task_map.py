@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from symmo.errors import SpecError
-from symmo.robot import load_robot
-from symmo.task_map import TaskMap, custom, identity, stack, weighted_average
+from symmo.maps.task_map import TaskMap, custom, identity, stack, weighted_average
+from symmo.model.robot import load_robot
 
 N_CONFIGS = 10
 FD_STEP = 1e-6

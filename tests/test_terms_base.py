@@ -8,8 +8,8 @@ import pytest
 
 from symmo import times
 from symmo.errors import SpecError
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.terms.base import Term
 
 T, DT = 5, 0.1

@@ -12,10 +12,10 @@ import pytest
 import symmo
 from problems import _apollo, build_problem
 from symmo.constraints.torque_limits import TorqueLimits
-from symmo.dynamics import effort_limits, inverse_dynamics
 from symmo.errors import SpecError
+from symmo.model.dynamics import effort_limits, inverse_dynamics
+from symmo.model.robot import Robot, load_robot
 from symmo.problem import Problem
-from symmo.robot import Robot, load_robot
 from symmo.terms.torque import Torque
 
 #: Tolerances, one table: symbolic against numeric (relative to the largest entry).

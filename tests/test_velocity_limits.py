@@ -8,9 +8,9 @@ import symmo
 from problems import reach
 from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.errors import SpecError
+from symmo.io.spec import problem_from_dict
+from symmo.model.robot import Robot, load_robot
 from symmo.problem import Problem
-from symmo.robot import Robot, load_robot
-from symmo.spec import problem_from_dict
 
 T, DT, SCALE = 4, 0.1, 0.5
 

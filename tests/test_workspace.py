@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from symmo.errors import SpecError
-from symmo.geometry import Cylinder, Sphere
-from symmo.robot import load_robot
-from symmo.workspace import geometry_expression, pullback_metric, workspace_geometry_map
+from symmo.maps.geometry import Cylinder, Sphere
+from symmo.maps.workspace import geometry_expression, pullback_metric, workspace_geometry_map
+from symmo.model.robot import load_robot
 
 CYL = [Cylinder([0.5, 0.0, 0.5], [0, 0, 1], 0.02), Cylinder([0.3, -0.3, 0.5], [0, 0, 1], 0.02)]
 

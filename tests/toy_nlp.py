@@ -21,10 +21,10 @@ from symmo import terms, times
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.geometry import Sphere
+from symmo.maps.geometry import Sphere
+from symmo.maps.task_map import custom
+from symmo.model.robot import Robot
 from symmo.problem import Problem
-from symmo.robot import Robot
-from symmo.task_map import custom
 
 _AXES = ("1 0 0", "0 1 0", "0 0 1")
 

@@ -21,7 +21,7 @@ class CollisionSpheres:
     """The collision spheres of a robot and their link placements along a trajectory.
 
     Args:
-        robot: a :class:`symmo.robot.Robot`; its ``collision_spheres`` are fitted (or read
+        robot: a :class:`symmo.model.robot.Robot`; its ``collision_spheres`` are fitted (or read
             from the cache) on first use.
     """
 

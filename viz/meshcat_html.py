@@ -20,8 +20,8 @@ import meshcat.geometry as mg
 import numpy as np
 
 from symmo.errors import FrameNameError, ResultFileError, SymmoError
-from symmo.output import check_output_path, write_text_atomic
-from symmo.result_file import ResultFile, check_robot, load_result_file
+from symmo.io.output import check_output_path, write_text_atomic
+from symmo.io.result_file import ResultFile, check_robot, load_result_file
 from viz.collision_spheres import CollisionSpheres
 from viz.robot_geometry import RobotVisuals
 from viz.scene_objects import draw_scene
@@ -113,7 +113,7 @@ def _as_results(result_or_results) -> list[ResultFile]:
 
 
 def _robot_from_urdf(urdf: str):
-    from symmo.robot import Robot  # the core never imports viz; viz reaches into the core lazily
+    from symmo.model.robot import Robot  # the core never imports viz; viz reaches into the core lazily
 
     return Robot.from_urdf_string(urdf)
 
@@ -185,7 +185,7 @@ def render_html(
     Args:
         result_or_results: a :class:`ResultFile`, or a list of them with ``overlay=True``.
         out_path: the ``.html`` file to write (atomically); its folder must exist.
-        robot: the :class:`symmo.robot.Robot`; default: built from the first
+        robot: the :class:`symmo.model.robot.Robot`; default: built from the first
             result's URDF. Every result must match it (:func:`check_robot`).
         trail_frames: frames whose paths are drawn; default
             ``spec.get("trail_frames", ["palm"])``, else the robot's last frame.

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from symmo.export import Motion, MotionLimits  # noqa: E402
+from symmo.io.export import Motion, MotionLimits  # noqa: E402
 from viz.plots import save_figure  # noqa: E402
 
 
@@ -32,7 +32,7 @@ def motion_figure(motion: Motion, limits: MotionLimits) -> Figure:
     """Three panels against time: q, qd and tau as shares of their limits.
 
     Args:
-        motion: a sampled motion (:func:`symmo.export.sample`), arrays (n, nq).
+        motion: a sampled motion (:func:`symmo.io.export.sample`), arrays (n, nq).
         limits: the robot's limits, each (nq,), inf where none.
     """
     bounded = np.isfinite(limits.lower) & np.isfinite(limits.upper)

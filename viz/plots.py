@@ -18,7 +18,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from symmo.errors import ConfigurationError  # noqa: E402
-from symmo.output import atomic_output, check_output_path  # noqa: E402
+from symmo.io.output import atomic_output, check_output_path  # noqa: E402
 
 #: Floor of the log-scale violation axis: exact zeros are drawn here.
 VIOLATION_FLOOR = 1e-16

@@ -20,8 +20,8 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from symmo.collision import resolve_mesh
 from symmo.errors import FrameNameError, RobotModelError
+from symmo.model.collision import resolve_mesh
 from viz.shapes import Y_TO_Z, capsule_mesh, homogeneous, rgba_to_material
 
 _MESH_LOADERS = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
@@ -84,7 +84,7 @@ class RobotVisuals:
     """The visual geometry of a robot and its placements along a trajectory.
 
     Args:
-        robot: a :class:`symmo.robot.Robot` (uses ``model``, ``urdf_text``,
+        robot: a :class:`symmo.model.robot.Robot` (uses ``model``, ``urdf_text``,
             ``pinocchio_configuration``).
         package_dirs: folders searched for ``package://`` meshes.
     """

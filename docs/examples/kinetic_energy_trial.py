@@ -7,7 +7,7 @@ instance of one compiled structure.
 """
 
 from symmo.experiments.kinetic_energy import FORMULATIONS, TARGETS, reach_problem
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 
 DESCRIPTION = "Kinetic-energy trial: reach a point, energy term labelled 'energy' (T=20, dt=0.1)"
 

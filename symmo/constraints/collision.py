@@ -1,7 +1,7 @@
-r"""Whole-arm collision constraints on the robot's collision spheres (:mod:`symmo.collision`).
+r"""Whole-arm collision constraints on the robot's collision spheres (:mod:`symmo.model.collision`).
 
 Each sphere (link l, centre :math:`o` in the link frame, radius r) moves with the arm:
-:math:`c(q) = p_l(q) + R_l(q)\, o` (:meth:`symmo.robot.Robot.point`; all centres are one
+:math:`c(q) = p_l(q) + R_l(q)\, o` (:meth:`symmo.model.robot.Robot.point`; all centres are one
 stacked task map, evaluated once per step).
 
 * :class:`Collision`: for each sphere and obstacle shape S,
@@ -13,7 +13,7 @@ stacked task map, evaluated once per step).
 * :class:`SelfCollision`: for sphere pairs of different links,
   :math:`\epsilon + r_a + r_b - \|c_a - c_b\| \le 0` (a smooth norm).
 
-Since the spheres cover the links' geometry (:mod:`symmo.sphere_fit`), rows that hold
+Since the spheres cover the links' geometry (:mod:`symmo.model.sphere_fit`), rows that hold
 keep the real geometry clear too; the price is each link's reported over-approximation.
 """
 
@@ -24,12 +24,12 @@ import math
 import casadi as ca
 import numpy as np
 
-from symmo import task_map as tm
 from symmo import times as _times
-from symmo.collision import CollisionSphere
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, _smooth_norm
+from symmo.maps import task_map as tm
+from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, _smooth_norm
+from symmo.model.collision import CollisionSphere
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -165,7 +165,7 @@ class Collision(Constraint):
                 kind = getattr(shape, "kind", type(shape).__name__)
                 raise SpecError(
                     f"{label}: obstacle {k} is a {kind}, which Collision does not support; supported: "
-                    f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.geometry)."
+                    f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.maps.geometry)."
                 )
         self.margin = _margin(margin, label)
         self.links = None if links is None else list(links)

@@ -14,9 +14,9 @@ import numpy as np
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.geometry import Shape
+from symmo.maps.geometry import Shape
+from symmo.maps.task_map import TaskMap
 from symmo.parameters import as_casadi
-from symmo.task_map import TaskMap
 
 
 class PointGoal(Constraint):
@@ -74,7 +74,9 @@ class SetGoal(Constraint):
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
         if not isinstance(shape, Shape):
-            raise SpecError(f"{label}: shape must be a symmo.geometry shape; got {type(shape).__name__}.")
+            raise SpecError(
+                f"{label}: shape must be a geometry shape (symmo.maps.geometry), got {type(shape).__name__}."
+            )
         if not isinstance(task_map, TaskMap) or task_map.dim != 3:
             raise SpecError(f"{label}: a goal set needs a 3-D task map; got {task_map!r}.")
         self.task_map, self.shape = task_map, shape
@@ -116,7 +118,9 @@ class SurfaceContact(Constraint):
             raise SpecError(f"{label}: give at least one frame.")
         self.maps = [robot.position(f) for f in self.frames]
         if not isinstance(surface, Shape):
-            raise SpecError(f"{label}: surface must be a symmo.geometry shape; got {type(surface).__name__}.")
+            raise SpecError(
+                f"{label}: surface must be a shape of symmo.maps.geometry, got {type(surface).__name__}."
+            )
         self.surface = surface
         try:
             self.offset = float(offset)

@@ -13,7 +13,7 @@ import numpy as np
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.geometry import Shape
+from symmo.maps.geometry import Shape
 from symmo.parameters import as_casadi, check_nonnegative
 
 
@@ -37,7 +37,9 @@ class ObstacleAvoidance(Constraint):
     ):
         super().__init__("ineq", times, label)
         if not isinstance(shape, Shape):
-            raise SpecError(f"{label}: shape must be a symmo.geometry shape; got {type(shape).__name__}.")
+            raise SpecError(
+                f"{label}: shape must be a geometry shape (symmo.maps.geometry), got {type(shape).__name__}."
+            )
         if not margins:
             raise SpecError(f"{label}: give at least one frame and its margin, e.g. {{'palm': 0.0}}.")
         self.shape = shape

@@ -1,9 +1,9 @@
 r"""Actuator limits: :math:`|\tau_i(q_t, \dot q_t, \ddot q_t)| \le s\, \bar\tau_i` as rows :math:`g \le 0`.
 
-The torques are :func:`symmo.dynamics.inverse_dynamics` on the problem's own stencils
+The torques are :func:`symmo.model.dynamics.inverse_dynamics` on the problem's own stencils
 (backward velocity, centred acceleration), so the constraint reads the clique
 :math:`(q_{t-1}, q_t, q_{t+1})`; :math:`\bar\tau` is the URDF ``effort`` of each joint
-(:func:`symmo.dynamics.effort_limits`) and s a scale (s < 1 keeps a reserve).
+(:func:`symmo.model.dynamics.effort_limits`) and s a scale (s < 1 keeps a reserve).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import numpy as np
 
 from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
-from symmo.dynamics import inverse_dynamics, require_effort_limits
-from symmo.finite_difference import clique_window, difference
+from symmo.maps.finite_difference import clique_window, difference
+from symmo.model.dynamics import inverse_dynamics, require_effort_limits
 
 
 class TorqueLimits(ScaledLimits):

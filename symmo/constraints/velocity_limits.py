@@ -3,7 +3,7 @@ r"""Joint speed limits :math:`|D_1 q_{t,i}| \le s\,\bar v_i` as rows :math:`g \l
 :math:`D_1 q_t = (q_t - q_{t-1}) / \Delta t` is the problem's own backward velocity
 stencil, so the constraint reads the clique :math:`(q_{t-1}, q_t)`; :math:`\bar v` is
 the URDF ``velocity`` limit of each joint in symmo's order
-(:attr:`symmo.robot.Robot.velocity_limits`) and s a scale (s < 1 keeps a reserve).
+(:attr:`symmo.model.robot.Robot.velocity_limits`) and s a scale (s < 1 keeps a reserve).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.errors import SpecError
-from symmo.finite_difference import clique_window, difference
+from symmo.maps.finite_difference import clique_window, difference
 
 
 class VelocityLimits(ScaledLimits):

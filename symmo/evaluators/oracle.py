@@ -13,7 +13,7 @@ All groups' inputs and outputs are views into one array each, so one ``np.take``
 gathers every clique input from the full trajectory :math:`Q = [q_0; x]` (indices
 before 0 read :math:`q_0`) and the per-step scalars are summed with one ``sum``. The
 gradients and lower Hessian triangles are scattered into ``grad`` and LAPACK's lower
-band storage by a scatter-add (:mod:`symmo.native` when compiled, ``np.bincount``
+band storage by a scatter-add (:mod:`symmo.linalg.native` when compiled, ``np.bincount``
 otherwise; entries of the fixed :math:`q_0` go to a discarded bin). The constraints'
 curvature of inequality-only groups runs on the active steps only
 (:class:`_ActiveCurvature`).
@@ -26,13 +26,13 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from symmo import native as native_kernels
-from symmo.banded import BandedMatrix
-from symmo.compiled import bind_buffer
 from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import CliqueGroup
+from symmo.evaluators.compiled import bind_buffer
 from symmo.evaluators.roles import active_curvature_needed
+from symmo.linalg import native as native_kernels
+from symmo.linalg.banded import BandedMatrix
 
 
 class CliqueOracle:
@@ -59,7 +59,7 @@ class CliqueOracle:
         x, x_trial: decision vectors, shape (n,).
         lam, kappa: multipliers, shapes (m_g,), (m_h,); mu: shape (1,).
         L, L_trial, f: shape (1,); g, h: shapes (m_g,), (m_h,); grad: shape (n,).
-        banded: the :class:`~symmo.banded.BandedMatrix` whose ``ab`` holds H_L.
+        banded: the :class:`~symmo.linalg.banded.BandedMatrix` whose ``ab`` holds H_L.
     """
 
     def __init__(

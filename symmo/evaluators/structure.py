@@ -8,7 +8,7 @@ replaced by zeros) and of symmo's own code. A :class:`Structure` holds, per grou
 *role* (:mod:`symmo.evaluators.roles`).
 
 Each role is evaluated by CasADi's VM (``evaluator="reference"``) or gcc-compiled
-(``"compiled"``, :mod:`symmo.compiled`). Structures are cached in this process and on disk
+(``"compiled"``, :mod:`symmo.evaluators.compiled`). Structures are cached in this process and on disk
 (``<cache>/structures/<key>.json``: the index arrays, row labels, parameter layout and the
 compiled libraries of each role), so a new process with a warm cache builds a known
 structure without emitting any SX, and a new parameter value never reaches gcc.
@@ -28,9 +28,9 @@ import casadi as ca
 import numpy as np
 from filelock import FileLock
 
-from symmo import compiled as _compiled
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
+from symmo.evaluators import compiled as _compiled
 from symmo.evaluators import roles as _roles
 from symmo.parameters import ParameterLayout
 
@@ -45,12 +45,12 @@ _WARNED: set = set()  # one warning per process and message
 #: editing them keeps the compiled structures; any other symmo source is part of the key.
 _NOT_EMISSION = (
     "cli",
+    "io",
+    "linalg",
     "bench",
     "compare",
     "replan",
     "result",
-    "output",
-    "export",
     "experiments",
     "solvers",
     "sweep",

@@ -22,8 +22,8 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from symmo.compiled import bind_buffer
 from symmo.evaluators.cliques import decision_positions, tril_entries
+from symmo.evaluators.compiled import bind_buffer
 
 
 class TrajectoryEvaluator:

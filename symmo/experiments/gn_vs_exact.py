@@ -42,7 +42,7 @@ import numpy as np
 
 from symmo.diagnose import RATE_OK, diagnose
 from symmo.experiments import kinetic_energy as ke
-from symmo.robot import load_robot
+from symmo.model.robot import load_robot
 from symmo.solvers import solve
 from symmo.terms.energy import KineticEnergy
 
@@ -312,7 +312,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None) -> dict:
         "wall_s": time.perf_counter() - clock,
     }
     if out_dir is not None:
-        from symmo.output import write_text_atomic
+        from symmo.io.output import write_text_atomic
 
         body = out["table_text"] + "\n" + "\n".join(text) + "\n"
         out["report"] = str(write_text_atomic(Path(out_dir) / "gn_vs_exact.txt", body))

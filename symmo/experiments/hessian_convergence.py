@@ -36,9 +36,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from symmo.finite_difference import clique_window, stencil
+from symmo.maps.finite_difference import clique_window, stencil
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
-from symmo.robot import load_robot
 from symmo.terms.derivatives import SquaredDerivative
 
 #: Derivative orders studied and the slopes the theorem predicts (2k).

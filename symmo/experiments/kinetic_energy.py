@@ -62,12 +62,12 @@ import scipy.linalg
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.experiments.energy_measures import SUBSTEPS, hessian_timing, kinetic_energy
+from symmo.io.sweep_file import SolveTask
+from symmo.model.robot import load_robot
 from symmo.problem import Problem
 from symmo.result import Result
-from symmo.robot import load_robot
 from symmo.solvers import solve
 from symmo.sweep import map_solves
-from symmo.sweep_file import SolveTask
 from symmo.sweep_runs import built_nlp
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy

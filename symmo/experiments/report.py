@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from symmo.experiments import hessian_convergence, kinetic_energy, system_motions
-from symmo.output import write_text_atomic
+from symmo.io.output import write_text_atomic
 
 
 def run(out_dir, *, quick: bool = False, progress=None, workers: int | None = 0, scheduler=None) -> dict:

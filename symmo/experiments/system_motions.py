@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 
 from problems import SYSTEM_PROBLEMS, build_problem
-from symmo.result_file import save_result_file
+from symmo.io.result_file import save_result_file
+from symmo.io.sweep_file import SolveTask
 from symmo.sweep import map_solves
-from symmo.sweep_file import SolveTask
 
 #: The paper's quoted optimisation times per system motion, seconds.
 PAPER_SECONDS = (0.3, 1.0)

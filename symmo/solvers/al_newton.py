@@ -5,7 +5,7 @@ Each outer iteration minimises the augmented Lagrangian L of
 :math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \kappa + 2\mu h`.
 
 Inner solver: damped Newton :math:`(H + \delta I)\Delta = -\nabla L` by banded
-Cholesky (:mod:`symmo.banded`), backtracking Armijo line search on L, and
+Cholesky (:mod:`symmo.linalg.banded`), backtracking Armijo line search on L, and
 :math:`\delta` raised when the factorisation fails or the line search does. After an
 accepted full step :math:`\delta` is multiplied by ``damping_decrease`` (0.3), or by
 ``damping_decrease_fast`` (0.1) when L fell as much as the step's quadratic model
@@ -51,7 +51,7 @@ full step restores x, f, g, h and the gradient (the assembled band is untouched)
 
 **Evaluation.** L, its gradient and its banded Hessian come from the structure's per-step
 clique functions (:class:`~symmo.evaluators.oracle.CliqueOracle`), compiled by default;
-the damped system is solved by the compiled band Cholesky of :mod:`symmo.native` (LAPACK's
+the damped system is solved by the compiled band Cholesky of :mod:`symmo.linalg.native` (LAPACK's
 ``dpbsv`` with the reference evaluator).
 """
 
@@ -62,10 +62,10 @@ import time
 
 import numpy as np
 
-from symmo.banded import NotPositiveDefiniteError
 from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.oracle import CliqueOracle
+from symmo.linalg.banded import NotPositiveDefiniteError
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.solvers.al_options import ALNewtonOptions

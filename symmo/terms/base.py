@@ -25,9 +25,9 @@ import numpy as np
 
 from symmo import times as _times
 from symmo.errors import SpecError
-from symmo.finite_difference import MAX_ORDER, clique_window, difference
+from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
+from symmo.maps.task_map import TaskMap
 from symmo.parameters import Parametric
-from symmo.task_map import TaskMap
 
 
 class Term(Parametric):

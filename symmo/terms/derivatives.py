@@ -19,8 +19,8 @@ import numpy as np
 
 from symmo import times as _times
 from symmo.errors import SpecError
+from symmo.maps.task_map import TaskMap
 from symmo.parameters import as_casadi, check_nonnegative
-from symmo.task_map import TaskMap
 from symmo.terms.base import Term
 
 

@@ -16,7 +16,7 @@ import casadi as ca
 
 from symmo import times as _times
 from symmo.errors import SpecError
-from symmo.task_map import TaskMap, casadi_name
+from symmo.maps.task_map import TaskMap, casadi_name
 from symmo.terms.base import Term
 
 

@@ -7,7 +7,7 @@ r"""Joint torques: the squared inverse-dynamics effort of the motion.
     \qquad W = \operatorname{diag}(w_1, \ldots, w_{n_q}),
 
 with :math:`\tau(q, \dot q, \ddot q) = M(q)\ddot q + C(q, \dot q)\dot q + g(q)` the
-generalized forces of :func:`symmo.dynamics.inverse_dynamics` (RNEA, gravity
+generalized forces of :func:`symmo.model.dynamics.inverse_dynamics` (RNEA, gravity
 included) and the problem's own stencils: :math:`D^{(1)} q_t = (q_t - q_{t-1})/\Delta t`,
 :math:`D^{(2)} q_t = (q_{t+1} - 2 q_t + q_{t-1})/\Delta t^2`. A squared-norm term, so its
 Gauss-Newton Hessian :math:`J_r^T J_r` is formed by the shared emission code.
@@ -19,8 +19,8 @@ import casadi as ca
 import numpy as np
 
 from symmo import times as _times
-from symmo.dynamics import inverse_dynamics
 from symmo.errors import SpecError
+from symmo.model.dynamics import inverse_dynamics
 from symmo.terms.base import Term
 
 

@@ -35,9 +35,9 @@ def add_diagnose_parser(subparsers) -> None:
 
 def _from_result(path: str, at: str | None, named: str | None):
     from problems import build_problem
-    from symmo.result_file import check_robot, load_result_file
-    from symmo.robot import Robot
-    from symmo.spec import problem_from_dict
+    from symmo.io.result_file import check_robot, load_result_file
+    from symmo.io.spec import problem_from_dict
+    from symmo.model.robot import Robot
 
     rf = load_result_file(path)
     if named is not None:
@@ -85,7 +85,7 @@ def _target(args):
 
 def run_diagnose(args) -> int:
     """Check the plot path, evaluate, print the report (``--json``: one object), draw ``--plot``."""
-    from symmo.output import check_output_path
+    from symmo.io.output import check_output_path
 
     plot = check_output_path(args.plot, (".png", ".pdf", ".svg")) if args.plot else None
     nlp, x, result, where = _target(args)

@@ -1,6 +1,6 @@
 r"""Symbolic inverse dynamics in CasADi SX: the Recursive Newton-Euler Algorithm.
 
-Like :mod:`symmo.kinematics`, the tree is rebuilt from the ``pin.Model`` parsed from
+Like :mod:`symmo.model.kinematics`, the tree is rebuilt from the ``pin.Model`` parsed from
 the URDF (Pinocchio's PyPI wheels have no ``pinocchio.casadi``). Spatial vectors
 follow Pinocchio's convention, linear part first: a motion is :math:`(v, \omega)`, a
 force :math:`(f, n)`, each expressed in the frame of joint i. With the local
@@ -25,7 +25,7 @@ mass m, centre of mass c, rotational inertia :math:`I_c`:
 :math:`I(v, \omega) = (h, I_c\omega + c \times h)`, :math:`h = m(v - c\times\omega)`)
 and the rotor inertia :math:`r_i` of ``model.armature``, as in ``pin.rnea``.
 
-URDF mimic joints are collapsed as in :mod:`symmo.kinematics`:
+URDF mimic joints are collapsed as in :mod:`symmo.model.kinematics`:
 :math:`\theta = A q + b`, so :math:`\dot\theta = A\dot q`, :math:`\ddot\theta = A\ddot q`,
 and the generalized forces of symmo's configuration are, by virtual work,
 
@@ -46,8 +46,8 @@ import casadi as ca
 import numpy as np
 
 from symmo.errors import RobotModelError, SpecError, check_finite_vector
-from symmo.kinematics import _se3, axis_rotation
-from symmo.task_map import casadi_name
+from symmo.maps.task_map import casadi_name
+from symmo.model.kinematics import _se3, axis_rotation
 
 _CACHE_KEY = "_symmo_inverse_dynamics"
 
@@ -57,8 +57,8 @@ def rnea_expression(model, joints, theta: ca.SX, dtheta: ca.SX, ddtheta: ca.SX) 
 
     Args:
         model: the ``pin.Model`` (revolute and prismatic joints only).
-        joints: the :class:`symmo.kinematics.JointInfo` of joints 1 .. njoints-1, in order.
-        theta: SX (nv, 1), one angle or displacement per joint (see :mod:`symmo.kinematics`).
+        joints: the :class:`symmo.model.kinematics.JointInfo` of joints 1 .. njoints-1, in order.
+        theta: SX (nv, 1), one angle or displacement per joint (see :mod:`symmo.model.kinematics`).
         dtheta: SX (nv, 1), joint velocities.
         ddtheta: SX (nv, 1), joint accelerations.
 
@@ -137,7 +137,7 @@ def inverse_dynamics(robot) -> ca.Function:
     graph, so terms and constraints can use it inside their own expressions.
 
     Args:
-        robot: a :class:`symmo.robot.Robot`.
+        robot: a :class:`symmo.model.robot.Robot`.
 
     Raises:
         RobotModelError: if ``robot`` is not a symmo robot.
@@ -167,7 +167,7 @@ def torques(robot, q, qd, qdd) -> np.ndarray:
     """Joint torques tau(q, qd, qdd) at one numeric state, shape (nq,).
 
     Args:
-        robot: a :class:`symmo.robot.Robot`.
+        robot: a :class:`symmo.model.robot.Robot`.
         q, qd, qdd: configuration, velocity and acceleration, each shape (nq,), finite.
 
     Raises:

@@ -18,12 +18,12 @@ every knot, and it passes through every :math:`q_k`.
 **Samples.** At ``rate`` Hz, :math:`t_i = i/\text{rate}`, :math:`i = 0 .. \lfloor t_{end}\,
 \text{rate}\rfloor`: T = 30, dt = 0.1 s at 1 kHz is :math:`t_{end}` = 3.1 s and 3101
 samples. The torques are Pinocchio's numerics on the stored URDF, an independent check of
-:mod:`symmo.dynamics`: :math:`\tau = A^T \mathrm{rnea}(A q + b, A\dot q, A\ddot q)`.
+:mod:`symmo.model.dynamics`: :math:`\tau = A^T \mathrm{rnea}(A q + b, A\dot q, A\ddot q)`.
 
 **Limits.** Per joint, the largest ratio over the samples of
 :math:`|q - c|/h` (c, h the middle and half-width of the position range: 1 at a limit),
 :math:`|\dot q| / \bar v` and :math:`|\tau| / \bar\tau`, with the limits of
-:func:`symmo.dynamics.velocity_limits` and :func:`~symmo.dynamics.effort_limits`; joints
+:func:`symmo.model.dynamics.velocity_limits` and :func:`~symmo.model.dynamics.effort_limits`; joints
 without a limit report None.
 
 **Retiming.** A uniform time scaling :math:`q_s(t) = q(t/s)` (duration :math:`s\,t_{end}`)
@@ -49,9 +49,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import BSpline, make_interp_spline
 
-from symmo.dynamics import effort_limits, velocity_limits
 from symmo.errors import ExportError, ResultFileError
-from symmo.output import atomic_output
+from symmo.io.output import atomic_output
+from symmo.model.dynamics import effort_limits, velocity_limits
 
 DEFAULT_RATE = 1000.0
 #: Output formats by extension.
@@ -315,7 +315,7 @@ def export_result(
     """Sample (and optionally retime) a loaded result file: the motion, the limits, the summary.
 
     Args:
-        result: a :class:`symmo.result_file.ResultFile` (q, dt and the URDF are used).
+        result: a :class:`symmo.io.result_file.ResultFile` (q, dt and the URDF are used).
         rate: samples per second, > 0.
         retime_motion: scale time to the shortest duration within the limits.
 
@@ -323,7 +323,7 @@ def export_result(
         ExportError: on a bad rate, or limits no retiming meets.
         ResultFileError: when the stored URDF does not fit the stored trajectory.
     """
-    from symmo.robot import Robot
+    from symmo.model.robot import Robot
 
     rate = check_rate(rate)
     robot = Robot.from_urdf_string(result.urdf, name=result.robot_name or "robot", source="the stored URDF")

@@ -3,10 +3,10 @@ r"""The robot: a URDF, its Pinocchio model, and symbolic task maps of one symbol
 ``load_robot("apollo")`` loads a named robot (one registry table below: embedded, or
 from example-robot-data), and ``load_robot(path)`` any URDF made of revolute,
 continuous, prismatic, fixed and mimic joints; ``srdf=`` adds the self-collision pairs
-to leave out and ``locked=`` fixes joints at values (:mod:`symmo.descriptions`).
+to leave out and ``locked=`` fixes joints at values (:mod:`symmo.model.descriptions`).
 Every task map of a robot is built on the same configuration symbol ``robot.q``
 (shape (nq, 1)), one entry per independent joint: mimic joints follow their leader
-through :math:`\theta = A q + b` (see :mod:`symmo.kinematics`).
+through :math:`\theta = A q + b` (see :mod:`symmo.model.kinematics`).
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from symmo import descriptions as _descriptions
-from symmo import inertia as _inertia
 from symmo.errors import FrameNameError, RobotModelError, SpecError, check_finite_vector
-from symmo.kinematics import SymbolicKinematics, coordinate_map, parse_mimic
-from symmo.task_map import TaskMap, casadi_name, identity
+from symmo.maps.task_map import TaskMap, casadi_name, identity
+from symmo.model import descriptions as _descriptions
+from symmo.model import inertia as _inertia
+from symmo.model.kinematics import SymbolicKinematics, coordinate_map, parse_mimic
 
 EMBEDDED, EXAMPLE_ROBOT_DATA = _descriptions.EMBEDDED, _descriptions.EXAMPLE_ROBOT_DATA
 RobotEntry = _descriptions.RobotEntry
@@ -64,7 +64,7 @@ def load_robot(
             :class:`~symmo.constraints.collision.SelfCollision` leaves out; default: the
             named robot's own SRDF, none for a path.
         locked: joint name -> value: joints fixed at load, so they are not variables
-            (see :func:`symmo.descriptions.lock_joints`).
+            (see :func:`symmo.model.descriptions.lock_joints`).
         package_dirs: extra folders searched for ``package://`` meshes.
 
     Raises:
@@ -116,7 +116,7 @@ class Robot:
         lower_limits, upper_limits: arrays (nq,); +-inf for continuous joints.
         frame_names: every Pinocchio frame name (links, joints, fixed joints), unique.
         body_names: links with positive mass.
-        coordinates: the :class:`symmo.kinematics.CoordinateMap` (A, b) to Pinocchio.
+        coordinates: the :class:`symmo.model.kinematics.CoordinateMap` (A, b) to Pinocchio.
         link_names: every URDF link.
         locked: joint name -> value of the joints locked at load (they are fixed joints now).
         disabled_collision_pairs: sorted link pairs (a, b) an SRDF disables.
@@ -282,25 +282,25 @@ class Robot:
     # --- limits and collision ---------------------------------------------------------
     @property
     def velocity_limits(self) -> np.ndarray:
-        """URDF speed limits, symmo's order, (nq,), rad/s or m/s: :func:`symmo.dynamics.velocity_limits`."""
-        from symmo.dynamics import velocity_limits
+        """URDF speed limits in symmo's order, (nq,), rad/s or m/s (see :mod:`symmo.model.dynamics`)."""
+        from symmo.model.dynamics import velocity_limits
 
         return velocity_limits(self)
 
     @property
     def effort_limits(self) -> np.ndarray:
-        """URDF effort limits, symmo's order, (nq,), N m or N: :func:`symmo.dynamics.effort_limits`."""
-        from symmo.dynamics import effort_limits
+        """URDF effort limits, symmo's order, (nq,), N m or N: :func:`symmo.model.dynamics.effort_limits`."""
+        from symmo.model.dynamics import effort_limits
 
         return effort_limits(self)
 
     @cached_property
     def collision_model(self):
-        """The :class:`~symmo.collision.SphereModel` of the URDF's ``<collision>`` geometry (default fit).
+        """The :class:`~symmo.model.collision.SphereModel` of the URDF's collision geometry (default fit).
 
-        Fitted on first use and cached on disk (:func:`symmo.collision.sphere_model`).
+        Fitted on first use and cached on disk (:func:`symmo.model.collision.sphere_model`).
         """
-        from symmo.collision import sphere_model
+        from symmo.model.collision import sphere_model
 
         return sphere_model(self)
 
@@ -398,8 +398,8 @@ class Robot:
         return f"Robot({self.name!r}, nq={self.nq}, frames={n_frames}, bodies={n_bodies})"
 
     def inverse_dynamics(self) -> ca.Function:
-        """``casadi.Function`` (q, qd, qdd) -> tau, each (nq, 1): RNEA (see :mod:`symmo.dynamics`)."""
-        from symmo.dynamics import inverse_dynamics
+        """``casadi.Function`` (q, qd, qdd) -> tau, each (nq, 1): RNEA (see :mod:`symmo.model.dynamics`)."""
+        from symmo.model.dynamics import inverse_dynamics
 
         return inverse_dynamics(self)
 

@@ -1,6 +1,6 @@
-r"""Robot descriptions before they become a :class:`~symmo.robot.Robot`: sources, SRDF, locked joints.
+r"""Robot descriptions before they become a :class:`~symmo.model.robot.Robot`: sources, SRDF, locked joints.
 
-* **Sources.** Named robots come from symmo's own package (``symmo/robots``) or from
+* **Sources.** Named robots come from symmo's own package (``symmo/model/robots``) or from
   the ``example-robot-data`` distribution (``pip install symmo[robots]``), found through
   its installed files, never a hard-coded prefix. Its ``share`` folder is the package
   directory that ``package://example-robot-data/...`` mesh names resolve against.
@@ -39,12 +39,12 @@ _MOTION_TAGS = ("axis", "limit", "mimic", "dynamics", "safety_controller", "cali
 
 @dataclass(frozen=True)
 class RobotEntry:
-    """Where a named robot's description lives (a row of :data:`symmo.robot.ROBOTS`).
+    """Where a named robot's description lives (a row of :data:`symmo.model.robot.ROBOTS`).
 
     Attributes:
         urdf: the URDF file, relative to its source's folder.
         srdf: the SRDF file (self-collision pairs to leave out), or None.
-        source: ``"symmo"`` (the ``symmo.robots`` package) or ``"example-robot-data"``
+        source: ``"symmo"`` (the ``symmo.model.robots`` package) or ``"example-robot-data"``
             (its ``robots`` folder; ``pip install symmo[robots]``).
     """
 
@@ -60,7 +60,7 @@ def source_folder(entry: RobotEntry, name: str):
         RobotDataMissingError: for example-robot-data when it is not installed.
     """
     if entry.source == EMBEDDED:
-        return importlib.resources.files("symmo.robots")
+        return importlib.resources.files("symmo.model.robots")
     folder = example_robot_data_robots()
     if folder is None:
         raise RobotDataMissingError(

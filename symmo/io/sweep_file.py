@@ -358,7 +358,7 @@ def completed_row(path: Path, key: str, verify: bool = True) -> dict | None:
             fails on a truncated archive (the table is assembled so, from files just verified or
             written atomically).
     """
-    from symmo.result_file import load_result_file
+    from symmo.io.result_file import load_result_file
 
     try:
         if verify:
@@ -426,7 +426,7 @@ def _flat(row: dict, path: Path | None) -> dict:
 
 def write_table(table, out: Path) -> Path:
     """Write the table atomically: ``results.parquet`` (pyarrow), else ``results.csv`` (lists as JSON)."""
-    from symmo.output import atomic_output
+    from symmo.io.output import atomic_output
 
     try:
         import pyarrow  # noqa: F401

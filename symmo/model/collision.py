@@ -9,7 +9,7 @@ geometry its placement :math:`{}^{j}M_g` in its parent joint; the link frame f s
 in the link frame.
 
 Each link's geometry is covered by at most ``max_spheres_per_link`` spheres
-(:func:`symmo.sphere_fit.fit_link`: conservative, every mesh triangle and primitive
+(:func:`symmo.model.sphere_fit.fit_link`: conservative, every mesh triangle and primitive
 inside some sphere of its link) and the fit reports its over-approximation h: the
 sphere model's distance to any obstacle is within h below the geometry's own. A fit is
 stored in ``$SYMMO_CACHE_DIR/spheres`` (default ``~/.cache/symmo``) under the sha256 of
@@ -30,8 +30,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from symmo import sphere_fit
 from symmo.errors import CollisionModelError, FrameNameError
+from symmo.model import sphere_fit
 
 #: Bumped whenever the fit changes what it returns (old cache entries are then ignored).
 FIT_VERSION = 1
@@ -59,7 +59,7 @@ class LinkSpheres:
         spheres: its spheres.
         geometries: how many ``<collision>`` elements the link has.
         over_approximation: sampled :math:`\max_{x \in \partial U} dist(x, G)` (m), see
-            :mod:`symmo.sphere_fit`.
+            :mod:`symmo.model.sphere_fit`.
         resolution: the sampling's bound (m): the true maximum is at most
             ``over_approximation + resolution``.
     """
@@ -210,7 +210,7 @@ def geometry_model(robot) -> pin.GeometryModel:
 
 
 def link_pieces(robot, gmodel: pin.GeometryModel) -> dict[str, list[sphere_fit.Piece]]:
-    """Each link's geometry in the link frame, for :func:`symmo.sphere_fit.fit_link`.
+    """Each link's geometry in the link frame, for :func:`symmo.model.sphere_fit.fit_link`.
 
     Raises:
         CollisionModelError: a geometry type with no sphere cover (cone, plane, octree, ...).
@@ -249,7 +249,7 @@ def cache_key(urdf_text: str, max_spheres_per_link: int, tolerance: float) -> st
 
 
 def _cache_folder(cache_dir) -> Path:
-    from symmo.compiled import default_cache_dir
+    from symmo.evaluators.compiled import default_cache_dir
 
     return Path(cache_dir) if cache_dir is not None else default_cache_dir() / "spheres"
 
@@ -283,11 +283,11 @@ def sphere_model(
     """Fit (or read from the cache) the spheres of every link with collision geometry.
 
     Args:
-        robot: a :class:`symmo.robot.Robot`.
+        robot: a :class:`symmo.model.robot.Robot`.
         max_spheres_per_link: the most spheres per link (>= 1; a link's sphere primitives
             count, and are kept as they are).
         tolerance: fewer spheres are used when their bulge bound is within this (m) of the
-            full fit's (see :func:`symmo.sphere_fit.fit_link`).
+            full fit's (see :func:`symmo.model.sphere_fit.fit_link`).
         cache_dir: folder of the cache entries (default ``default_cache_dir()/spheres``).
         use_cache: False fits anew and writes nothing.
 

@@ -2,7 +2,7 @@
 
 Every input is checked before any work or any write: the output's extension, the rate,
 the output and plot folders, the result file. Bad input is a SymmoError (one line, exit 2
-in :func:`symmo.cli.main`) and leaves no file behind.
+in :func:`symmo.cli.main.main`) and leaves no file behind.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from symmo.errors import ExportError
-from symmo.export import DEFAULT_RATE, check_format, check_rate, export_result, write_motion
+from symmo.io.export import DEFAULT_RATE, check_format, check_rate, export_result, write_motion
 
 #: Figure formats matplotlib writes without extra packages.
 PLOT_FORMATS = (".png", ".pdf", ".svg")
@@ -37,8 +37,8 @@ def add_export_parser(subparsers) -> None:
 
 def run_export(args) -> int:
     """Export ``args.result`` to ``args.output``; print the summary; return 0."""
-    from symmo.output import check_output_path
-    from symmo.result_file import load_result_file
+    from symmo.io.output import check_output_path
+    from symmo.io.result_file import load_result_file
 
     check_format(args.output)
     rate = check_rate(args.rate)

@@ -16,7 +16,7 @@ key                           content
 ============================  ===============================================
 
 Only ``q``, ``dt``, ``urdf`` and ``spec`` are required on loading; the others
-default to empty. The file is written atomically (see :mod:`symmo.output`).
+default to empty. The file is written atomically (see :mod:`symmo.io.output`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from symmo.errors import ConfigurationError, ResultFileError
-from symmo.output import atomic_output
+from symmo.io.output import atomic_output
 
 FORMAT_VERSION = 1
 REQUIRED_KEYS = ("q", "dt", "urdf", "spec")
@@ -316,7 +316,7 @@ def check_robot(result: ResultFile, robot) -> None:
 
     Args:
         result: a loaded result file.
-        robot: a :class:`symmo.robot.Robot` (needs ``nq`` and ``urdf_text``).
+        robot: a :class:`symmo.model.robot.Robot` (needs ``nq`` and ``urdf_text``).
 
     Raises:
         ResultFileError: on a different nq or URDF.

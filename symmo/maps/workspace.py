@@ -35,8 +35,8 @@ import casadi as ca
 import numpy as np
 
 from symmo.errors import SpecError
-from symmo.geometry import Shape
-from symmo.task_map import TaskMap
+from symmo.maps.geometry import Shape
+from symmo.maps.task_map import TaskMap
 
 
 def geometry_expression(x: ca.SX, obstacles: Sequence[Shape], strength: float, length_scale: float) -> ca.SX:
@@ -74,7 +74,7 @@ def workspace_geometry_map(
         )
     obstacles = list(obstacles)
     if not obstacles or not all(isinstance(s, Shape) for s in obstacles):
-        raise SpecError("workspace_geometry_map needs at least one symmo.geometry shape as an obstacle.")
+        raise SpecError("workspace_geometry_map needs at least one symmo.maps.geometry shape as an obstacle.")
     for value, what in ((strength, "strength"), (length_scale, "length_scale")):
         if not np.isfinite(value) or value <= 0:
             raise SpecError(f"workspace_geometry_map: {what} must be a finite number > 0; got {value!r}.")

@@ -25,7 +25,7 @@ def _problem(name: str):
 
 
 def _save_result(path, problem, result) -> None:
-    from symmo.result_file import save_result_file
+    from symmo.io.result_file import save_result_file
 
     save_result_file(
         path,
@@ -54,7 +54,7 @@ def cmd_list(args) -> int:
 
 def cmd_info(args) -> int:
     """Print a robot's frames, masses and limits."""
-    from symmo.robot import load_robot
+    from symmo.model.robot import load_robot
 
     robot = load_robot(args.robot)
     summary = robot.summary()
@@ -70,7 +70,7 @@ def cmd_solve(args) -> int:
     problem = _problem(args.problem)
     solver = make_solver(args.solver, _limit(args.solver, args))
     if args.output:
-        from symmo.output import check_output_path
+        from symmo.io.output import check_output_path
 
         check_output_path(args.output)
     result = solver.solve(problem.build(evaluator=_evaluator(args)), None)
@@ -96,7 +96,7 @@ def cmd_compare(args) -> int:
     done, so a bad path costs no solve and an interrupted comparison leaves nothing behind.
     """
     from symmo.compare import compare, format_table, parse_solvers
-    from symmo.output import check_output_folder, check_output_path, write_text_atomic
+    from symmo.io.output import check_output_folder, check_output_path, write_text_atomic
 
     solvers = parse_solvers(args.solvers)
     out = check_output_folder(args.out) if args.out else None
@@ -142,7 +142,7 @@ def cmd_compare(args) -> int:
 def _write_html(folder: Path, problem, rows, overlay: bool) -> None:
     import tempfile
 
-    from symmo.result_file import load_result_file
+    from symmo.io.result_file import load_result_file
     from viz import render_html
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -175,7 +175,7 @@ def cmd_replan(args) -> int:
 
     problem = _problem(args.problem)
     if args.output:
-        from symmo.output import check_output_path
+        from symmo.io.output import check_output_path
 
         check_output_path(args.output)
     nlp = problem.build(evaluator=_evaluator(args))
@@ -206,7 +206,7 @@ def _write_motion(path, run) -> None:
     """The executed motion as one meshcat page (scene: the last replan's instance)."""
     import tempfile
 
-    from symmo.result_file import load_result_file, save_result_file
+    from symmo.io.result_file import load_result_file, save_result_file
     from viz import render_html
 
     last = run.results[-1]
@@ -347,9 +347,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
     p.set_defaults(func=cmd_bench)
 
-    from symmo.diagnose_cli import add_diagnose_parser
-    from symmo.export_cli import add_export_parser
-    from symmo.sweep_cli import add_sweep_parser
+    from symmo.cli.diagnose import add_diagnose_parser
+    from symmo.cli.export import add_export_parser
+    from symmo.cli.sweep import add_sweep_parser
 
     add_export_parser(sub)
     add_diagnose_parser(sub)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import casadi as ca
 
-from symmo import task_map as tm
 from symmo.constraints.collision import Collision, SelfCollision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
@@ -20,7 +19,8 @@ from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.errors import SpecError, UnknownNameError
-from symmo.geometry import shape_from_spec
+from symmo.maps import task_map as tm
+from symmo.maps.geometry import shape_from_spec
 from symmo.problem import SCHEMA, Problem
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
@@ -35,7 +35,7 @@ def _custom(robot, s):
 
 
 def _workspace(robot, s):
-    from symmo.workspace import workspace_geometry_map
+    from symmo.maps.workspace import workspace_geometry_map
 
     return workspace_geometry_map(
         map_from_spec(s["of"], robot),

@@ -1,0 +1,8 @@
+"""What symmo reads and writes: files, records and the 1 kHz export.
+
+* :mod:`symmo.io.output`: atomic writes (a file is complete or absent);
+* :mod:`symmo.io.result_file`: result files (``.npz``);
+* :mod:`symmo.io.spec`: problems back from their JSON records;
+* :mod:`symmo.io.sweep_file`: sweep files (TOML);
+* :mod:`symmo.io.export`: the quintic spline sampled at a controller's rate, with torques.
+"""

@@ -1,1 +1,0 @@
-"""Embedded robot descriptions (URDF package data), looked up by ``symmo.robot.ROBOTS``."""
