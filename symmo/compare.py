@@ -17,7 +17,7 @@ import numpy as np
 
 from symmo.errors import SpecError, UnknownNameError
 from symmo.result import Result
-from symmo.solvers import make_solver, solver_names
+from symmo.solvers import make_solver, setup_within, solver_names
 
 #: Sampling rate of the motion whose torques the table checks against the effort limits (Hz).
 EFFORT_RATE = 1000.0
@@ -82,7 +82,7 @@ def parse_solvers(text: str | None) -> list[str]:
     return names
 
 
-def compare(nlp, solvers, repeat: int = 1, progress=None, options=None) -> list[Comparison]:
+def compare(nlp, solvers, repeat: int = 1, progress=None, options=None, time_limit=None) -> list[Comparison]:
     """Solve ``nlp`` with each solver ``repeat`` times, every solver on the NLP's own evaluator.
 
     Args:
@@ -91,6 +91,8 @@ def compare(nlp, solvers, repeat: int = 1, progress=None, options=None) -> list[
         repeat: solves per solver (>= 1); the first one's setup is the cold setup.
         progress: a text stream for progress lines (default: none).
         options: solver name -> its options (see :func:`symmo.solvers.make_solver`).
+        time_limit: seconds for each solver's setup and each of its solves
+            (:func:`symmo.solvers.setup_within`); None: no limit beyond the options'.
     """
     if int(repeat) < 1:
         raise SpecError(f"--repeat must be >= 1; got {repeat!r}.")
@@ -98,11 +100,10 @@ def compare(nlp, solvers, repeat: int = 1, progress=None, options=None) -> list[
     for name in solvers:
         if progress is not None:
             print(f"[compare] {name} ...", file=progress, flush=True)
-        solver = make_solver(name, (options or {}).get(name))
-        times, setup, result = [], None, None
+        solver = setup_within(nlp, name, (options or {}).get(name), time_limit)
+        times, setup, result = [], solver.setup_s, None
         for _ in range(int(repeat)):
-            result = solver.solve(nlp, nlp.x0)
-            setup = result.setup_s if setup is None else setup
+            result = solver.run(nlp.x0)
             times.append(result.solve_s)
         rows.append(Comparison(name, result, setup, times))
     return rows

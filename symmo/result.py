@@ -97,7 +97,7 @@ class Result:
         self.lam_g = _vector(self.lam_g, nlp.m_g)
         self.lam_h = _vector(self.lam_h, nlp.m_h)
         self.parameters = nlp.parameters
-        self.evaluator = nlp.structure.effective(nlp.evaluator)
+        self.evaluator = nlp.structure.evaluated_by(nlp.evaluator)
         self.q = np.vstack([nlp.q0.reshape(1, -1), self.x.reshape(nlp.n_blocks, nlp.block_size)])
         lam_plus = np.maximum(self.lam_g, 0.0)
         if np.all(np.isfinite(self.x)):

@@ -12,6 +12,7 @@ import pytest
 
 import symmo.evaluators.compiled as compiled
 from problems import build_problem
+from symmo.evaluators import roles
 from symmo.evaluators.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
 
@@ -174,7 +175,7 @@ def test_compile_functions_builds_only_the_misses_and_equals_vm(tmp_path, monkey
 
 def test_native_flags_are_keyed_by_what_they_resolve_to(monkeypatch, tmp_path):
     fn = _toy_function("toy_native")
-    native_flags, portable = compiled.FAST_FLAGS, ("-O1",)
+    native_flags, portable = roles.FAST_FLAGS, ("-O1",)
     assert "native" in " ".join(native_flags)
     here = compiled.native_target()
     assert here == compiled.native_target() and len(here) == 64  # stable digest
@@ -215,3 +216,35 @@ def test_entry_whose_bytes_verify_but_do_not_load_is_rebuilt(tmp_path, monkeypat
     assert len(calls) == 1
     x = [1.0, 2.0, -3.0, 0.5]
     np.testing.assert_allclose(np.asarray(rebuilt(x)[0]), np.asarray(fn(x)[0]), atol=1e-12)
+
+
+@pytest.mark.gcc
+@pytest.mark.usefixtures("compiled")
+def test_a_compile_past_its_deadline_is_stopped(tmp_path):
+    calls_before = compiled.compiler_runs()
+    with compiled.compile_deadline(0.0), pytest.raises(compiled.CompileTimeout, match="time limit"):
+        compiled.compile_function(_toy_function("toy_deadline"), cache_dir=tmp_path)
+    assert compiled.compiler_runs() == calls_before  # gcc never started
+    with compiled.compile_deadline(60.0):
+        fn = compiled.compile_function(_toy_function("toy_deadline"), cache_dir=tmp_path)
+    assert compiled.compiler_runs() == calls_before + 1 and fn.name() == "toy_deadline"
+
+
+@pytest.mark.gcc
+@pytest.mark.usefixtures("compiled")
+def test_a_time_limit_covers_the_setup_and_falls_back_to_the_vm(tmp_path):
+    import time
+    import warnings
+
+    import symmo
+
+    nlp = build_problem("reach").build(cache_dir=tmp_path)  # an empty cache: gcc would take seconds
+    start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = symmo.solve(nlp, "al-gn", time_limit=0.3)
+    wall = time.perf_counter() - start
+    assert any("time limit" in str(w.message) and "virtual machine" in str(w.message) for w in caught)
+    assert result.evaluator == "reference"  # the structure's compile was cut: CasADi's VM
+    assert result.status in ("converged", "time_limit") and result.setup_s < wall
+    assert wall < 0.3 + 2.0  # a cold compile of reach takes longer than this on its own

@@ -111,7 +111,11 @@ def test_bad_frame_raises_with_close_matches(robot):
         (SHAPES["sphere"], {"palm": -0.1}, "margin of frame 'palm' must be finite and >= 0"),
         (SHAPES["sphere"], {"palm": np.nan}, "must be finite and >= 0"),
         (SHAPES["sphere"], {}, "give at least one frame"),
-        ({"kind": "sphere"}, {"palm": 0.0}, "shape must be a geometry shape \\(symmo.maps.geometry\\), got dict"),
+        (
+            {"kind": "sphere"},
+            {"palm": 0.0},
+            "shape must be a geometry shape \\(symmo.maps.geometry\\), got dict",
+        ),
     ],
 )
 def test_bad_inputs_raise(robot, shape, margins, match):

@@ -64,16 +64,17 @@ def cmd_info(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    """Solve one problem with one solver."""
-    from symmo.solvers import make_solver
+    """Solve one problem with one solver (``--time-limit`` covers the setup too)."""
+    from symmo.solvers import make_solver, setup_within
 
     problem = _problem(args.problem)
-    solver = make_solver(args.solver, _limit(args.solver, args))
+    make_solver(args.solver, _limit(args.solver, args))  # bad options fail before the build
     if args.output:
         from symmo.io.output import check_output_path
 
         check_output_path(args.output)
-    result = solver.solve(problem.build(evaluator=_evaluator(args)), None)
+    nlp = problem.build(evaluator=_evaluator(args))
+    result = setup_within(nlp, args.solver, None, args.time_limit).run(None)
     if args.output:
         _save_result(args.output, problem, result)
     summary = result.to_dict(problem.name, include_trajectory=False)
@@ -115,10 +116,11 @@ def cmd_compare(args) -> int:
     elif args.plot:
         check_output_path(plot, (".png",))
 
+    for name in solvers:
+        _limit(name, args)  # a bad --time-limit fails before the build
     problem = _problem(args.problem)
     nlp = problem.build(evaluator=_evaluator(args))
-    options = {name: _limit(name, args) for name in solvers}
-    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr, options=options)
+    rows = compare(nlp, solvers, args.repeat, progress=sys.stderr, time_limit=args.time_limit)
     table = format_table(rows, problem.name)
     if args.json:
         for row in rows:
@@ -254,7 +256,11 @@ REFERENCE_HELP = "evaluate with CasADi's VM (the reference path) instead of comp
 def _evaluation_options(p) -> None:
     """``--reference`` and ``--time-limit``, shared by the commands that solve."""
     p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
-    p.add_argument("--time-limit", type=float, help="wall-time limit of each solve, seconds")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        help="seconds of wall time for the setup (compiling included) and the solve; replan: per replan",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -37,7 +37,9 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
@@ -48,40 +50,6 @@ from symmo.errors import SymmoError
 
 #: gcc flags of :func:`compile_function` (see the module doc for the measurements).
 DEFAULT_FLAGS = ("-O1",)
-
-#: gcc flags of small per-step functions evaluated on many steps every Newton iteration (the
-#: clique functions of :mod:`symmo.evaluators.structure`): on the cylinder grasp's 30-step
-#: term-and-obstacle group (10k instructions) a mapped call took 85 us at ``-O3
-#: -march=native``, 102 us at ``-O2 -march=native`` and 126 us at ``-O1``. ``-march=native``
-#: is safe in this cache because the key of such code holds what it resolves to
-#: (:func:`native_target`).
-FAST_FLAGS = ("-O3", "-march=native")
-
-#: Instruction counts (``Function.n_instructions``) above which a per-step function is
-#: compiled at ``-O1`` (gcc's time grows with the optimisation level), and above which it
-#: stays in CasADi's VM: gcc takes about 0.15 ms per instruction at ``-O1``, so the exact
-#: Hessian of a torque term through the RNEA (about a million instructions) would cost
-#: minutes of compiling for one evaluation's worth of speed.
-FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
-
-#: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
-FAST_STEPS = 4
-
-
-def flags_for(fn: ca.Function, hot: bool = True, steps: int = FAST_STEPS) -> tuple[str, ...] | None:
-    """The gcc flags of a per-step function (None: too large, keep it in the VM).
-
-    Args:
-        fn: the per-step function.
-        hot: it runs every Newton iteration (else once per solve: ``-O1`` is enough).
-        steps: how many steps it is mapped over.
-    """
-    size = fn.n_instructions() if fn.is_a("SXFunction") else 0
-    if size > MAX_INSTRUCTIONS:
-        return None
-    fast = hot and steps >= FAST_STEPS and size <= FAST_INSTRUCTIONS
-    return FAST_FLAGS if fast else DEFAULT_FLAGS
-
 
 #: Name of the generated C file; fixed so the source depends only on the function.
 _SOURCE_NAME = "symmo_kernel"
@@ -184,32 +152,42 @@ def compile_functions(
 
     The C sources are generated and the libraries loaded in the calling thread; only the
     compiler processes run concurrently (``jobs`` of them, default the usable CPUs),
-    each under its entry's file lock, so the cache stays safe for other processes. An
-    entry whose bytes match its sidecar but which does not load is rebuilt.
+    each under its entry's file lock, so the cache stays safe for other processes. The
+    largest sources start first (gcc's time grows with the source), so that one long
+    compile does not start last on an otherwise idle machine. An entry whose bytes match
+    its sidecar but which does not load is rebuilt.
+
+    Args:
+        fns: the functions.
+        cache_dir, compiler: as for :func:`compile_function`.
+        flags: one tuple of compiler flags for every function, or a list of such tuples,
+            one per function.
+        jobs: concurrent compiler processes (default: the usable CPUs).
 
     Raises:
         CompileError: when code generation, a compiler run or loading fails.
     """
-    folder, flags = _folder(cache_dir), tuple(flags)
+    folder, per_function = _folder(cache_dir), _flags_per_function(flags, len(fns))
     entries = []
-    for fn in fns:
+    for fn, fl in zip(fns, per_function, strict=True):
         try:
             source = generate_source(fn)
         except RuntimeError as exc:
             raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
-        entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, flags))))
-    loaded = [_load_verified(fn, so) for fn, _, so in entries]
+        entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, fl)), fl))
+    loaded = [_load_verified(fn, so) for fn, _, so, _ in entries]
     missing = [
-        (source, so, _verified_bytes(so))
-        for (_, source, so), done in zip(entries, loaded, strict=True)
+        (source, so, _verified_bytes(so), fl)
+        for (_, source, so, fl), done in zip(entries, loaded, strict=True)
         if done is None
     ]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
+        missing.sort(key=lambda item: len(item[0]), reverse=True)
         with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
-            list(pool.map(lambda item: _build_locked(*item, compiler, flags), missing))
+            list(pool.map(lambda item: _build_locked(*item[:3], compiler, item[3]), missing))
     out = []
-    for (fn, _, so), done in zip(entries, loaded, strict=True):
+    for (fn, _, so, _), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
         if done is None:
             raise CompileError(
@@ -228,6 +206,16 @@ def load_library(name: str, so: Path) -> ca.Function | None:
         return ca.external(name, str(so))
     except (OSError, ValueError, KeyError, TypeError, RuntimeError):
         return None
+
+
+def _flags_per_function(flags, count: int) -> list[tuple[str, ...]]:
+    """One tuple of flags per function, from one tuple for all or a list of tuples."""
+    flags = list(flags)
+    if flags and all(isinstance(f, (tuple, list)) for f in flags):
+        if len(flags) != count:
+            raise CompileError(f"{len(flags)} flag tuples for {count} functions; give one per function.")
+        return [tuple(f) for f in flags]
+    return [tuple(flags)] * count
 
 
 def _usable_cpus() -> int:
@@ -313,6 +301,7 @@ def _same_signature(a: ca.Function, b: ca.Function) -> bool:
 
 
 _COMPILER_RUNS = [0]
+_DEADLINE = [None]  # time.monotonic() by which compiler runs must end (None: no limit)
 
 
 def compiler_runs() -> int:
@@ -320,10 +309,37 @@ def compiler_runs() -> int:
     return _COMPILER_RUNS[0]
 
 
+class CompileTimeout(CompileError):
+    """A compiler run was stopped at the deadline of :func:`compile_deadline`."""
+
+
+@contextmanager
+def compile_deadline(seconds: float | None):
+    """Within this block, compiler runs stop ``seconds`` from now (None: no limit).
+
+    A run still going at the deadline is killed and raises :class:`CompileTimeout`, a
+    :class:`CompileError`, so the structure being prepared falls back to CasADi's VM (the
+    time limit of :func:`symmo.solve` covers the setup this way).
+    """
+    previous = _DEADLINE[0]
+    _DEADLINE[0] = None if seconds is None else time.monotonic() + float(seconds)
+    try:
+        yield
+    finally:
+        _DEADLINE[0] = previous
+
+
 def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
-    """Run the C compiler (one place, so tests can count or forbid calls)."""
+    """Run the C compiler (one place, so tests can count or forbid calls), until the deadline."""
+    deadline = _DEADLINE[0]
+    timeout = None if deadline is None else deadline - time.monotonic()
+    if timeout is not None and timeout <= 0:
+        raise CompileTimeout("the time limit was reached before the C compiler could run")
     _COMPILER_RUNS[0] += 1
-    return subprocess.run(command, capture_output=True, text=True, check=False)
+    try:
+        return subprocess.run(command, capture_output=True, text=True, check=False, timeout=timeout)
+    except subprocess.TimeoutExpired as exc:
+        raise CompileTimeout(f"the C compiler was stopped at the time limit ({timeout:.2f} s left)") from exc
 
 
 def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tuple) -> None:

@@ -81,8 +81,9 @@ class CliqueOracle:
         curvature_groups = [active_curvature_needed(grp, constraint_curvature) for grp in self.groups]
         if any(curvature_groups):
             roles.append("active_curvature")
-        # everything this oracle needs compiled at once: gcc runs on every core
-        structure.prepare(roles, evaluator)
+        # everything a solve needs compiled at once, gcc on every core: this oracle's roles
+        # and the first-order functions of the Result's self-check
+        structure.prepare([*roles, "first_order"], evaluator)
         newton = structure.mapped(roles[0], evaluator)
         merit = structure.mapped("merit", evaluator)
         curvature = structure.functions("active_curvature", evaluator) if any(curvature_groups) else None

@@ -22,9 +22,44 @@ import casadi as ca
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
 from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmented_lagrangian_derivatives
+from symmo.evaluators.compiled import DEFAULT_FLAGS
 
 #: Roles evaluated every Newton iteration (the others once per solve or per Ipopt iteration).
 HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
+
+#: gcc flags of small per-step functions evaluated on many steps every Newton iteration (the
+#: clique functions of :mod:`symmo.evaluators.structure`): on the cylinder grasp's 30-step
+#: term-and-obstacle group (10k instructions) a mapped call took 85 us at ``-O3
+#: -march=native``, 102 us at ``-O2 -march=native`` and 126 us at ``-O1``. ``-march=native``
+#: is safe in this cache because the key of such code holds what it resolves to
+#: (:func:`symmo.evaluators.compiled.native_target`).
+FAST_FLAGS = ("-O3", "-march=native")
+
+#: Instruction counts (``Function.n_instructions``) above which a per-step function is
+#: compiled at ``-O1`` (gcc's time grows with the optimisation level), and above which it
+#: stays in CasADi's VM: gcc takes about 0.15 ms per instruction at ``-O1``, so the exact
+#: Hessian of a torque term through the RNEA (about a million instructions) would cost
+#: minutes of compiling for one evaluation's worth of speed.
+FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
+
+#: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
+FAST_STEPS = 4
+
+
+def compile_flags(fn: ca.Function, role: str, steps: int) -> tuple[str, ...] | None:
+    """The gcc flags of a role's per-step function (None: too large, keep it in CasADi's VM).
+
+    Args:
+        fn: the per-step function.
+        role: its role; a role outside :data:`HOT_ROLES` runs once per solve (``-O1`` is enough).
+        steps: how many steps it is mapped over.
+    """
+    size = fn.n_instructions() if fn.is_a("SXFunction") else 0
+    if size > MAX_INSTRUCTIONS:
+        return None
+    hot = role.split(":")[0] in HOT_ROLES
+    fast = hot and steps >= FAST_STEPS and size <= FAST_INSTRUCTIONS
+    return FAST_FLAGS if fast else DEFAULT_FLAGS
 
 
 def function_name(key: str, index: int, role: str) -> str:

@@ -135,6 +135,7 @@ class Structure:
         self._mapped: dict = {}
         self.cache: dict = {}  # evaluator objects built on this structure (oracles, nlpsol)
         self.compiles = 0
+        self.fell_back = False  # a compile failed or was cut: the 'compiled' roles run in the VM
 
     # --- creation ------------------------------------------------------------------------------
     @classmethod
@@ -221,6 +222,11 @@ class Structure:
             return "reference"
         return evaluator
 
+    def evaluated_by(self, evaluator: str) -> str:
+        """What really evaluates ``evaluator``'s functions: "reference" after a VM fallback too."""
+        evaluator = self.effective(evaluator)
+        return "reference" if self.fell_back else evaluator
+
     def functions(self, role: str, evaluator: str) -> list:
         """The per-step functions of ``role``, one per group (None where the group has none)."""
         evaluator = self.effective(evaluator)
@@ -277,21 +283,22 @@ class Structure:
         todo = [fn for role in missing for fn in sx[role] if fn is not None]
         flags = {}
         for role in missing:
-            hot = role.split(":")[0] in _roles.HOT_ROLES
             for fn, grp in zip(sx[role], self.groups, strict=True):
                 if fn is not None:
-                    flags[id(fn)] = _compiled.flags_for(fn, hot, len(grp.steps))
+                    flags[id(fn)] = _roles.compile_flags(fn, role, len(grp.steps))
         built = {}
         before = _compiled.compiler_runs()
         try:
-            for group in {f for f in flags.values() if f is not None}:
-                fns = [fn for fn in todo if flags[id(fn)] == group]
-                for fn, done in zip(
-                    fns, _compiled.compile_functions(fns, flags=group, cache_dir=self._cache_dir), strict=True
-                ):
-                    built[id(fn)] = done
+            fns = [fn for fn in todo if flags[id(fn)] is not None]
+            done = _compiled.compile_functions(
+                fns, flags=[flags[id(fn)] for fn in fns], cache_dir=self._cache_dir
+            )
+            built = {id(fn): lib for fn, lib in zip(fns, done, strict=True)}
+        except _compiled.CompileTimeout:
+            raise  # a time limit's cut: nothing is kept, so a later prepare compiles these roles
         except (_compiled.CompileError, OSError) as exc:
             _warn_once(f"{exc}; evaluating with CasADi's virtual machine instead")
+            self.fell_back = True
             for role in missing:
                 self._functions[(role, "compiled")] = sx[role]
             return

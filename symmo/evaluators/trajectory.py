@@ -242,6 +242,7 @@ def ipopt_functions(structure, evaluator: str, kind: str) -> dict:
     lam_f, lam_c = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", s.m_g + s.m_h)
     Q = ca.vertcat(p[:d], x)
     P = p[d:]
+    s.prepare(["first_order", f"hessian:{kind}", "curvature"], evaluator)  # gcc on every core at once
     first = s.mapped("first_order", evaluator)
     hess = s.mapped(f"hessian:{kind}", evaluator)
     curv = s.mapped("curvature", evaluator)

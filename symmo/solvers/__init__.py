@@ -8,8 +8,11 @@ Every solver object has ``setup(nlp)`` (build or fetch cached functions; its tim
 from __future__ import annotations
 
 import dataclasses
+import time
+import warnings
 
 from symmo.errors import SolverError, UnknownNameError
+from symmo.evaluators.compiled import CompileTimeout, compile_deadline
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
@@ -79,7 +82,45 @@ def time_limit_options(solver: str, seconds) -> dict:
     return {field: float(seconds)}
 
 
-def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict | None = None) -> Result:
+def setup_within(nlp: TrajectoryNLP, solver: str, options=None, time_limit=None):
+    """The named solver, set up on ``nlp``, with ``time_limit`` seconds for its setup and solve together.
+
+    The setup's compiler runs stop at the limit; a solve whose compile was cut runs on
+    CasADi's VM (``nlp.with_evaluator("reference")``, with a warning; the structure compiles
+    on its next setup without a limit). The solver's own limit (:func:`time_limit_options`)
+    is what is left; ``setup_s`` of its results counts the whole setup. Without a limit this
+    is ``make_solver(solver, options).setup(nlp)``.
+
+    Raises:
+        SolverError: for a limit that is not a finite number of seconds > 0, or bad options.
+    """
+    if time_limit is None:
+        return make_solver(solver, options).setup(nlp)
+    time_limit_options(solver, time_limit)  # checks the number
+    start = time.perf_counter()
+    try:
+        with compile_deadline(time_limit):
+            make_solver(solver, options).setup(nlp)  # builds the structure's functions
+    except CompileTimeout as exc:
+        warnings.warn(f"{exc}; this solve runs on CasADi's virtual machine instead", stacklevel=2)
+        nlp = nlp.with_evaluator("reference")
+    left = max(time_limit - (time.perf_counter() - start), 1e-3)
+    engine = make_solver(solver, _with_options(solver, options, time_limit_options(solver, left)))
+    engine.setup(nlp)  # the structure's functions are built now: this only binds the instance
+    engine.setup_s = time.perf_counter() - start
+    return engine
+
+
+def _with_options(solver: str, options, extra: dict):
+    """``options`` (None, a dict or the solver's options object) with the fields of ``extra`` replaced."""
+    if options is None or isinstance(options, dict):
+        return {**(options or {}), **extra}
+    return dataclasses.replace(options, **extra)
+
+
+def solve(
+    nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict | None = None, time_limit=None
+) -> Result:
     """Solve an instance of ``nlp`` with the named solver.
 
     Args:
@@ -92,11 +133,13 @@ def solve(nlp: TrajectoryNLP, solver: str, options=None, x0=None, params: dict |
         params: label -> value of parameters to change for this instance (``nlp.parameters``
             lists them, e.g. ``{"object.center": [0.71, -0.3, 0.45]}``); the structure, and its
             compiled code, is reused.
+        time_limit: seconds of wall time for the setup (compiling included) and the solve
+            together (see :func:`setup_within`); None: only the options' own limit on the solve.
     """
     nlp = require_nlp(nlp, "symmo.solve and the solvers").with_parameters(params)
     if isinstance(x0, Result):
         x0 = x0.x
-    return make_solver(solver, options).solve(nlp, x0)
+    return setup_within(nlp, solver, options, time_limit).run(x0)
 
 
 __all__ = [
@@ -106,6 +149,7 @@ __all__ = [
     "IpoptOptions",
     "IpoptSolver",
     "make_solver",
+    "setup_within",
     "solve",
     "time_limit_options",
     "solver_names",

@@ -280,6 +280,9 @@ class ALNewtonSolver:
             # damped Newton step with backtracking; raise damping until descent is found
             while True:
                 damping = st["damping"]
+                if perf() > deadline:  # also inside the damping and line-search loops
+                    self._inner_message = f"time_limit_s={opt.time_limit_s:g} s reached"
+                    return "time_limit"
                 if damping > opt.damping_max:
                     self._inner_message = (
                         f"no descent direction for L even with damping {opt.damping_max:g} "
@@ -306,7 +309,11 @@ class ALNewtonSolver:
                     timings["evaluation"] += t2 - t1
                     t1 = t2
                     evaluated = accepted
-                    while not accepted and alpha * opt.backtracking_factor >= opt.min_step:
+                    while (
+                        not accepted
+                        and alpha * opt.backtracking_factor >= opt.min_step
+                        and perf() <= deadline
+                    ):
                         alpha *= opt.backtracking_factor
                         np.multiply(dx, alpha, out=x_trial)
                         x_trial += x
