@@ -165,6 +165,27 @@ class Result:
         """Whether the recomputed violation is within ``TOLERANCES["violation"]``."""
         return bool(self.max_violation <= TOLERANCES["violation"])
 
+    def save(self, path, meta: dict | None = None):
+        """Write this result as a result file (:mod:`symmo.io.result_file`), atomically; return its path.
+
+        The file holds the trajectory, dt, the robot's URDF, the instance's problem record (its
+        parameter values included), the history and, as ``meta``, :meth:`to_dict`'s summary
+        updated by ``meta``.
+        """
+        from symmo.io.result_file import save_result_file
+
+        problem = self.nlp.problem
+        summary = {**self.to_dict(problem.name, include_trajectory=False), **(meta or {})}
+        return save_result_file(
+            path,
+            q=self.q,
+            dt=problem.dt,
+            urdf=problem.robot.urdf_text,
+            spec=problem.to_dict(),
+            history=self.history,
+            meta=summary,
+        )
+
     def to_dict(
         self, problem_name: str, include_trajectory: bool = True, include_history: bool = False
     ) -> dict:

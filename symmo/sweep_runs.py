@@ -135,7 +135,6 @@ def sweep_task(task: SolveTask, runs: str) -> dict:
     """Solve one run and write its result file (or its error file); return its row."""
     from symmo.evaluators import compiled
     from symmo.io.output import write_text_atomic
-    from symmo.io.result_file import save_result_file
 
     path, error_path = run_paths(Path(runs), task.key)
     row = completed_row(path, task.key)
@@ -145,18 +144,9 @@ def sweep_task(task: SolveTask, runs: str) -> dict:
     row = None
     try:
         r = solve_task(task)
-        problem = r.nlp.problem
         row = run_row(task, r.to_dict(task.problem, include_trajectory=False))
         row.update(task_s=time.perf_counter() - start, compiles=compiled.compiler_runs() - before)
-        save_result_file(
-            path,
-            q=r.q,
-            dt=problem.dt,
-            urdf=problem.robot.urdf_text,
-            spec=problem.to_dict(),
-            history=r.history,
-            meta=row,
-        )
+        r.save(path, meta=row)
         error_path.unlink(missing_ok=True)
     except Exception as exc:  # the solve's row (a NaN trajectory is no result file) or an error row
         text = error_text(exc)

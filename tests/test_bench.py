@@ -8,6 +8,7 @@ import json
 import pytest
 
 import symmo.bench as bench
+import symmo.bench_measure as bench_measure
 from symmo.errors import SpecError
 
 ROW_KEYS = {
@@ -40,7 +41,7 @@ def test_rows_have_every_key_and_sane_values(rows):
         assert r["converged"] and r["status"] == "converged" and r["max_violation"] <= 1e-4
         assert r["peak_memory_mb"] >= r["base_memory_mb"] > 10
     al, ref = rows
-    assert set(al["per_iteration_split_s"]) == set(bench.SPLITS)
+    assert set(al["per_iteration_split_s"]) == set(bench_measure.SPLITS)
     assert ref["ratio_to_ipopt_exact"] == 1.0
     assert al["ratio_to_ipopt_exact"] == pytest.approx(al["median_solve_s"] / ref["median_solve_s"])
     assert al["objective"] == pytest.approx(ref["objective"], rel=1e-3)
@@ -66,7 +67,7 @@ def test_ratios_only_between_converged_rows_of_one_evaluator():
     assert [r["ratio_to_ipopt_exact"] for r in unconverged] == [None, None]
 
 
-def _fake_run_row(problem, solver, repeat, T=None, evaluator="compiled"):
+def _fake_run_row(problem, solver, repeat, T=None, evaluator="compiled", time_limit=None):
     row = dict.fromkeys(ROW_KEYS, 1.0)
     row.update(
         _row(solver, evaluator), kind="solve", problem=problem, T=T or 30, repeats=repeat, iterations=4
@@ -76,6 +77,12 @@ def _fake_run_row(problem, solver, repeat, T=None, evaluator="compiled"):
 
 
 def _fake_child(spec):
+    if spec["what"] == "export":
+        row = {"kind": "export", "problem": spec["problem"], "solver": spec["solver"], "T": 30, "dt": 0.1}
+        row.update(rate=spec["rate"], samples=3001, within_limits=True)
+        for key in ("export", "write", "retime", "cli_wall"):
+            row.update({f"median_{key}_s": 0.01, f"min_{key}_s": 0.01})
+        return row
     assert spec["what"] == "replan"
     row = {"kind": "replan", "problem": spec["problem"], "solver": spec["solver"], "replans": spec["replans"]}
     row.update(median_setup_s=1e-4, median_solve_s=1e-2, median_total_s=1.01e-2, compiles=0)
@@ -92,6 +99,7 @@ def test_main_prints_one_json_row_per_problem_solver_replan_and_t(monkeypatch, c
         ("solve", "al-gn", 30),
         ("solve", "ipopt-exact", 30),
         ("replan", "al-gn", None),
+        ("export", "al-gn", 30),
         ("solve", "al-gn", 30),
         ("solve", "al-gn", 100),
     ]
@@ -105,14 +113,21 @@ def test_the_table_prints_scaling_and_replan_rows(monkeypatch, capsys):
     args = argparse.Namespace(json=False, repeat=1, problems="reach", solvers="al-gn", scaling="30,100")
     assert bench.main(args) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == 2 + 4 + 1  # header, rule, al-gn + ipopt-exact + two scaling rows, the replan line
-    assert lines[-1].startswith("replan reach") or lines[-1].startswith("replan grasp_cylinder")
+    assert len(lines) == 2 + 4 + 2  # header, rule, al-gn + ipopt-exact + two scaling rows, export, replan
+    assert lines[-2].startswith("replan grasp_cylinder")
+    assert lines[-1].startswith("export reach / al-gn (T=30, dt=0.1) at 1000 Hz, 3001 samples")
 
 
 def test_main_table_has_one_line_per_row(monkeypatch, capsys):
     monkeypatch.setattr(bench, "run_row", _fake_run_row)
     args = argparse.Namespace(
-        json=False, repeat=1, problems="reach,reach_obstacles", solvers=None, scaling="", no_replan=True
+        json=False,
+        repeat=1,
+        problems="reach,reach_obstacles",
+        solvers=None,
+        scaling="",
+        no_replan=True,
+        no_export=True,
     )
     bench.main(args)
     lines = capsys.readouterr().out.splitlines()
@@ -132,3 +147,21 @@ def test_bad_scaling_is_a_spec_error(text):
 def test_bad_repeat_is_a_spec_error(repeat):
     with pytest.raises(SpecError, match="--repeat"):
         bench.rows_for(["reach"], ["al-gn"], repeat, [])
+
+
+@pytest.mark.parametrize("seconds", [0, -1.0, float("inf"), float("nan")])
+def test_bad_time_limit_is_a_symmo_error(seconds):
+    from symmo.errors import SymmoError
+
+    with pytest.raises(SymmoError, match="--time-limit"):
+        bench.rows_for(["reach"], ["al-gn"], 1, [], time_limit=seconds)
+
+
+def test_the_export_row_times_the_1khz_export_of_a_solved_reach(tmp_path):
+    row = bench_measure.measure_export("reach", "al-gn", 1, 1000.0, str(tmp_path))
+    assert row["kind"] == "export" and row["converged"] and row["T"] == 30 and row["rate"] == 1000.0
+    assert row["samples"] == 3101  # (T + 1) dt = 3.1 s at 1 kHz, both ends included
+    for key in ("export", "write", "retime", "cli_wall"):
+        assert 0 < row[f"min_{key}_s"] <= row[f"median_{key}_s"]
+    assert row["median_cli_wall_s"] > row["median_export_s"]  # the command also imports everything
+    json.dumps(row)

@@ -24,20 +24,6 @@ def _problem(name: str):
     return build_problem(name)
 
 
-def _save_result(path, problem, result) -> None:
-    from symmo.io.result_file import save_result_file
-
-    save_result_file(
-        path,
-        q=result.q,
-        dt=problem.dt,
-        urdf=problem.robot.urdf_text,
-        spec=result.nlp.problem.to_dict(),  # the instance solved (its parameter values)
-        history=result.history,
-        meta={k: v for k, v in result.to_dict(problem.name, include_trajectory=False).items()},
-    )
-
-
 def cmd_list(args) -> int:
     """Print the problems (``--json``: a JSON array of {name, description})."""
     from problems import describe
@@ -76,7 +62,7 @@ def cmd_solve(args) -> int:
     nlp = problem.build(evaluator=_evaluator(args))
     result = setup_within(nlp, args.solver, None, args.time_limit).run(None)
     if args.output:
-        _save_result(args.output, problem, result)
+        result.save(args.output)
     summary = result.to_dict(problem.name, include_trajectory=False)
     if args.json:
         print(json.dumps(summary))
@@ -151,7 +137,7 @@ def _write_html(folder: Path, problem, rows, overlay: bool) -> None:
         files = []
         for row in rows:
             path = Path(tmp) / f"{row.solver}.npz"
-            _save_result(path, problem, row.result)
+            row.result.save(path)
             files.append(load_result_file(path))
         for row, rf in zip(rows, files, strict=True):
             render_html(rf, folder / f"{row.solver}.html", robot=problem.robot)
@@ -350,6 +336,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--evaluators", help="compiled, reference (default: compiled)")
     p.add_argument("--no-replan", action="store_true", help="leave out the replan row")
+    p.add_argument("--no-export", action="store_true", help="leave out the export row")
+    p.add_argument(
+        "--time-limit", type=float, help="seconds for each row's setup (compiling included) and each solve"
+    )
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
     p.set_defaults(func=cmd_bench)
 

@@ -1,0 +1,223 @@
+"""What one ``symmo bench`` child process measures: a cold setup, a solve row, replans, an export.
+
+:mod:`symmo.bench` runs each measurement here in a fresh process (``python -m
+symmo.bench_measure --row JSON``), which prints one JSON row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+#: The parameter a row's instance measurement moves, per problem (default: the start q0).
+INSTANCE_MOVES = {"grasp_cylinder": ("can.center", (0.01, 0.0, 0.0))}
+
+#: Per-iteration splits, from ``Result.timings``.
+SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
+
+
+def _proc_status_mb(field: str) -> float | None:
+    """A ``/proc/self/status`` memory field ("VmHWM", "VmRSS") in MB, None off Linux."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _problem(problem: str, T: int | None):
+    from problems import build_problem
+
+    return build_problem(problem, **({} if T is None else {"T": T}))
+
+
+def _moved(nlp, problem: str) -> dict:
+    import numpy as np
+
+    label, step = INSTANCE_MOVES.get(problem, ("q0", None))
+    if step is None:  # the start, moved a little inside the limits
+        return {"q0": np.asarray(nlp.q0) + 0.01}
+    current = nlp.parameters.get(label)
+    if current is None:
+        current = nlp.parameters[nlp.problem.parameter_aliases[label][0]]
+    return {label: np.asarray(current) + np.asarray(step)}
+
+
+def measure_cold(
+    problem: str, solver: str, T: int | None, evaluator: str, cache: str, time_limit=None
+) -> dict:
+    """Build and set up with an empty cache (run it in a fresh process)."""
+    from symmo.solvers import setup_within
+
+    prob = _problem(problem, T)
+    start = time.perf_counter()
+    nlp = prob.build(evaluator=evaluator, cache_dir=cache)
+    setup_within(nlp, solver, None, time_limit)
+    nlp.kkt(nlp.x0)  # the result's self-check functions are part of a first solve
+    return {"setup_cold_s": time.perf_counter() - start}
+
+
+def measure_row(
+    problem: str, solver: str, repeat: int, T: int | None, evaluator: str, cache: str, time_limit=None
+) -> dict:
+    """Measure one row in this process with a warm ``cache`` (see the module doc)."""
+    from symmo.evaluators import compiled as _compiled
+    from symmo.solvers import setup_within
+
+    base = _proc_status_mb("VmRSS")
+    t0 = time.perf_counter()
+    prob = _problem(problem, T)
+    t1 = time.perf_counter()
+    nlp = prob.build(evaluator=evaluator, cache_dir=cache)
+    engine = setup_within(nlp, solver, None, time_limit)
+    cached = time.perf_counter() - t1
+    before = _compiled.compiler_runs()
+    t2 = time.perf_counter()
+    engine.setup(nlp.with_parameters(_moved(nlp, problem)))
+    instance = time.perf_counter() - t2
+    instance_compiles = _compiled.compiler_runs() - before
+    engine.setup(nlp)
+    engine.run(nlp.x0)  # warm-up
+    times, result = [], None
+    for _ in range(int(repeat)):
+        result = engine.run(nlp.x0)
+        times.append(result.solve_s)
+    checks = []
+    for _ in range(int(repeat)):  # the self-check alone: a Result from the solution
+        check = time.perf_counter()
+        type(result)(**_result_fields(result))
+        checks.append(time.perf_counter() - check)
+    its = max(int(result.iterations), 1)
+    return {
+        "kind": "solve",
+        "problem": problem,
+        "solver": solver,
+        "evaluator": result.evaluator if getattr(engine, "compiled", True) else "reference",
+        "T": int(nlp.n_blocks - 1),
+        "repeats": len(times),
+        "median_solve_s": statistics.median(times),
+        "min_solve_s": min(times),
+        "max_solve_s": max(times),
+        "problem_s": t1 - t0,
+        "setup_cached_s": cached,
+        "setup_instance_s": instance,
+        "instance_compiles": instance_compiles,
+        "self_check_s": statistics.median(checks),
+        "min_self_check_s": min(checks),
+        "self_check_fraction": statistics.median(checks) / statistics.median(times),
+        "iterations": int(result.iterations),
+        "per_iteration_s": statistics.median(times) / its,
+        "per_iteration_split_s": {k: result.timings[k] / its for k in SPLITS if k in result.timings},
+        "status": result.status,
+        "converged": bool(result.converged),
+        "stationarity": float(result.stationarity),
+        "objective": float(result.objective),
+        "max_violation": float(result.max_violation),
+        "peak_memory_mb": _proc_status_mb("VmHWM"),
+        "base_memory_mb": base,
+    }
+
+
+def _result_fields(result) -> dict:
+    keys = ("nlp", "solver", "status", "x", "lam_g", "lam_h", "iterations", "outer_iterations")
+    return {k: getattr(result, k) for k in keys}
+
+
+def measure_replan(
+    problem: str, solver: str, replans: int, label: str, step, evaluator: str, cache: str
+) -> dict:
+    """The replan row: ``replans`` instances while ``label`` moves by ``step`` each time."""
+    import numpy as np
+
+    from symmo.replan import replan
+
+    nlp = _problem(problem, None).build(evaluator=evaluator, cache_dir=cache)
+    run = replan(nlp, solver, replans, {label: np.asarray(step, float)}, shift=1)
+    row = run.summary(problem, solver)
+    row.update(evaluator=evaluator, move={label: list(step)})
+    return row
+
+
+def measure_export(problem: str, solver: str, repeat: int, rate: float, cache: str) -> dict:
+    """The export row: ``problem`` solved by ``solver``, then its export at ``rate``, ``repeat`` times.
+
+    ``median_export_s`` is :func:`symmo.io.export.export_result` (the stored URDF parsed, the
+    quintic spline, sampling, Pinocchio's RNEA, the limit checks), ``median_write_s`` writing
+    the CSV, ``median_retime_s`` the same export with ``--retime``, and ``cli_wall_s`` the
+    command ``symmo export RESULT -o motion.csv --json`` in a new process (imports included).
+    """
+    from problems import build_problem
+    from symmo.io.export import export_result, write_motion
+    from symmo.io.result_file import load_result_file
+    from symmo.solvers import solve
+
+    problem = build_problem(problem)
+    result = solve(problem.build(cache_dir=cache), solver)
+    with tempfile.TemporaryDirectory(prefix="symmo-bench-export-") as tmp:
+        path = f"{tmp}/result.npz"
+        result.save(path)
+        stored = load_result_file(path)
+        times = {"export": [], "write": [], "retime": [], "cli": []}
+        for _ in range(int(repeat)):
+            start = time.perf_counter()
+            motion, _, info = export_result(stored, rate)
+            times["export"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            write_motion(motion, f"{tmp}/motion.csv", info)
+            times["write"].append(time.perf_counter() - start)
+            start = time.perf_counter()
+            export_result(stored, rate, retime_motion=True)
+            times["retime"].append(time.perf_counter() - start)
+        command = [sys.executable, "-m", "symmo.cli.main", "export", path, "-o", f"{tmp}/m.csv", "--json"]
+        for _ in range(3):
+            start = time.perf_counter()
+            subprocess.run(command, capture_output=True, check=True)
+            times["cli"].append(time.perf_counter() - start)
+    row = {"kind": "export", "problem": problem.name, "solver": solver, "T": int(problem.T)}
+    row.update(dt=float(problem.dt), rate=float(rate), samples=int(info["samples"]), repeats=int(repeat))
+    for key, values in times.items():
+        name = "cli_wall" if key == "cli" else key
+        row[f"median_{name}_s"] = statistics.median(values)
+        row[f"min_{name}_s"] = min(values)
+    row.update(within_limits=bool(info["within_limits"]), converged=bool(result.converged))
+    row["max_effort_ratio"] = info["max_effort_ratio"]["worst"]
+    return row
+
+
+def _child(argv) -> int:
+    parser = argparse.ArgumentParser(prog="python -m symmo.bench_measure")
+    parser.add_argument("--row", required=True, help="JSON {what, problem, solver, ...}")
+    spec = json.loads(parser.parse_args(argv).row)
+    what = spec["what"]
+    if what == "cold":
+        args = (spec["problem"], spec["solver"], spec["T"], spec["evaluator"], spec["cache"])
+        row = measure_cold(*args, spec.get("time_limit"))
+    elif what == "row":
+        args = (spec["problem"], spec["solver"], spec["repeat"], spec["T"], spec["evaluator"], spec["cache"])
+        row = measure_row(*args, spec.get("time_limit"))
+    elif what == "export":
+        row = measure_export(spec["problem"], spec["solver"], spec["repeat"], spec["rate"], spec["cache"])
+    else:
+        row = measure_replan(
+            spec["problem"],
+            spec["solver"],
+            spec["replans"],
+            spec["label"],
+            spec["step"],
+            spec["evaluator"],
+            spec["cache"],
+        )
+    print(json.dumps(row))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child(sys.argv[1:]))

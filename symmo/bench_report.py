@@ -1,0 +1,137 @@
+"""The bench's outputs: its text table and its measurement file (command, date, machine, rows).
+
+:func:`measurement_report` writes what ``symmo bench --markdown FILE`` leaves behind, the
+file the README quotes its figures from.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+
+def format_table(rows: list[dict]) -> str:
+    """An aligned text table of bench rows (times in ms, memory in MB)."""
+    solve = [r for r in rows if r.get("kind") == "solve"]
+    header = [
+        "problem",
+        "solver",
+        "T",
+        "evaluator",
+        "median ms",
+        "min ms",
+        "cold s",
+        "cached s",
+        "instance ms",
+    ]
+    header += ["iters", "ms/iter", "x ipopt", "converged", "objective", "viol", "peak MB"]
+
+    def ms(v):
+        return "-" if v is None else f"{1e3 * v:.3f}"
+
+    body = [
+        [
+            r["problem"],
+            r["solver"],
+            str(r["T"]),
+            r["evaluator"],
+            ms(r["median_solve_s"]),
+            ms(r["min_solve_s"]),
+        ]
+        + [f"{r['setup_cold_s']:.2f}", f"{r['setup_cached_s']:.3f}", ms(r["setup_instance_s"])]
+        + [str(r["iterations"]), ms(r["per_iteration_s"])]
+        + ["-" if r.get("ratio_to_ipopt_exact") is None else f"{r['ratio_to_ipopt_exact']:.3f}"]
+        + ["yes" if r["converged"] else "no", f"{r['objective']:.6g}", f"{r['max_violation']:.1e}"]
+        + ["-" if r["peak_memory_mb"] is None else f"{r['peak_memory_mb']:.0f}"]
+        for r in solve
+    ]
+    lines = []
+    if body:
+        widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(header)]
+        lines.append("  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True)))
+        lines.append("  ".join("-" * w for w in widths))
+        lines += ["  ".join(c.rjust(w) for c, w in zip(b, widths, strict=True)) for b in body]
+    for r in rows:
+        if r.get("kind") == "export":
+            lines.append(
+                f"export {r['problem']} / {r['solver']} (T={r['T']}, dt={r['dt']:g}) at {r['rate']:g} Hz, "
+                f"{r['samples']} samples: median {1e3 * r['median_export_s']:.1f} ms (min "
+                f"{1e3 * r['min_export_s']:.1f}), csv {1e3 * r['median_write_s']:.1f} ms, --retime "
+                f"{1e3 * r['median_retime_s']:.1f} ms; the command in a new process "
+                f"{r['median_cli_wall_s']:.2f} s (min {r['min_cli_wall_s']:.2f}); within limits "
+                f"{'yes' if r['within_limits'] else 'no'}"
+            )
+        if r.get("kind") == "replan":
+            lines.append(
+                f"replan {r['problem']} / {r['solver']}: {r['replans']} replans, median setup "
+                f"{1e3 * r['median_setup_s']:.3f} ms, solve {1e3 * r['median_solve_s']:.2f} ms, total "
+                f"{1e3 * r['median_total_s']:.2f} ms; compiles {r['compiles']}; converged "
+                f"{r['converged_fraction']:.0%}"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def command_line() -> str:
+    """The command as typed (``symmo ...``)."""
+    import os
+
+    return (
+        " ".join(["symmo", *sys.argv[1:]]) if os.path.basename(sys.argv[0]) == "symmo" else " ".join(sys.argv)
+    )
+
+
+def machine() -> str:
+    """One line about this machine: CPU model, usable cores, memory, Python, CasADi."""
+    import os
+    import platform
+
+    import casadi as ca
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = _proc_meminfo_gb()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{cpu}, {cores} cores, {mem} GB, Python {platform.python_version()}, CasADi {ca.__version__}"
+
+
+def _proc_meminfo_gb() -> str:
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemTotal:"):
+                return f"{int(line.split()[1]) / 1024**2:.0f}"
+    except OSError:
+        pass
+    return "?"
+
+
+def measurement_report(rows: list[dict], command: str) -> str:
+    """The measurement file: command, date, machine, the table and every row as JSON."""
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    lines = [
+        "# symmo bench",
+        "",
+        f"- command: `{command}`",
+        f"- date: {stamp}",
+        f"- machine: {machine()}",
+        "",
+        "Written by the command above; times are wall-clock on a shared host (min and median given).",
+        "",
+        "```",
+        format_table(rows).rstrip(),
+        "```",
+        "",
+        "Rows (JSON):",
+        "",
+        "```json",
+        *[json.dumps(r) for r in rows],
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
