@@ -47,11 +47,17 @@ class TrajectoryNLP:
     problem: object
     evaluator: Evaluator = "compiled"
     _P: np.ndarray = field(init=False, repr=False)
+    _parameters: dict = field(init=False, repr=False)
 
     def __post_init__(self):
         if self.evaluator not in EVALUATORS:
             raise SpecError(f"evaluator must be one of {list(EVALUATORS)}; got {self.evaluator!r}")
         self._P = self.structure.layout.vector(self.problem.parameter_items(include_start=False))
+        self._parameters = {}  # an instance's values are fixed (with_parameters makes another)
+        for label, value in self.problem.parameter_items(include_start=True).items():
+            value = np.array(value, dtype=float)
+            value.setflags(write=False)
+            self._parameters[label] = value
 
     # --- the instance ----------------------------------------------------------------------
     @property
@@ -61,8 +67,8 @@ class TrajectoryNLP:
 
     @property
     def parameters(self) -> dict[str, np.ndarray]:
-        """Label -> current value: ``"q0"`` first, then every term's and constraint's fields."""
-        return self.problem.parameter_items(include_start=True)
+        """Label -> current value (read-only): ``"q0"`` first, then every term's and constraint's fields."""
+        return dict(self._parameters)
 
     @property
     def P(self) -> np.ndarray:
