@@ -185,8 +185,8 @@ def test_limits_in_symmo_joint_order():
     velocities = dict(zip(names, velocity_limits(robot).tolist(), strict=True))
     assert velocities == {"slide": 1.0, "tilt": 2.0, "spin": 3.0, "left": 1.0}
     apollo = _load("apollo")
-    assert effort_limits(apollo).tolist() == [200.0] * 7 + [5.0]
-    assert velocity_limits(apollo).tolist() == [2.0] * 7 + [2.0]
+    assert effort_limits(apollo).tolist() == [176.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0, 5.0]  # KUKA LWR 4+
+    assert velocity_limits(apollo).tolist() == [1.92, 1.92, 2.23, 2.23, 3.56, 3.21, 3.21, 2.0]
 
 
 def test_missing_effort_limits_name_the_joints():

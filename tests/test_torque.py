@@ -168,7 +168,7 @@ def test_records_describe_the_term_and_the_limits(robot):
     assert spec["weights_per_joint"] == pytest.approx(weights.tolist()) and spec["weight"] == 0.3
     spec = TorqueLimits(robot, 0.8).to_spec()
     assert spec["constraint"] == "torque_limits" and spec["scale"] == 0.8 and spec["sense"] == "ineq"
-    assert spec["effort"] == [200.0] * 7 + [5.0]
+    assert spec["effort"] == [176.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0, 5.0]
 
 
 def test_parameter_fields_accept_symbols(robot):

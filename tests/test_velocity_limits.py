@@ -66,16 +66,17 @@ def test_scale_may_be_a_symbol(apollo):
 
 
 def test_a_fast_reach_within_tight_limits(apollo):
-    """The reach in 0.93 s peaks at 0.58 rad/s (joint 1) unconstrained; 0.27 x 2 rad/s binds."""
+    """The reach in 0.93 s peaks at 0.58 rad/s (joint 1) unconstrained; 0.27 x 1.92 rad/s binds there."""
     base = reach.build(apollo, dt=0.03)
     free = symmo.solve(base.build(), "al-gn")
     constraints = [*base.constraints, VelocityLimits(apollo, 0.27)]
     result = symmo.solve(Problem(apollo, base.T, base.dt, base.q0, base.terms, constraints).build(), "al-gn")
     assert free.converged and result.converged
-    fastest = (np.abs(np.diff(free.q, axis=0)) / base.dt).max()
+    limit = 0.27 * apollo.velocity_limits
+    fastest = np.abs(np.diff(free.q, axis=0)) / base.dt
     speed = np.abs(np.diff(result.q, axis=0)) / base.dt
-    assert fastest > 0.57 and speed.max() <= 0.54 + 1e-5
-    assert speed.max() == pytest.approx(0.54, abs=1e-4)  # active
+    assert fastest[:, 0].max() > limit[0] + 0.05 and (speed <= limit + 1e-5).all()
+    assert speed[:, 0].max() == pytest.approx(limit[0], abs=1e-4)  # active
 
 
 def test_record_round_trip(apollo):

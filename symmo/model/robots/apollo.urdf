@@ -10,6 +10,9 @@
     wrist (joint_6, joint_7 through the same point) 0.39 m, wrist to flange 0.078 m.
     Limits +-170 deg (joints 1, 3, 5, 7) and +-120 deg (joints 2, 4, 6). At q = 0 the
     arm points straight up (+z). Dimensions are nominal, not a calibrated model.
+    Effort and speed limits are the KUKA LWR 4+ data sheet's: 176, 176, 100, 100, 100,
+    30, 30 N m and 110, 110, 128, 128, 204, 184, 184 deg/s (1.92, 1.92, 2.23, 2.23,
+    3.56, 3.21, 3.21 rad/s).
   * Hand: a Barrett-like three-finger hand (palm 0.04 m above the flange). All six
     finger joints follow finger_1_knuckle_1 through URDF mimic tags (proximal knuckles
     multiplier 1, distal knuckles multiplier 0.5, an assumed fixed coupling), so the hand
@@ -74,7 +77,7 @@
     <child link="link_1"/>
     <origin xyz="0 0 0.11" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967060" upper="2.967060" effort="200" velocity="2"/>
+    <limit lower="-2.967060" upper="2.967060" effort="176" velocity="1.92"/>
   </joint>
   <link name="link_2">
     <inertial>
@@ -97,7 +100,7 @@
     <child link="link_2"/>
     <origin xyz="0 0 0.2" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094395" upper="2.094395" effort="200" velocity="2"/>
+    <limit lower="-2.094395" upper="2.094395" effort="176" velocity="1.92"/>
   </joint>
   <link name="link_3">
     <inertial>
@@ -120,7 +123,7 @@
     <child link="link_3"/>
     <origin xyz="0 0 0.2" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967060" upper="2.967060" effort="200" velocity="2"/>
+    <limit lower="-2.967060" upper="2.967060" effort="100" velocity="2.23"/>
   </joint>
   <link name="link_4">
     <inertial>
@@ -143,7 +146,7 @@
     <child link="link_4"/>
     <origin xyz="0 0 0.2" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094395" upper="2.094395" effort="200" velocity="2"/>
+    <limit lower="-2.094395" upper="2.094395" effort="100" velocity="2.23"/>
   </joint>
   <link name="link_5">
     <inertial>
@@ -166,7 +169,7 @@
     <child link="link_5"/>
     <origin xyz="0 0 0.2" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967060" upper="2.967060" effort="200" velocity="2"/>
+    <limit lower="-2.967060" upper="2.967060" effort="100" velocity="3.56"/>
   </joint>
   <link name="link_6">
     <inertial>
@@ -189,7 +192,7 @@
     <child link="link_6"/>
     <origin xyz="0 0 0.19" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.094395" upper="2.094395" effort="200" velocity="2"/>
+    <limit lower="-2.094395" upper="2.094395" effort="30" velocity="3.21"/>
   </joint>
   <link name="link_7">
     <inertial>
@@ -212,7 +215,7 @@
     <child link="link_7"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.967060" upper="2.967060" effort="200" velocity="2"/>
+    <limit lower="-2.967060" upper="2.967060" effort="30" velocity="3.21"/>
   </joint>
   <link name="flange">
   </link>
