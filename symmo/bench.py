@@ -24,8 +24,11 @@ runs on the same per-step functions, compiled by default.
 A replan row (``"kind": "replan"``) replans the cylinder grasp while its can moves
 (:data:`REPLAN`, :mod:`symmo.replan`); an export row (``"kind": "export"``) times the 1 kHz
 export of a solved ``reach`` (:func:`symmo.bench_measure.measure_export`). The scaling rows
-solve ``reach`` with al-gn at each T. ``self_check_s`` is the median time of the Result's self-check alone (a
-Result built from the solution) and ``self_check_fraction`` its share of the median solve.
+solve ``reach`` with al-gn at each T. With ``--sweep``, a sweep row times the kinetic-energy
+experiment serially and on 2 local dask workers, and a sweep's overhead per run
+(:func:`symmo.bench_measure.measure_sweep`). ``self_check_s`` is the median time of the
+Result's self-check alone (a Result built from the solution) and ``self_check_fraction`` its
+share of the median solve.
 Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object per row.
 """
 
@@ -55,6 +58,9 @@ REPLAN = ("grasp_cylinder", "al-gn", 50, "can.center", (0.0, 0.005, 0.0))
 
 #: The export row's problem, solver and rate (Hz).
 EXPORT_PROBLEM, EXPORT_SOLVER, EXPORT_RATE = "reach", "al-gn", 1000.0
+
+#: The sweep row (``--sweep``): local workers, and the runs of its overhead sweep.
+SWEEP_WORKERS, SWEEP_RUNS = 2, 36
 
 #: Evaluators measured when none are named.
 DEFAULT_EVALUATORS = ("compiled",)
@@ -126,6 +132,7 @@ def rows_for(
     replans=True,
     export=True,
     time_limit: float | None = None,
+    sweep=False,
 ):
     """Every row of a bench run: problem x solver (with ipopt-exact) x evaluator, replan, export, scaling.
 
@@ -162,6 +169,12 @@ def rows_for(
         with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
             spec = {"what": "export", "problem": EXPORT_PROBLEM, "solver": EXPORT_SOLVER, "repeat": repeat}
             rows.append(run_child({**spec, "rate": EXPORT_RATE, "cache": cache}))
+    if sweep:
+        _say(progress, f"sweep: the kinetic-energy experiment serially and on {SWEEP_WORKERS} workers ...")
+        with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
+            rows.append(
+                run_child({"what": "sweep", "workers": SWEEP_WORKERS, "runs": SWEEP_RUNS, "cache": cache})
+            )
     for T in scaling:
         _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} ...")
         row = run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, time_limit=time_limit)
@@ -203,6 +216,7 @@ def main(args) -> int:
         replans=not getattr(args, "no_replan", False),
         export=not getattr(args, "no_export", False),
         time_limit=getattr(args, "time_limit", None),
+        sweep=getattr(args, "sweep", False),
     )
     if args.json:
         for row in rows:

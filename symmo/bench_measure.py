@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 #: The parameter a row's instance measurement moves, per problem (default: the start q0).
 INSTANCE_MOVES = {"grasp_cylinder": ("can.center", (0.01, 0.0, 0.0))}
@@ -192,6 +194,60 @@ def measure_export(problem: str, solver: str, repeat: int, rate: float, cache: s
     return row
 
 
+def measure_sweep(workers: int, runs: int, cache: str) -> dict:
+    """The sweep row: the kinetic-energy experiment serially and on ``workers``, and a sweep's overhead.
+
+    After an untimed run that compiles its structures, ``ratio_to_serial`` divides the
+    experiment's wall time on a LocalCluster of ``workers`` processes (cluster start included)
+    by its wall time serially in this process (both on the warm cache), and
+    ``same_numbers`` says whether both runs gave the same figures. The sweep part runs ``runs``
+    al-gn solves of ``reach`` (goals on a grid) with :func:`symmo.sweep.sweep`;
+    ``overhead_per_run_s`` is everything in its run phase that is not a solver's setup or
+    solve (scheduling, problem construction, result files, idle workers), plus writing the
+    table, per run: ``(run_phase_s * workers - sum(setup_s + solve_s) + table_s) / runs``.
+    """
+    import numpy as np
+
+    from symmo.experiments import kinetic_energy
+    from symmo.sweep import sweep
+
+    os.environ["SYMMO_CACHE_DIR"] = cache  # the workers share this process's cache
+    quiet = lambda text: None  # noqa: E731
+    kinetic_energy.run(None, progress=quiet, workers=0)  # compiles every structure: not timed
+    walls, outs = {}, {}
+    for n in (0, workers):
+        start = time.perf_counter()
+        outs[n] = kinetic_energy.run(None, progress=quiet, workers=n)
+        walls[n] = time.perf_counter() - start
+    keys = ("energy", "normalised", "iterations")
+    same = all(
+        np.allclose(np.asarray(outs[0][f][k], float), np.asarray(outs[workers][f][k], float), equal_nan=True)
+        for f in kinetic_energy.FORMULATIONS
+        for k in keys
+        if k in outs[0][f]
+    )
+    side = int(round(runs ** (1 / 2)))
+    ys, zs = np.linspace(-0.5, -0.35, side), np.linspace(0.6, 0.75, side)
+    goals = [[0.35, float(y), float(z)] for y in ys for z in zs]
+    with tempfile.TemporaryDirectory(prefix="symmo-bench-sweep-") as tmp:
+        path = Path(tmp) / "sweep.toml"
+        path.write_text(
+            'problem = "reach"\nsolvers = ["al-gn"]\n[grid]\n"goal.target" = ' + json.dumps(goals)
+        )
+        sweep(path, Path(tmp) / "out", workers=workers)  # compiles the structure (cold, not timed)
+        table = sweep(path, Path(tmp) / "again", workers=workers)
+    info = table.attrs["sweep"]
+    inside = float((table["setup_s"] + table["solve_s"]).sum())
+    overhead = (info["run_phase_s"] * info["workers"] - inside + info["table_s"]) / len(table)
+    row = {"kind": "sweep", "problem": "kinetic-energy experiment", "workers": int(workers)}
+    row.update(
+        serial_wall_s=walls[0], parallel_wall_s=walls[workers], ratio_to_serial=walls[workers] / walls[0]
+    )
+    row.update(same_numbers=bool(same), sweep_runs=len(table), sweep_run_phase_s=float(info["run_phase_s"]))
+    row.update(overhead_per_run_s=overhead, converged=bool(table["converged"].all()))
+    return row
+
+
 def _child(argv) -> int:
     parser = argparse.ArgumentParser(prog="python -m symmo.bench_measure")
     parser.add_argument("--row", required=True, help="JSON {what, problem, solver, ...}")
@@ -203,6 +259,8 @@ def _child(argv) -> int:
     elif what == "row":
         args = (spec["problem"], spec["solver"], spec["repeat"], spec["T"], spec["evaluator"], spec["cache"])
         row = measure_row(*args, spec.get("time_limit"))
+    elif what == "sweep":
+        row = measure_sweep(spec["workers"], spec["runs"], spec["cache"])
     elif what == "export":
         row = measure_export(spec["problem"], spec["solver"], spec["repeat"], spec["rate"], spec["cache"])
     else:

@@ -62,6 +62,14 @@ def format_table(rows: list[dict]) -> str:
                 f"{r['median_cli_wall_s']:.2f} s (min {r['min_cli_wall_s']:.2f}); within limits "
                 f"{'yes' if r['within_limits'] else 'no'}"
             )
+        if r.get("kind") == "sweep":
+            lines.append(
+                f"sweep: the kinetic-energy experiment {r['serial_wall_s']:.1f} s serially, "
+                f"{r['parallel_wall_s']:.1f} s on {r['workers']} local workers "
+                f"({r['ratio_to_serial']:.2f} x), "
+                f"same numbers {'yes' if r['same_numbers'] else 'no'}; a {r['sweep_runs']}-run sweep's "
+                f"overhead {1e3 * r['overhead_per_run_s']:.1f} ms per run"
+            )
         if r.get("kind") == "replan":
             lines.append(
                 f"replan {r['problem']} / {r['solver']}: {r['replans']} replans, median setup "

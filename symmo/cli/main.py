@@ -338,6 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-replan", action="store_true", help="leave out the replan row")
     p.add_argument("--no-export", action="store_true", help="leave out the export row")
     p.add_argument(
+        "--sweep", action="store_true", help="add the sweep row (the kinetic-energy experiment on 2 workers)"
+    )
+    p.add_argument(
         "--time-limit", type=float, help="seconds for each row's setup (compiling included) and each solve"
     )
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
