@@ -124,6 +124,9 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
     from symmo.evaluators import compiled
 
     env = {"SYMMO_CACHE_DIR": str(compiled.default_cache_dir().absolute())}
+    # one process per core: BLAS and OpenMP threads inside each would only oversubscribe the cores
+    threads = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    env.update({k: os.environ.get(k, "1") for k in threads})
     if "SYMMO_COMPILE" in os.environ:
         env["SYMMO_COMPILE"] = os.environ["SYMMO_COMPILE"]
     n = workers or len(os.sched_getaffinity(0))
