@@ -57,7 +57,7 @@ class UnknownNameError(SpecError):
     def __init__(self, kind: str, name: str, known: Iterable[str], fix: str = ""):
         known = sorted(known)
         self.name = name
-        close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.5) if isinstance(name, str) else []
         hint = f" Did you mean: {', '.join(close)}?" if close else ""
         extra = f" {fix}" if fix else ""
         super().__init__(f'Unknown {kind} "{name}".{hint} Known {kind}s: {", ".join(known)}.{extra}')

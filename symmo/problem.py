@@ -17,13 +17,18 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo.constraints.base import Constraint
 from symmo.errors import ConfigurationError, SpecError, check_finite_vector
 from symmo.maps.finite_difference import MAX_ORDER, stencil
+from symmo.maps.task_map import TaskMap
 from symmo.terms.base import Term
 
 SCHEMA = "symmo.problem/1"
@@ -76,7 +81,7 @@ class Problem:
         ):
             raise SpecError(f"T must be an integer in 1..{MAX_STEPS}; got {self.T!r}.")
         self.T = int(self.T)
-        if isinstance(self.dt, bool):
+        if isinstance(self.dt, (bool, str)):
             raise SpecError(f"dt must be a number of seconds > 0; got {self.dt!r}.")
         try:
             dt = float(self.dt)
@@ -87,12 +92,10 @@ class Problem:
                 f"dt must be a finite number of seconds in [{MIN_DT:g}, {MAX_DT:g}]; got {self.dt!r}."
             )
         self.dt = dt
-        from symmo.model.robot import Robot
-
-        if not isinstance(self.robot, Robot):
-            raise SpecError(
-                f"robot must be a symmo Robot (symmo.load_robot(...)); got {type(self.robot).__name__}."
-            )
+        checks.robot(self.robot, "Problem")
+        self.name = checks.text(self.name, "Problem name")
+        if not isinstance(self.description, str):
+            raise SpecError(f"description must be a string (one line); got {self.description!r}.")
         nq = self.robot.nq
         self.q0 = self._checked_start(self.q0)
         for name in ("terms", "constraints"):
@@ -111,10 +114,7 @@ class Problem:
         if self.trail_frames is None:
             names = list(getattr(self.robot, "frame_names", [])) or ["palm"]
             self.trail_frames = ["palm"] if "palm" in names else names[-1:]
-        if not isinstance(self.trail_frames, (list, tuple)) or not all(
-            isinstance(f, str) for f in self.trail_frames
-        ):
-            raise SpecError(f"trail_frames must be a list of frame names; got {self.trail_frames!r}.")
+        self.trail_frames = checks.names(self.trail_frames, "trail_frames")
         unknown = [f for f in self.trail_frames if f not in getattr(self.robot, "frame_names", [f])]
         if unknown:
             raise SpecError(f"trail_frames {unknown} are not frames of the robot; see `symmo info`.")
@@ -125,6 +125,7 @@ class Problem:
         for con in self.constraints:
             if not isinstance(con, Constraint):
                 raise SpecError(f"constraints must be symmo Constraints; got {type(con).__name__} ({con!r}).")
+        self._check_one_robot()
         order = self.max_order
         if self.T < order:
             raise SpecError(
@@ -148,7 +149,10 @@ class Problem:
             self.q_init = qi
         self._nlp_cache: dict = {}
         known = self.parameter_items()
+        example = "{'can.center': ['object.center', 'goal.center']}"
+        self.parameter_aliases = checks.mapping(self.parameter_aliases, "parameter_aliases", example)
         for alias, labels in self.parameter_aliases.items():
+            labels = checks.names(labels, f"parameter alias {alias!r}: its labels")
             bad = [lb for lb in labels if lb not in known]
             shapes = {np.shape(known[lb]) for lb in labels if lb in known}
             if bad or alias in known or len(shapes) > 1:
@@ -178,9 +182,19 @@ class Problem:
             cache_dir: folder of the compiled-code cache (default ``$SYMMO_CACHE_DIR`` or
                 ``~/.cache/symmo``).
         """
-        from symmo.evaluators.structure import get_structure
+        from symmo.evaluators.structure import EVALUATORS, get_structure
         from symmo.nlp import TrajectoryNLP
 
+        if not isinstance(evaluator, str) or evaluator not in EVALUATORS:
+            raise SpecError(f"evaluator must be one of {list(EVALUATORS)}; got {evaluator!r}.")
+        if cache_dir is not None and (
+            not isinstance(cache_dir, (str, os.PathLike))
+            or (Path(cache_dir).exists() and not Path(cache_dir).is_dir())
+        ):
+            raise SpecError(
+                f"cache_dir must be the path of a folder (created if missing); got {cache_dir!r}. "
+                "Leave it out for $SYMMO_CACHE_DIR or ~/.cache/symmo."
+            )
         key = (evaluator, None if cache_dir is None else str(cache_dir))
         if key not in self._nlp_cache:
             self._nlp_cache[key] = TrajectoryNLP(get_structure(self, cache_dir), self, evaluator)
@@ -255,6 +269,19 @@ class Problem:
             for target in self.parameter_aliases.get(label, [label]):
                 out[target] = value
         return out
+
+    def _check_one_robot(self) -> None:
+        """Every term's and constraint's task maps are built on this problem's robot (its symbol q)."""
+        for obj in [*self.terms, *self.constraints]:
+            for value in vars(obj).values():
+                maps = value if isinstance(value, list) else [value]
+                for m in maps:
+                    if isinstance(m, TaskMap) and not ca.is_equal(m.q, self.robot.q):
+                        raise SpecError(
+                            f'{obj.label}: its task map "{m.name}" is built on another robot (another '
+                            f'configuration symbol) than the problem\'s "{self.robot.name}"; build the terms '
+                            "and constraints from the Robot passed to the Problem."
+                        )
 
     def _checked_start(self, q0) -> np.ndarray:
         nq = self.robot.nq

@@ -99,8 +99,8 @@ def between(a: int, b: int) -> TimeSet:
 
 def steps(ts) -> TimeSet:
     """An explicit list of steps."""
-    if isinstance(ts, (str, bytes)) or not hasattr(ts, "__iter__"):
-        raise SpecError(f"{{'steps': [...]}} takes a list of integer steps; got {ts!r}.")
+    if isinstance(ts, (str, bytes)) or not hasattr(ts, "__iter__") or not len(ts := list(ts)):
+        raise SpecError(f"{{'steps': [...]}} takes a nonempty list of integer steps; got {ts!r}.")
     return TimeSet("steps", tuple(_step(t, "a step in {'steps': [...]}") for t in ts))
 
 

@@ -173,7 +173,7 @@ def test_timings_and_history_are_recorded():
 def test_bad_options_are_rejected_with_a_message():
     with pytest.raises(SolverError, match="hessian must be"):
         ALNewtonOptions(hessian="newton")
-    with pytest.raises(SolverError, match="mu0 must be > 0"):
+    with pytest.raises(SolverError, match="mu0 must be a finite number > 0"):
         ALNewtonOptions(mu0=0.0)
     with pytest.raises(SolverError, match="Unknown option"):
         make_solver("al-gn", {"mu_zero": 1.0})

@@ -241,7 +241,7 @@ def test_to_spec_is_json_serialisable(robot):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"weight": -1.0}, "weight must be finite and >= 0"),
+        ({"weight": -1.0}, "weight must be a finite number >= 0"),
         ({"weight": np.nan}, "weight must be finite and >= 0"),
         ({"weight": "heavy"}, "weight must be a number"),
         ({"orders": (4,)}, r"orders must be integers in 0\.\.3"),
@@ -250,7 +250,7 @@ def test_to_spec_is_json_serialisable(robot):
         ({"orders": ()}, r"orders must be integers in 0\.\.3"),
         ({"target": [1.0, 2.0]}, "target must be 3 finite numbers"),
         ({"target": [1.0, np.inf, 2.0]}, "target must be 3 finite numbers"),
-        ({"order_weights": [1.0, 2.0]}, "order_weights must be 1 finite numbers"),
+        ({"order_weights": [1.0, 2.0]}, "order_weights must be 1 finite number"),
         ({"order_weights": [-1.0]}, "order_weights"),
         ({"times": "sometimes"}, "allowed"),
     ],

@@ -276,7 +276,7 @@ def test_kinetic_energy_of_chosen_bodies(robot):
 
 @pytest.mark.parametrize("cls", [KineticEnergy, TraditionalKineticEnergy, CholeskyKineticEnergy])
 def test_bad_weight_raises(robot, cls):
-    with pytest.raises(SpecError, match="weight must be finite and >= 0"):
+    with pytest.raises(SpecError, match="weight must be a finite number >= 0"):
         cls(robot, weight=-1.0)
 
 

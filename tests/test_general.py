@@ -144,7 +144,7 @@ def test_function_term_on_configuration_matches_numpy(robot):
     [
         ({"f": lambda y: y}, "f must return a scalar; got shape"),
         ({"f": lambda y: y @ np.ones((2, 2))}, "f failed on a symbolic argument of size 6"),
-        ({"f": f_sx, "weight": -1.0}, "weight must be finite and >= 0"),
+        ({"f": f_sx, "weight": -1.0}, "weight must be a finite number >= 0"),
         ({"f": f_sx, "weight": np.nan}, "weight must be finite and >= 0"),
         ({"f": f_sx, "orders": (0, 5)}, r"orders must be integers in 0\.\.3"),
     ],

@@ -182,12 +182,15 @@ def test_bad_joint_limit_margin_raises(robot, margin):
         (lambda r: QuadraticPotential(r.position("palm"), [1.0, np.nan, 2.0]), "target must be 3 finite"),
         (lambda r: QuadraticPotential(r.position("palm"), [0, 0, 0], component_weights=[1, -1, 1]), ">= 0"),
         (lambda r: QuadraticPotential(r.position("palm"), [0, 0, 0], component_weights=[1, 1]), "3 finite"),
-        (lambda r: QuadraticPotential(r.position("palm"), [0, 0, 0], weight=-2.0), "weight must be finite"),
+        (
+            lambda r: QuadraticPotential(r.position("palm"), [0, 0, 0], weight=-2.0),
+            "weight must be a finite number >= 0",
+        ),
         (lambda r: posture(r, np.zeros(3)), "8 finite numbers"),
         (lambda r: UniformPotential(r.position("palm"), [0, 0, 0]), "direction must be nonzero"),
         (lambda r: UniformPotential(r.position("palm"), [0, 1]), "direction must be 3 finite"),
         (lambda r: UniformPotential(r.position("palm"), [0, 0, 1], weight=np.nan), "weight must be finite"),
-        (lambda r: JointLimitProximity(r, weight=-1.0), "weight must be finite"),
+        (lambda r: JointLimitProximity(r, weight=-1.0), "weight must be a finite number >= 0"),
     ],
 )
 def test_bad_inputs_raise(robot, make, match):

@@ -198,14 +198,14 @@ def test_bad_weights_raise(robot, weights):
 def test_empty_stack_and_average_raise(robot):
     with pytest.raises(SpecError, match="at least one"):
         stack([])
-    with pytest.raises(SpecError, match="one weight per map"):
+    with pytest.raises(SpecError, match="at least one task map"):
         weighted_average([], [])
 
 
 @pytest.mark.parametrize("bad", [[1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [np.nan, 0.0, 0.0], np.inf])
 def test_bad_offsets_and_vector_scales_raise(robot, bad):
     palm = robot.position("palm")
-    with pytest.raises(SpecError, match=r"\(dim 3\) must be a finite scalar or a vector of 3"):
+    with pytest.raises(SpecError, match=r"\(dim 3\) must be 3 finite numbers \(or one for all\)"):
         palm + bad
     with pytest.raises(SpecError, match=r"\(dim 3\)"):
         palm - bad

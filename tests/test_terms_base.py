@@ -134,7 +134,7 @@ def test_to_spec_is_json_serialisable(robot):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"weight": -0.1}, "weight must be finite and >= 0"),
+        ({"weight": -0.1}, "weight must be a finite number >= 0"),
         ({"weight": np.nan}, "weight must be finite and >= 0"),
         ({"weight": np.inf}, "weight must be finite and >= 0"),
         ({"weight": None}, "weight must be a number"),

@@ -92,5 +92,5 @@ def test_bad_constructor_arguments_raise():
         times.between(4, 2)
     with pytest.raises(SpecError, match="empty"):
         parse({"range": [5, 1]})
-    with pytest.raises(SpecError, match="outside"):
-        times.steps([]).resolve(T)
+    with pytest.raises(SpecError, match="nonempty list of integer steps"):
+        times.steps([])

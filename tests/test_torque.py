@@ -225,7 +225,7 @@ def test_new_weights_and_scale_are_parameters_of_the_same_structure():
     assert moved.objective(x) == pytest.approx(rebuilt.objective(x), rel=1e-12)
     assert moved.objective(x) != pytest.approx(nlp.objective(x), rel=1e-6)
     assert _rel(moved.constraints(x)[0], rebuilt.constraints(x)[0]) <= 1e-12
-    with pytest.raises(SpecError, match="scale' must be > 0"):
+    with pytest.raises(SpecError, match="scale' must be a finite number > 0"):
         nlp.with_parameters({"torque_limits.scale": np.array(-1.0)})
     with pytest.raises(SpecError, match="weights_per_joint' must be >= 0"):
         nlp.with_parameters({"torque.weights_per_joint": -items["torque.weights_per_joint"]})
@@ -238,11 +238,11 @@ def test_bad_inputs(robot):
         Torque(robot, 1.0, -np.ones(robot.nq))
     with pytest.raises(SpecError, match="weights_per_joint"):
         Torque(robot, 1.0, np.full(robot.nq, np.nan))
-    with pytest.raises(SpecError, match="weight must be finite"):
+    with pytest.raises(SpecError, match="weight must be a finite number >= 0"):
         Torque(robot, -1.0)
     with pytest.raises(SpecError, match="symmo Robot"):
         Torque("apollo", 1.0)
-    with pytest.raises(SpecError, match="scale must be finite and > 0"):
+    with pytest.raises(SpecError, match="scale must be a finite number > 0"):
         TorqueLimits(robot, 0.0)
     with pytest.raises(SpecError, match="scale must be a number"):
         TorqueLimits(robot, "half")

@@ -88,7 +88,7 @@ def test_record_round_trip(apollo):
 
 
 def test_bad_inputs(apollo):
-    with pytest.raises(SpecError, match="scale must be finite and > 0"):
+    with pytest.raises(SpecError, match="scale must be a finite number > 0"):
         VelocityLimits(apollo, 0.0)
     with pytest.raises(SpecError, match="scale must be a number"):
         VelocityLimits(apollo, "fast")

@@ -7,13 +7,12 @@ row, and the scene items ``viz`` draws.
 
 from __future__ import annotations
 
-import math
 from typing import Literal
 
 import casadi as ca
 
+from symmo import checks
 from symmo import times as _times
-from symmo.errors import SpecError
 from symmo.parameters import Parametric
 
 
@@ -29,10 +28,10 @@ class Constraint(Parametric):
     family = "constraint"
     window: tuple[int, int] = (0, 0)
 
-    def __init__(self, sense: Literal["ineq", "eq"], times, label: str):
+    def __init__(self, sense: Literal["ineq", "eq"], times, label: str | None):
         self.sense = sense
+        self.label = checks.label(label, self.family, type(self).__name__)
         self.times = _times.parse(times)
-        self.label = label
 
     def rows(self, ctx, t: int) -> ca.SX:
         """The constraint rows at step t, SX column; ``ctx.z(task_map, t)`` and ``ctx.q(t)`` give values."""
@@ -73,19 +72,13 @@ class ScaledLimits(Constraint):
     parameter_fields = ("scale",)
 
     def _set_scale(self, scale) -> None:
-        try:
-            s = float(scale)
-        except (TypeError, ValueError):
-            raise SpecError(f"{self.label}: scale must be a number > 0; got {scale!r}.") from None
-        if isinstance(scale, bool) or not math.isfinite(s) or s <= 0:
-            raise SpecError(
-                f"{self.label}: scale must be finite and > 0 (1 = the URDF limits); got {scale!r}."
-            )
-        self.scale = s
+        self.scale = checks.number(
+            scale, f"{self.label}: scale", low=0, low_open=True, fix="(1 = the URDF limits)"
+        )
 
     def check_parameter(self, field, value):
         """The scale is > 0 (size and finiteness: the base class)."""
         value = super().check_parameter(field, value)
-        if field == "scale" and not float(value) > 0:
-            raise SpecError(f"parameter '{self.label}.scale' must be > 0; got {float(value)}.")
-        return value
+        if field != "scale":
+            return value
+        return checks.number(value, f"parameter '{self.label}.scale'", low=0, low_open=True)

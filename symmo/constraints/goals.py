@@ -11,6 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
@@ -34,13 +35,12 @@ class PointGoal(Constraint):
 
     def __init__(self, task_map: TaskMap, target, times=_times.LAST, robot=None, label: str = "goal"):
         super().__init__("eq", times, label)
-        tgt = np.asarray(target, float).reshape(-1)
-        if tgt.shape != (task_map.dim,) or not np.all(np.isfinite(tgt)):
-            raise SpecError(f"{label}: target must be {task_map.dim} finite numbers; got {target!r}.")
-        self.task_map = task_map
-        self.target = tgt
+        self.task_map = checks.task_map(task_map, f"{self.label} (PointGoal)")
+        self.target = checks.vector(target, task_map.dim, f"{self.label}: target")
         if robot is not None and task_map.dim == 3:
-            check_reachable(robot, task_map, tgt, label)
+            check_reachable(
+                checks.robot(robot, f"{self.label} (PointGoal)"), task_map, self.target, self.label
+            )
 
     def rows(self, ctx, t):
         """Z - target."""
@@ -73,13 +73,8 @@ class SetGoal(Constraint):
 
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
-        if not isinstance(shape, Shape):
-            raise SpecError(
-                f"{label}: shape must be a geometry shape (symmo.maps.geometry), got {type(shape).__name__}."
-            )
-        if not isinstance(task_map, TaskMap) or task_map.dim != 3:
-            raise SpecError(f"{label}: a goal set needs a 3-D task map; got {task_map!r}.")
-        self.task_map, self.shape = task_map, shape
+        self.shape = checks.shape(shape, f"{self.label}: shape")
+        self.task_map = checks.task_map(task_map, f"{self.label}: a goal set", dim=3)
 
     def rows(self, ctx, t):
         """d_S(z)."""
@@ -112,22 +107,15 @@ class SurfaceContact(Constraint):
     def __init__(
         self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"
     ):
+        checks.robot(robot, "SurfaceContact")
         super().__init__("eq", times, label)
-        self.frames = list(frames)
+        label = self.label
+        self.frames = checks.names(frames, f"{label}: frames")
         if not self.frames:
             raise SpecError(f"{label}: give at least one frame.")
         self.maps = [robot.position(f) for f in self.frames]
-        if not isinstance(surface, Shape):
-            raise SpecError(
-                f"{label}: surface must be a shape of symmo.maps.geometry, got {type(surface).__name__}."
-            )
-        self.surface = surface
-        try:
-            self.offset = float(offset)
-        except (TypeError, ValueError):
-            self.offset = float("nan")
-        if not np.isfinite(self.offset):
-            raise SpecError(f"{label}: offset must be a finite signed distance in metres; got {offset!r}.")
+        self.surface = checks.shape(surface, f"{label}: surface")
+        self.offset = checks.number(offset, f"{label}: offset", fix="(the signed distance to keep, metres)")
 
     def rows(self, ctx, t):
         """d_S(p_f) - offset per frame."""

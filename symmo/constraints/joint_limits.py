@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 
@@ -20,6 +21,7 @@ class JointLimits(Constraint):
     family = "joint_limits"
 
     def __init__(self, robot, times=_times.FREE, label: str = "joint_limits"):
+        checks.robot(robot, "JointLimits")
         super().__init__("ineq", times, label)
         self.lower = np.asarray(robot.lower_limits, float)
         self.upper = np.asarray(robot.upper_limits, float)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
@@ -35,27 +36,20 @@ class ObstacleAvoidance(Constraint):
     def __init__(
         self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
     ):
+        checks.robot(robot, "ObstacleAvoidance")
         super().__init__("ineq", times, label)
-        if not isinstance(shape, Shape):
-            raise SpecError(
-                f"{label}: shape must be a geometry shape (symmo.maps.geometry), got {type(shape).__name__}."
-            )
+        label = self.label
+        checks.shape(shape, f"{label}: shape")
+        example = "{'palm': 0.0} (frame name -> margin in metres)"
+        margins = checks.mapping(margins, f"{label}: margins", example)
         if not margins:
-            raise SpecError(f"{label}: give at least one frame and its margin, e.g. {{'palm': 0.0}}.")
+            raise SpecError(f"{label}: give at least one frame and its margin, e.g. {example}.")
         self.shape = shape
-        self.frames = list(margins)
-        values = []
-        for frame, margin in margins.items():
-            try:
-                m = float(margin)
-            except (TypeError, ValueError):
-                m = float("nan")
-            if not np.isfinite(m) or m < 0:
-                raise SpecError(
-                    f"{label}: margin of frame {frame!r} must be finite and >= 0; got {margin!r}."
-                )
-            values.append(m)
-        self.margins = np.asarray(values)  # one per frame, in ``frames`` order
+        self.frames = checks.names(list(margins), f"{label}: the frames of margins")
+        # one per frame, in ``frames`` order
+        self.margins = np.asarray(
+            [checks.number(m, f"{label}: margin of frame {f!r}", low=0) for f, m in margins.items()]
+        )
         self.maps = [robot.position(frame) for frame in self.frames]  # FrameNameError on a bad name
 
     def rows(self, ctx, t):

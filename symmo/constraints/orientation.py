@@ -11,9 +11,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
-from symmo.errors import SpecError
 
 
 class AxisAlignment(Constraint):
@@ -30,11 +30,9 @@ class AxisAlignment(Constraint):
     family = "axis_alignment"
 
     def __init__(self, robot, frame: str, axis, direction, times=_times.LAST, label: str = "orientation"):
+        checks.robot(robot, "AxisAlignment")
         super().__init__("eq", times, label)
-        d = np.asarray(direction, float).reshape(-1)
-        if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
-            raise SpecError(f"{label}: direction must be 3 finite numbers, not all zero; got {direction!r}.")
-        self.direction = d / np.linalg.norm(d)
+        self.direction = checks.unit_vector(direction, f"{self.label}: direction")
         self.frame = frame
         self.axis = axis
         self.axis_map = robot.axis(frame, axis)

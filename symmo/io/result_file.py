@@ -205,6 +205,8 @@ def load_result_file(path: str | os.PathLike) -> ResultFile:
             expected.
     """
     source = f'Result file "{path}"'
+    if not isinstance(path, (str, os.PathLike)):
+        raise ResultFileError(f"load_result_file takes the path of a .npz result file; got {path!r}.")
     file = Path(path)
     if not file.exists():
         raise ResultFileError(

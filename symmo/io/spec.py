@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from symmo import checks
 from symmo.constraints.collision import Collision, SelfCollision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
@@ -18,7 +19,7 @@ from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
-from symmo.errors import SpecError, UnknownNameError
+from symmo.errors import SpecError, SymmoError, UnknownNameError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import shape_from_spec
 from symmo.problem import SCHEMA, Problem
@@ -70,7 +71,7 @@ MAPS = {
 def map_from_spec(spec: dict, robot) -> tm.TaskMap:
     """The task map a spec describes, on ``robot``."""
     kind = spec.get("map") if isinstance(spec, dict) else None
-    if kind not in MAPS:
+    if not isinstance(kind, str) or kind not in MAPS:
         raise UnknownNameError("task map", str(kind), MAPS)
     return MAPS[kind](robot, spec)
 
@@ -158,52 +159,80 @@ CONSTRAINTS = {
 
 def term_from_spec(spec: dict, robot):
     """The term a spec describes, on ``robot``."""
-    family = spec.get("term")
-    if family not in TERMS:
-        raise UnknownNameError("term", str(family), TERMS)
-    return TERMS[family](robot, spec)
+    return _build("term", TERMS, spec, robot)
 
 
 def constraint_from_spec(spec: dict, robot):
     """The constraint a spec describes, on ``robot``."""
-    family = spec.get("constraint")
-    if family not in CONSTRAINTS:
-        raise UnknownNameError("constraint", str(family), CONSTRAINTS)
-    return CONSTRAINTS[family](robot, spec)
+    return _build("constraint", CONSTRAINTS, spec, robot)
+
+
+def _build(kind: str, table: dict, spec: dict, robot):
+    checks.mapping(spec, f"a {kind} record", f"Problem.to_dict()['{kind}s'][0]")
+    family = spec.get(kind)
+    if not isinstance(family, str) or family not in table:
+        raise UnknownNameError(kind, str(family), table)
+    return table[family](robot, spec)
+
+
+#: What a malformed record's values raise inside the builders (a missing key, a string where a
+#: list is expected, a recursion through nested maps, a CasADi function that does not deserialize).
+_MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError, RecursionError)
+
+
+def _entry(where: str, build, *args):
+    """``build(*args)``, with a malformed entry's Python error turned into a SpecError naming ``where``."""
+    try:
+        return build(*args)
+    except SymmoError:
+        raise
+    except _MALFORMED as exc:
+        raise SpecError(
+            f"malformed problem record: {where} has a missing or bad entry ({type(exc).__name__}: {exc}); "
+            "pass the dict Problem.to_dict() wrote."
+        ) from None
 
 
 def problem_from_dict(spec: dict, robot) -> Problem:
     """Rebuild the problem recorded by ``Problem.to_dict()`` on ``robot``.
 
     Raises:
-        SpecError: on another schema, a robot of another size, or a malformed entry.
+        SpecError: on another schema, a robot of another size, or a malformed entry (the
+            message names it: ``terms[2]``, ``constraints[0]``, ``parameters``).
         UnknownNameError: on a map, term or constraint family symmo does not know.
     """
     if not isinstance(spec, dict) or spec.get("schema") != SCHEMA:
         got = spec.get("schema") if isinstance(spec, dict) else type(spec).__name__
         raise SpecError(f"not a symmo problem record: schema {got!r}, expected {SCHEMA!r}.")
-    if spec["robot"]["nq"] != robot.nq:
-        raise SpecError(
-            f"the problem was made for a robot with nq={spec['robot']['nq']}, this one has nq={robot.nq}."
-        )
-    try:
-        problem = Problem(
+    checks.robot(robot, "problem_from_dict")
+    nq = _entry("'robot'", lambda: spec["robot"]["nq"])
+    if nq != robot.nq:
+        raise SpecError(f"the problem was made for a robot with nq={nq!r}, this one has nq={robot.nq}.")
+    parts = {}
+    for key, build in (("terms", term_from_spec), ("constraints", constraint_from_spec)):
+        entries = spec.get(key)
+        if not isinstance(entries, list):
+            raise SpecError(f"malformed problem record: {key!r} must be a list of records; got {entries!r}.")
+        parts[key] = [_entry(f"{key}[{k}]", build, e, robot) for k, e in enumerate(entries)]
+    problem = _entry(
+        "its top-level entries (T, dt, q0, ...)",
+        lambda: Problem(
             robot,
             spec["T"],
             spec["dt"],
             spec["q0"],
-            terms=[term_from_spec(t, robot) for t in spec["terms"]],
-            constraints=[constraint_from_spec(c, robot) for c in spec["constraints"]],
+            terms=parts["terms"],
+            constraints=parts["constraints"],
             q_init=spec.get("q_init"),
             name=spec.get("name", "problem"),
             description=spec.get("description", ""),
             trail_frames=spec.get("trail_frames"),
             parameter_aliases=spec.get("parameter_aliases", {}),
-        )
-    except (KeyError, TypeError) as exc:
-        raise SpecError(f"malformed problem record: missing or bad entry {exc}") from None
+        ),
+    )
     recorded = spec.get("parameters")
     if recorded:  # the terms and constraints hold these values already: the record must agree
+        recorded = checks.mapping(recorded, "the record's parameters", "{'q0': [...], 'goal.target': [...]}")
         rebuilt = problem.parameter_items()
         if set(recorded) != set(rebuilt):
             raise SpecError(

@@ -13,45 +13,34 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo.errors import SpecError
 from symmo.parameters import ParametricShape
 from symmo.parameters import as_casadi as _m
 
 
-def _vec(value, n: int, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise SpecError(f"{what} must be {n} finite numbers; got {np.asarray(value).tolist()!r}.")
-    return arr
-
-
-def _positive(value, what: str) -> float:
-    v = float(value)
-    if not np.isfinite(v) or v <= 0:
-        raise SpecError(f"{what} must be a finite number > 0; got {value!r}.")
-    return v
-
-
 def _positive_vec(value, what: str) -> np.ndarray:
-    v = _vec(value, 3, what)
+    v = checks.vector(value, 3, what)
     if np.any(v <= 0):
-        raise SpecError(f"{what} must be > 0; got {v.tolist()}.")
+        raise SpecError(f"{what} must be 3 finite numbers > 0; got {v.tolist()}.")
     return v
 
 
 def _rotation(value, what: str) -> np.ndarray:
-    r = np.asarray(value, float)
-    if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8):
-        raise SpecError(f"{what} must be a 3x3 rotation matrix.")
+    try:
+        r = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        r = np.zeros(0)
+    if (
+        r.shape != (3, 3)
+        or not np.all(np.isfinite(r))
+        or not np.allclose(r.T @ r, np.eye(3), atol=1e-8)
+        or np.linalg.det(r) < 0
+    ):
+        raise SpecError(
+            f"{what} must be a 3x3 rotation matrix (orthonormal, determinant +1); got {checks.shown(value)}."
+        )
     return r
-
-
-def _unit(value, what: str) -> np.ndarray:
-    v = _vec(value, 3, what)
-    n = np.linalg.norm(v)
-    if n == 0:
-        raise SpecError(f"{what} must be a nonzero vector.")
-    return v / n
 
 
 def _smooth_norm(v: ca.SX) -> ca.SX:
@@ -101,8 +90,8 @@ class Sphere(Shape):
     kind = "sphere"
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _vec(self.center, 3, "sphere center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "sphere radius"))
+        object.__setattr__(self, "center", checks.vector(self.center, 3, "sphere center"))
+        object.__setattr__(self, "radius", checks.number(self.radius, "sphere radius", low=0, low_open=True))
 
     def distance(self, p):
         """|p - c| - r."""
@@ -123,9 +112,9 @@ class Capsule(Shape):
     kind = "capsule"
 
     def __post_init__(self):
-        object.__setattr__(self, "a", _vec(self.a, 3, "capsule end a"))
-        object.__setattr__(self, "b", _vec(self.b, 3, "capsule end b"))
-        object.__setattr__(self, "radius", _positive(self.radius, "capsule radius"))
+        object.__setattr__(self, "a", checks.vector(self.a, 3, "capsule end a"))
+        object.__setattr__(self, "b", checks.vector(self.b, 3, "capsule end b"))
+        object.__setattr__(self, "radius", checks.number(self.radius, "capsule radius", low=0, low_open=True))
         if np.allclose(self.a, self.b):
             raise SpecError("capsule ends a and b must differ; use a Sphere for a point.")
 
@@ -155,11 +144,15 @@ class Cylinder(Shape):
     kind = "cylinder"
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _vec(self.center, 3, "cylinder center"))
-        object.__setattr__(self, "axis", _unit(self.axis, "cylinder axis"))
-        object.__setattr__(self, "radius", _positive(self.radius, "cylinder radius"))
+        object.__setattr__(self, "center", checks.vector(self.center, 3, "cylinder center"))
+        object.__setattr__(self, "axis", checks.unit_vector(self.axis, "cylinder axis"))
+        object.__setattr__(
+            self, "radius", checks.number(self.radius, "cylinder radius", low=0, low_open=True)
+        )
         if self.length is not None:
-            object.__setattr__(self, "length", _positive(self.length, "cylinder length"))
+            object.__setattr__(
+                self, "length", checks.number(self.length, "cylinder length", low=0, low_open=True)
+            )
 
     def distance(self, p):
         """Radial distance minus r, or max with the axial distance for a finite cylinder."""
@@ -193,7 +186,7 @@ class Box(Shape):
     kind = "box"
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _vec(self.center, 3, "box center"))
+        object.__setattr__(self, "center", checks.vector(self.center, 3, "box center"))
         object.__setattr__(self, "half_extents", _positive_vec(self.half_extents, "box half_extents"))
         object.__setattr__(self, "rotation", _rotation(self.rotation, "box rotation"))
 
@@ -228,8 +221,8 @@ class HalfSpace(Shape):
     kind = "halfspace"
 
     def __post_init__(self):
-        object.__setattr__(self, "normal", _unit(self.normal, "half-space normal"))
-        object.__setattr__(self, "offset", float(self.offset))
+        object.__setattr__(self, "normal", checks.unit_vector(self.normal, "half-space normal"))
+        object.__setattr__(self, "offset", checks.number(self.offset, "half-space offset"))
 
     def distance(self, p):
         """n^T p - d."""
@@ -254,7 +247,7 @@ class Ellipsoid(Shape):
     kind = "ellipsoid"
 
     def __post_init__(self):
-        object.__setattr__(self, "center", _vec(self.center, 3, "ellipsoid center"))
+        object.__setattr__(self, "center", checks.vector(self.center, 3, "ellipsoid center"))
         object.__setattr__(self, "radii", _positive_vec(self.radii, "ellipsoid radii"))
         object.__setattr__(self, "rotation", _rotation(self.rotation, "ellipsoid rotation"))
 
@@ -278,9 +271,27 @@ SHAPES = {cls.kind: cls for cls in (Sphere, Capsule, Cylinder, Box, HalfSpace, E
 
 
 def shape_from_spec(spec: dict) -> Shape:
-    """Rebuild a shape from its spec dict."""
+    """Rebuild a shape from its spec dict.
+
+    Raises:
+        SpecError: a spec that is not a dict, an unknown kind, or missing or unknown fields.
+    """
+    spec = checks.mapping(spec, "a shape spec", "{'kind': 'sphere', 'center': [0, 0, 0], 'radius': 0.1}")
     kind = spec.get("kind")
-    if kind not in SHAPES:
+    if not isinstance(kind, str) or kind not in SHAPES:
         raise SpecError(f"unknown shape kind {kind!r}; known: {sorted(SHAPES)}")
+    cls = SHAPES[kind]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     args = {k: v for k, v in spec.items() if k not in ("kind", "role")}
-    return SHAPES[kind](**args)
+    required = [
+        n
+        for n, f in fields.items()
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
+    missing, unknown = [n for n in required if n not in args], sorted(set(args) - set(fields))
+    if missing or unknown:
+        raise SpecError(
+            f"a {kind} spec takes the fields {list(fields)} (required {required}); "
+            f"missing {missing}, unknown {unknown}."
+        )
+    return cls(**args)

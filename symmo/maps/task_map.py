@@ -16,6 +16,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo.errors import SpecError, check_finite_vector
 
 
@@ -32,7 +33,13 @@ class TaskMap:
     def __init__(self, q: ca.SX, expr: ca.SX, spec: dict, name: str | None = None):
         if not isinstance(q, ca.SX) or not q.is_column() or not q.is_symbolic():
             raise SpecError("A TaskMap's q must be a purely symbolic SX column vector.")
-        expr = ca.SX(expr)
+        spec = checks.mapping(spec, "a TaskMap's spec", "{'map': 'custom'}")
+        try:
+            expr = ca.SX(expr)
+        except (NotImplementedError, TypeError, RuntimeError):
+            raise SpecError(
+                f"a TaskMap's expr must be a CasADi SX expression of q; got {type(expr).__name__}."
+            ) from None
         self.q = q
         self.expr = ca.reshape(expr, expr.numel(), 1)
         self.spec = dict(spec)
@@ -41,6 +48,8 @@ class TaskMap:
 
     # Make numpy defer to __radd__/__rmul__ (``array + map``) instead of broadcasting over it.
     __array_ufunc__ = None
+    # Not a sequence: ``list(map)`` would otherwise iterate ``map[0], map[1], ...`` silently.
+    __iter__ = None
 
     # --- numerics -----------------------------------------------------------------
     @property
@@ -115,15 +124,12 @@ class TaskMap:
         return (-1.0) * self
 
     def __mul__(self, factor) -> TaskMap:
-        arr = np.asarray(factor, dtype=float)
-        if arr.ndim == 0:
-            scale = float(arr)
-            if not np.isfinite(scale):
-                raise SpecError(f'Scale factor for task map "{self.name}" must be finite; got {factor!r}.')
+        if np.ndim(factor) == 0 and not isinstance(factor, (str, bytes)):
+            scale = checks.number(factor, f'Scale factor for task map "{self.name}"')
             return TaskMap(
                 self.q, scale * self.expr, {"map": "scale", "factor": scale, "of": self.spec}, self.name
             )
-        vec = _as_offset(arr, self.dim, self.name)
+        vec = _as_offset(factor, self.dim, self.name)
         return TaskMap(
             self.q, vec * self.expr, {"map": "scale", "factor": vec.tolist(), "of": self.spec}, self.name
         )
@@ -131,7 +137,18 @@ class TaskMap:
     __rmul__ = __mul__
 
     def __getitem__(self, index) -> TaskMap:
-        idx = np.arange(self.dim)[index]
+        try:
+            valid = isinstance(index, slice) or all(
+                isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in np.atleast_1d(index)
+            )
+            idx = np.arange(self.dim)[index] if valid else None
+        except IndexError:
+            idx = None
+        if idx is None or np.size(idx) == 0:
+            raise SpecError(
+                f'Components of task map "{self.name}" (dim {self.dim}) are selected by integers in '
+                f"-{self.dim}..{self.dim - 1}, a list of them or a slice (at least one); got {index!r}."
+            )
         idx = np.atleast_1d(idx).astype(int).tolist()
         return TaskMap(
             self.q,
@@ -146,9 +163,7 @@ class TaskMap:
 
 def stack(maps: Sequence[TaskMap], name: str | None = None) -> TaskMap:
     r"""Stack maps: :math:`z = [\phi_1(q); \ldots; \phi_n(q)]`."""
-    maps = list(maps)
-    if not maps:
-        raise SpecError("stack() needs at least one task map; got none.")
+    maps = _task_maps(maps, "stack()")
     for m in maps[1:]:
         maps[0]._check_same_q(m)
     return TaskMap(
@@ -164,13 +179,9 @@ def weighted_average(maps: Sequence[TaskMap], weights: Sequence[float], name: st
 
     The paper's grasp end effector is the weighted average of the fingertips and the palm.
     """
-    maps = list(maps)
-    w = np.asarray(weights, dtype=float).reshape(-1)
-    if not maps or w.size != len(maps):
-        raise SpecError(
-            f"weighted_average needs one weight per map; got {len(maps)} maps and {w.size} weights."
-        )
-    if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+    maps = _task_maps(maps, "weighted_average")
+    w = checks.vector(weights, len(maps), "weighted_average weights (one per map)", nonnegative=True)
+    if w.sum() <= 0:
         raise SpecError(
             f"weighted_average weights must be finite, nonnegative and not all zero; got {w.tolist()}."
         )
@@ -224,15 +235,16 @@ def casadi_name(name: str, prefix: str = "f") -> str:
 
 
 def _as_offset(value, dim: int, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(dim, float(arr[0]))
-    if arr.size != dim or not np.all(np.isfinite(arr)):
-        raise SpecError(
-            f'Offset/scale for task map "{name}" (dim {dim}) must be a finite scalar or '
-            f"a vector of {dim} numbers; got {np.asarray(value).tolist()}."
-        )
-    return arr
+    return checks.vector(value, dim, f'Offset/scale for task map "{name}" (dim {dim})', broadcast=True)
+
+
+def _task_maps(maps, who: str) -> list[TaskMap]:
+    if isinstance(maps, TaskMap) or not isinstance(maps, (list, tuple)):
+        raise SpecError(f"{who} takes a list of task maps; got {type(maps).__name__}.")
+    maps = [checks.task_map(m, f"{who} (map {k})") for k, m in enumerate(maps)]
+    if not maps:
+        raise SpecError(f"{who} needs at least one task map; got none.")
+    return maps
 
 
 def _check_dims(a: TaskMap, b: TaskMap, what: str) -> None:

@@ -34,6 +34,7 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo.errors import SpecError
 from symmo.maps.geometry import Shape
 from symmo.maps.task_map import TaskMap
@@ -68,16 +69,16 @@ def workspace_geometry_map(
     Raises:
         SpecError: for a non-3-D map, no obstacles, or nonpositive parameters.
     """
-    if position.dim != 3:
+    checks.task_map(position, "workspace_geometry_map", dim=3)
+    if isinstance(obstacles, Shape) or not isinstance(obstacles, (list, tuple)):
         raise SpecError(
-            f"workspace_geometry_map needs a 3-D position map; got {position.name!r} of dim {position.dim}."
+            f"workspace_geometry_map takes a list of obstacle shapes; got {type(obstacles).__name__}."
         )
     obstacles = list(obstacles)
     if not obstacles or not all(isinstance(s, Shape) for s in obstacles):
         raise SpecError("workspace_geometry_map needs at least one symmo.maps.geometry shape as an obstacle.")
-    for value, what in ((strength, "strength"), (length_scale, "length_scale")):
-        if not np.isfinite(value) or value <= 0:
-            raise SpecError(f"workspace_geometry_map: {what} must be a finite number > 0; got {value!r}.")
+    strength = checks.number(strength, "workspace_geometry_map: strength", low=0, low_open=True)
+    length_scale = checks.number(length_scale, "workspace_geometry_map: length_scale", low=0, low_open=True)
     expr = geometry_expression(position.expr, obstacles, float(strength), float(length_scale))
     spec = {
         "map": "workspace_geometry",

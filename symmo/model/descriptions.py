@@ -13,13 +13,19 @@ r"""Robot descriptions before they become a :class:`~symmo.model.robot.Robot`: s
   collision geometry and a result file's stored URDF all see the same robot, equal to
   ``pin.buildReducedModel`` at that value (tests/test_srdf.py checks it). Mimic joints of
   a locked joint are locked with it, at :math:`m v + o`.
+* **Size bounds.** A description is refused before Pinocchio builds its model when it
+  passes :data:`MAX_URDF_BYTES`, :data:`MAX_LINKS` or :data:`MAX_MOVING_JOINTS`
+  (:func:`check_robot_size`, a scan of the parsed XML).
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import importlib.resources
+import os
 import sys
+import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +33,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from symmo import checks
 from symmo.errors import RobotDataMissingError, RobotModelError, SrdfError
 
 EMBEDDED = "symmo"
@@ -35,6 +42,18 @@ _ROBOTS_SUBDIR = Path("share") / EXAMPLE_ROBOT_DATA / "robots"
 _MOVABLE = ("revolute", "continuous", "prismatic")
 #: Children of a joint that a fixed joint must not keep.
 _MOTION_TAGS = ("axis", "limit", "mimic", "dynamics", "safety_controller", "calibration")
+
+#: The largest URDF text accepted, bytes: 50 times example-robot-data's largest (TIAGo dual,
+#: 211 kB); meshes are separate files, so no real description comes near it.
+MAX_URDF_BYTES = 10_000_000
+#: The most ``<link>`` elements accepted: 8 times the largest real robot we know (TIAGo dual,
+#: 130 links; humanoids with hands have 50 to 90). Fixed links cost only frames.
+MAX_LINKS = 1000
+#: The most moving (non-fixed) joints accepted. Pinocchio's model data holds tensors of
+#: nv^3 entries (second-order derivatives of the dynamics), so memory grows with the cube:
+#: measured for serial chains, 0.6 GB at nv = 200, 1.8 GB at 300, over 8 GB at 500. 200 is twice
+#: TIAGo dual's 101 moving joints and four times a humanoid with hands (Romeo, 55).
+MAX_MOVING_JOINTS = 200
 
 
 @dataclass(frozen=True)
@@ -95,6 +114,89 @@ def default_package_dirs() -> list[str]:
     """Package folders every robot searches: example-robot-data's, when installed."""
     folder = example_robot_data_robots()
     return package_dirs_of(folder) if folder is not None else []
+
+
+def check_size(count: int, what: str, maximum: int, source: str, why: str = "") -> None:
+    """Raise RobotModelError when a robot description's ``count`` of ``what`` passes ``maximum``."""
+    if count > maximum:
+        raise RobotModelError(
+            f"{source} has {count} {what}, more than symmo loads (at most {maximum}{why}); "
+            "load a smaller description: lock joints with locked=..., or remove links and joints "
+            "the motion does not need."
+        )
+
+
+def check_robot_size(root: ET.Element, source: str) -> None:
+    """Refuse a parsed URDF with more than :data:`MAX_LINKS` links or :data:`MAX_MOVING_JOINTS` moving joints.
+
+    Raises:
+        RobotModelError: naming the count, the maximum and the fix.
+    """
+    check_size(len(root.findall("link")), "links", MAX_LINKS, source)
+    moving = [j for j in root.findall("joint") if j.get("type") != "fixed"]
+    why = ": Pinocchio's model data grows with the cube of their number"
+    check_size(len(moving), "moving joints", MAX_MOVING_JOINTS, source, why)
+
+
+def check_load_arguments(srdf, locked, package_dirs) -> list[str]:
+    """Check the keyword arguments of :func:`~symmo.model.robot.load_robot`; return the package folders.
+
+    Raises:
+        SrdfError: an ``srdf`` that is not a path or XML text.
+        RobotModelError: ``locked`` not a dict of joint name -> number, or ``package_dirs`` not a
+            list of folders.
+    """
+    if srdf is not None and not isinstance(srdf, (str, os.PathLike)):
+        raise SrdfError(f"srdf must be the path of an SRDF file or its XML text; got {type(srdf).__name__}.")
+    if locked is not None:
+        example = "{'panda_finger_joint1': 0.04} (joint name -> value, rad or m)"
+        for name, value in checks.mapping(locked, "locked", example, error=RobotModelError).items():
+            checks.text(name, "a locked joint's name", error=RobotModelError)
+            checks.number(value, f'the value of locked joint "{name}"', error=RobotModelError)
+    if isinstance(package_dirs, (str, os.PathLike)) or not isinstance(package_dirs, (list, tuple)):
+        raise RobotModelError(f"package_dirs must be a list of folders; got {package_dirs!r}.")
+    return [str(d) for d in package_dirs]
+
+
+def pinocchio_model(text: str, source: str) -> pin.Model:
+    """Pinocchio's model of URDF ``text``, urdfdom's stderr lines folded into the error.
+
+    Raises:
+        RobotModelError: when Pinocchio rejects the description.
+    """
+    with _captured_stderr() as chatter:
+        try:
+            model = pin.buildModelFromXML(text)
+        except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
+            model, error = None, exc
+    if model is None:
+        said = " ".join(line.strip() for line in chatter() if line.strip().startswith("Error:"))
+        detail = f" (urdfdom: {said})" if said else ""
+        raise RobotModelError(f"Pinocchio could not parse {source}: {error}{detail}") from None
+    return model
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's ``Error:`` lines).
+
+    Yields a callable returning the captured lines, so a failure folds them into one
+    ``RobotModelError`` line instead of printing them before it.
+    """
+    fd = 2  # the C++ libraries write to the process's descriptor 2, whatever sys.stderr is
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield lambda: lines
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode(errors="replace").splitlines())
 
 
 def read_xml(source, what: str, error: type[RobotModelError]) -> tuple[str, ET.Element]:

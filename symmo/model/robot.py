@@ -11,10 +11,7 @@ through :math:`\theta = A q + b` (see :mod:`symmo.model.kinematics`).
 
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
-import tempfile
 import xml.etree.ElementTree as ET
 from functools import cached_property
 from pathlib import Path
@@ -23,6 +20,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from symmo import checks
 from symmo.errors import FrameNameError, RobotModelError, SpecError, check_finite_vector
 from symmo.maps.task_map import TaskMap, casadi_name, identity
 from symmo.model import descriptions as _descriptions
@@ -70,11 +68,18 @@ def load_robot(
     Raises:
         RobotDataMissingError: a robot of example-robot-data when that package is not installed.
         RobotModelError: when the name is unknown and no such file exists, the URDF is
-            malformed, or a locked joint is unknown or outside its limits.
+            malformed or larger than the bounds of :mod:`symmo.model.descriptions`
+            (``MAX_URDF_BYTES``, ``MAX_LINKS``, ``MAX_MOVING_JOINTS``; refused before Pinocchio
+            allocates), or a locked joint is unknown or outside its limits.
         SrdfError: an SRDF that is malformed or names unknown links.
     """
+    if not isinstance(name_or_urdf_path, (str, os.PathLike)):
+        raise RobotModelError(
+            f"load_robot takes a robot name ({', '.join(sorted(ROBOTS))}) or the path of a .urdf file; "
+            f"got {name_or_urdf_path!r} ({type(name_or_urdf_path).__name__})."
+        )
     key = str(name_or_urdf_path)
-    dirs = list(package_dirs)
+    dirs = _descriptions.check_load_arguments(srdf, locked, package_dirs)
     if key in ROBOTS:
         entry = ROBOTS[key]
         folder = _descriptions.source_folder(entry, key)
@@ -91,6 +96,7 @@ def load_robot(
             f'"{key}" is neither an embedded robot nor one of example-robot-data ({names}) nor a URDF file '
             f"(no file at {path.resolve()}); pass a robot name or the path of an existing .urdf file."
         )
+    _descriptions.check_size(path.stat().st_size, "bytes", _descriptions.MAX_URDF_BYTES, str(path))
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
@@ -177,6 +183,10 @@ class Robot:
             UnsupportedJointError: a joint other than revolute/continuous/prismatic/fixed/mimic.
             SrdfError: an SRDF that is malformed or names unknown links.
         """
+        if not isinstance(text, str):
+            raise RobotModelError(f"from_urdf_string takes the URDF's XML text; got {type(text).__name__}.")
+        _descriptions.check_size(len(text.encode()), "bytes", _descriptions.MAX_URDF_BYTES, source)
+        dirs = _descriptions.check_load_arguments(srdf, locked, package_dirs)
         try:
             root = ET.fromstring(text)
         except ET.ParseError as exc:
@@ -189,18 +199,10 @@ class Robot:
         if locked:
             text = _descriptions.lock_joints(root, locked)
             root = ET.fromstring(text)
-        with _captured_stderr() as chatter:
-            try:
-                model = pin.buildModelFromXML(text)
-            except Exception as exc:  # Pinocchio raises plain ValueError/RuntimeError
-                model, error = None, exc
-        if model is None:
-            said = " ".join(line.strip() for line in chatter() if line.strip().startswith("Error:"))
-            detail = f" (urdfdom: {said})" if said else ""
-            raise RobotModelError(f"Pinocchio could not parse {source}: {error}{detail}") from None
-        robot = cls(model, text, root, name)
+        _descriptions.check_robot_size(root, source)
+        robot = cls(_descriptions.pinocchio_model(text, source), text, root, name)
         robot.locked = {k: float(v) for k, v in (locked or {}).items()}
-        robot.package_dirs = list(dict.fromkeys([*map(str, package_dirs), *robot.package_dirs]))
+        robot.package_dirs = list(dict.fromkeys([*dirs, *robot.package_dirs]))
         if srdf is not None:
             robot.disabled_collision_pairs = _descriptions.parse_srdf(srdf, robot.link_names)
         return robot
@@ -251,11 +253,7 @@ class Robot:
             frame: frame name.
             offset: the point in the frame's coordinates, shape (3,), metres.
         """
-        off = np.asarray(offset, dtype=float).reshape(-1)
-        if off.shape != (3,) or not np.all(np.isfinite(off)):
-            raise SpecError(
-                f"point offset must be 3 finite numbers (metres, frame {frame!r}); got {offset!r}."
-            )
+        off = checks.vector(offset, 3, f"point offset (metres, frame {frame!r})")
         r, p = self.placement(frame)
         spec = {"map": "frame_point", "frame": frame, "offset": off.tolist()}
         return TaskMap(self.q, p + ca.mtimes(r, ca.DM(off)), spec, f"{frame}_point")
@@ -314,7 +312,11 @@ class Robot:
         return self.kinematics.frame_placement(int(self.model.getFrameId(body, pin.BODY)))
 
     def _check_bodies(self, bodies) -> list[str]:
-        names = list(bodies)
+        names = checks.names(bodies, "bodies")
+        if not names:
+            raise SpecError(
+                f"bodies must name at least one body; bodies with mass: {', '.join(self.body_names)}."
+            )
         for b in names:
             if b not in self.bodies:
                 raise FrameNameError(b, self.body_names)
@@ -336,7 +338,7 @@ class Robot:
         As in ``pin.centerOfMass``, the robot's centre of mass is that of its moving bodies:
         links fixed to the world (a base) are left out.
         """
-        names = self.moving_body_names if body is None else self._check_bodies([body])
+        names = self.moving_body_names if body is None else self._check_bodies([checks.text(body, "body")])
         placed = [(*self._body_placement(b), self.bodies[b]) for b in names]
         spec = {"map": "com"} if body is None else {"map": "com", "body": body}
         return TaskMap(
@@ -402,26 +404,3 @@ class Robot:
         from symmo.model.dynamics import inverse_dynamics
 
         return inverse_dynamics(self)
-
-
-@contextlib.contextmanager
-def _captured_stderr():
-    """Capture what C++ code writes to file descriptor 2 (urdfdom's ``Error:`` lines).
-
-    Yields a callable returning the captured lines, so a failure folds them into one
-    ``RobotModelError`` line instead of printing them before it.
-    """
-    fd = 2  # the C++ libraries write to the process's descriptor 2, whatever sys.stderr is
-    lines: list[str] = []
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), fd)
-        try:
-            yield lambda: lines
-        finally:
-            sys.stderr.flush()
-            os.dup2(saved, fd)
-            os.close(saved)
-            tmp.seek(0)
-            lines.extend(tmp.read().decode(errors="replace").splitlines())

@@ -6,12 +6,10 @@ Every field is validated on construction (type, finiteness, range), so a bad opt
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
-
+from symmo import checks
 from symmo.errors import SolverError
 
 
@@ -98,34 +96,35 @@ class ALNewtonOptions:
             raise SolverError(
                 f"ALNewtonOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
             )
-        if not isinstance(self.constraint_curvature, bool):
-            got = self.constraint_curvature
-            raise SolverError(f"ALNewtonOptions.constraint_curvature must be True or False; got {got!r}")
-        for name in ("step_tolerance", "violation_tolerance", "gradient_tolerance", "inner_tolerance_factor"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
-                raise SolverError(f"ALNewtonOptions.{name} must be a finite number >= 0; got {value!r}")
-        positive = ("mu0", "mu_max", "time_limit_s", "damping_init", "damping_max", "min_step")
-        for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-                raise SolverError(f"ALNewtonOptions.{name} must be a number > 0; got {value!r}")
-            if name in ("mu0", "damping_init", "min_step") and not math.isfinite(value):
-                raise SolverError(f"ALNewtonOptions.{name} must be finite; got {value!r}")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise SolverError(f"ALNewtonOptions.{name} must be > 0; got {getattr(self, name)!r}")
-        if not self.mu_increase >= 1 or not self.damping_increase > 1:
-            raise SolverError("ALNewtonOptions.mu_increase must be >= 1 and damping_increase > 1")
-        if not 0 < self.damping_decrease <= 1 or not 0 < self.damping_decrease_fast <= 1:
-            raise SolverError("ALNewtonOptions.damping_decrease and damping_decrease_fast must be in (0, 1]")
-        if not 0 < self.backtracking_factor < 1 or not self.fast_decrease_gain > 0:
-            raise SolverError(
-                "ALNewtonOptions.backtracking_factor must be in (0, 1) and fast_decrease_gain > 0"
-            )
-        if not 0 < self.armijo_c1 < 1 or not 0 <= self.violation_decrease <= 1:
-            raise SolverError("ALNewtonOptions.armijo_c1 must be in (0, 1), violation_decrease in [0, 1]")
+        checks.flag(self.constraint_curvature, "ALNewtonOptions.constraint_curvature", error=SolverError)
+        for name, allowed in RANGES.items():
+            checks.number(getattr(self, name), f"ALNewtonOptions.{name}", **allowed, error=SolverError)
         for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise SolverError(f"ALNewtonOptions.{name} must be an integer >= 1; got {value!r}")
+            checks.integer(getattr(self, name), f"ALNewtonOptions.{name}", low=1, error=SolverError)
+
+
+_POSITIVE = {"low": 0, "low_open": True}
+_FRACTION = {"low": 0, "high": 1, "low_open": True, "high_open": True}
+#: Field -> its allowed range (:func:`symmo.checks.number`'s arguments); ``finite=False`` where
+#: inf means "no limit" (mu_max, time_limit_s, damping_max) or "off" (fast_decrease_gain).
+RANGES = {
+    "mu0": _POSITIVE,
+    "mu_increase": {"low": 1},
+    "mu_max": {**_POSITIVE, "finite": False},
+    "violation_decrease": {"low": 0, "high": 1},
+    "time_limit_s": {**_POSITIVE, "finite": False},
+    "step_tolerance": {"low": 0},
+    "violation_tolerance": {"low": 0},
+    "gradient_tolerance": {"low": 0},
+    "inner_tolerance_factor": {"low": 0},
+    "damping_init": _POSITIVE,
+    "damping_increase": {"low": 1, "low_open": True},
+    "damping_decrease": {**_FRACTION, "high_open": False},
+    "damping_decrease_fast": {**_FRACTION, "high_open": False},
+    "fast_decrease_gain": {**_POSITIVE, "finite": False},
+    "damping_min": _POSITIVE,
+    "damping_max": {**_POSITIVE, "finite": False},
+    "armijo_c1": _FRACTION,
+    "backtracking_factor": _FRACTION,
+    "min_step": _POSITIVE,
+}

@@ -21,6 +21,8 @@ inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import signal
 import threading
 import time
@@ -31,6 +33,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo.errors import SolverError
 from symmo.evaluators.trajectory import ipopt_functions
 from symmo.nlp import TrajectoryNLP, require_nlp
@@ -80,14 +83,23 @@ class IpoptOptions:
                 f"IpoptOptions.hessian must be 'exact', 'gauss_newton' or 'lbfgs'; got {self.hessian!r}"
             )
         for name in ("tol", "constr_viol_tol", "max_wall_time"):
-            if not getattr(self, name) > 0:
-                raise SolverError(f"IpoptOptions.{name} must be > 0; got {getattr(self, name)!r}")
-        if not int(self.max_iter) >= 0:
-            raise SolverError(f"IpoptOptions.max_iter must be >= 0; got {self.max_iter!r}")
+            finite = name != "max_wall_time"  # inf: no wall-time limit
+            checks.number(
+                getattr(self, name),
+                f"IpoptOptions.{name}",
+                low=0,
+                low_open=True,
+                finite=finite,
+                error=SolverError,
+            )
+        checks.integer(self.max_iter, "IpoptOptions.max_iter", low=0, error=SolverError)
+        checks.integer(self.print_level, "IpoptOptions.print_level", low=0, high=12, error=SolverError)
         if self.evaluator not in (None, "compiled", "reference"):
             raise SolverError(
                 f"IpoptOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
             )
+
+        _check_extra(self)
 
     def nlpsol_options(self) -> dict:
         """The ``casadi.nlpsol`` options dictionary (without ``hess_lag``)."""
@@ -108,6 +120,45 @@ class IpoptOptions:
     def cache_key(self) -> tuple:
         """Hashable key of everything that changes the built solver."""
         return ("ipopt", tuple(sorted((k, repr(v)) for k, v in self.nlpsol_options().items())), self.hessian)
+
+
+#: CasADi's type assertion -> what the option takes.
+_IPOPT_TYPES = {"is_string()": "a string", "is_int()": "an integer", "is_double()": "a number"}
+
+
+def _check_extra(options: IpoptOptions) -> None:
+    """Let Ipopt judge the ``extra`` options on a one-variable problem (a few ms).
+
+    An unknown name or a bad value is then a SolverError with Ipopt's own explanation at
+    construction, not a CasADi RuntimeError at the first solve.
+    """
+    example = "{'mu_strategy': 'adaptive'} (Ipopt option name -> value)"
+    extra = checks.mapping(options.extra, "IpoptOptions.extra", example, error=SolverError)
+    for key, value in extra.items():
+        checks.text(key, "an IpoptOptions.extra option name", error=SolverError)
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise SolverError(f"IpoptOptions.extra[{key!r}] must be a string or a number; got {value!r}.")
+    if not extra:
+        return
+    x = ca.SX.sym("x")
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(said):  # Ipopt explains a bad value on CasADi's stdout
+            ca.nlpsol("symmo_option_check", "ipopt", {"x": x, "f": x**2}, options.nlpsol_options())
+    except RuntimeError as exc:
+        text = str(exc)
+        wanted = [kind for test, kind in _IPOPT_TYPES.items() if test in text]
+        reason = (
+            f"a value of the wrong type (an option there takes {wanted[0]})"
+            if wanted
+            else text.strip().splitlines()[-1]
+        )
+        explained = " ".join(line.strip() for line in said.getvalue().splitlines() if line.strip())
+        raise SolverError(
+            f"Ipopt rejects IpoptOptions.extra={extra!r}: {reason.split(': ', 1)[-1]}"
+            + (f" ({explained})" if explained else "")
+            + "; see https://coin-or.github.io/Ipopt/OPTIONS.html for the names and values."
+        ) from None
 
 
 class IpoptSolver:

@@ -17,12 +17,12 @@ once, in :mod:`symmo.emit`, for every term alike.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
@@ -56,20 +56,23 @@ class Term(Parametric):
         integrate: bool = True,
         label: str | None = None,
     ):
-        if not isinstance(task_map, TaskMap):
-            raise SpecError(f"{type(self).__name__} needs a TaskMap; got {type(task_map).__name__}.")
-        orders = tuple(orders)
-        if not orders or any(not isinstance(k, int) or k < 0 or k > MAX_ORDER for k in orders):
-            raise SpecError(
-                f"{type(self).__name__}: derivative orders must be integers in 0..{MAX_ORDER}; got {orders}."
-            )
-        weight = _check_weight(weight, type(self).__name__)
+        who = type(self).__name__
+        checks.task_map(task_map, who)
+        if isinstance(orders, (int, np.integer)) and not isinstance(orders, bool):
+            orders = (orders,)
+        if (
+            not isinstance(orders, (list, tuple))
+            or not orders
+            or not all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) for k in orders)
+            or not all(0 <= k <= MAX_ORDER for k in orders)
+        ):
+            raise SpecError(f"{who}: derivative orders must be integers in 0..{MAX_ORDER}; got {orders!r}.")
+        self.orders = tuple(int(k) for k in orders)
         self.task_map = task_map
-        self.orders = orders
-        self.weight = weight
+        self.label = checks.label(label, self.family, who)
+        self.weight = checks.number(weight, f"{self.label}: weight", low=0)
         self.times = _times.parse(times)
-        self.integrate = bool(integrate)
-        self.label = label or self.family
+        self.integrate = checks.flag(integrate, f"{self.label}: integrate")
 
     # --- what concrete terms give ------------------------------------------------------
     def residual(self, y: ca.SX) -> ca.SX | None:
@@ -88,12 +91,9 @@ class Term(Parametric):
         return {}
 
     def check_parameter(self, field, value):
-        """The weight is finite and >= 0; other fields keep their size and are finite."""
-        if field == "weight":
-            return _check_weight(
-                np.asarray(value).reshape(-1)[0] if np.size(value) == 1 else value, self.label
-            )
-        return super().check_parameter(field, value)
+        """The weight is >= 0; every field keeps its size and is finite."""
+        value = super().check_parameter(field, value)
+        return checks.number(value, f"parameter '{self.label}.weight'", low=0) if field == "weight" else value
 
     # --- shared machinery --------------------------------------------------------------------
     @property
@@ -134,13 +134,3 @@ class Term(Parametric):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.label!r}, map={self.task_map.name!r}, orders={self.orders})"
-
-
-def _check_weight(weight, who: str) -> float:
-    try:
-        w = float(weight)
-    except (TypeError, ValueError):
-        raise SpecError(f"{who}: weight must be a number; got {weight!r}.") from None
-    if not math.isfinite(w) or w < 0:
-        raise SpecError(f"{who}: weight must be finite and >= 0; got {weight!r}.")
-    return w

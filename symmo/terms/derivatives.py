@@ -17,8 +17,8 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
-from symmo.errors import SpecError
 from symmo.maps.task_map import TaskMap
 from symmo.parameters import as_casadi, check_nonnegative
 from symmo.terms.base import Term
@@ -53,21 +53,14 @@ class SquaredDerivative(Term):
         integrate: bool = True,
         label: str | None = None,
     ):
-        if isinstance(orders, int):
-            orders = (orders,)
         super().__init__(task_map, orders, weight, times, integrate, label)
-        ow = np.ones(len(self.orders)) if order_weights is None else np.asarray(order_weights, float)
-        if ow.shape != (len(self.orders),) or not np.all(np.isfinite(ow)) or np.any(ow < 0):
-            raise SpecError(
-                f"{self.label}: order_weights must be {len(self.orders)} finite numbers >= 0; "
-                f"got {order_weights!r}."
-            )
-        self.order_weights = ow
-        m = task_map.dim
-        tgt = np.zeros(m) if target is None else np.asarray(target, float).reshape(-1)
-        if tgt.shape != (m,) or not np.all(np.isfinite(tgt)):
-            raise SpecError(f"{self.label}: target must be {m} finite numbers; got {target!r}.")
-        self.target = tgt
+        n, m = len(self.orders), task_map.dim
+        self.order_weights = (
+            np.ones(n)
+            if order_weights is None
+            else checks.vector(order_weights, n, f"{self.label}: order_weights", nonnegative=True)
+        )
+        self.target = np.zeros(m) if target is None else checks.vector(target, m, f"{self.label}: target")
 
     def residual(self, y: ca.SX) -> ca.SX:
         """R = [sqrt(w_i) (D^(k_i) z - target)]_i."""
@@ -90,18 +83,30 @@ def velocity(
     task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
 ) -> SquaredDerivative:
     r""":math:`\frac{w}{2} \|\dot z\|^2 \Delta t` with :math:`\dot z_t = (z_t - z_{t-1}) / \Delta t`."""
-    return SquaredDerivative(task_map, (1,), weight, times=times, label=label or f"vel({task_map.name})")
+    return _of_order(task_map, 1, weight, times, label)
 
 
 def acceleration(
     task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
 ) -> SquaredDerivative:
     r""":math:`\frac{w}{2} \|\ddot z\|^2 \Delta t`, centred second difference."""
-    return SquaredDerivative(task_map, (2,), weight, times=times, label=label or f"acc({task_map.name})")
+    return _of_order(task_map, 2, weight, times, label)
 
 
 def jerk(
     task_map: TaskMap, weight: float = 1.0, times=_times.ALL, label: str | None = None
 ) -> SquaredDerivative:
     r""":math:`\frac{w}{2} \|\dddot z\|^2 \Delta t`, third difference."""
-    return SquaredDerivative(task_map, (3,), weight, times=times, label=label or f"jerk({task_map.name})")
+    return _of_order(task_map, 3, weight, times, label)
+
+
+#: order -> (the function's name, the default label's prefix).
+_ORDER_NAMES = {1: ("velocity", "vel"), 2: ("acceleration", "acc"), 3: ("jerk", "jerk")}
+
+
+def _of_order(task_map, order: int, weight, times, label) -> SquaredDerivative:
+    name, tag = _ORDER_NAMES[order]
+    checks.task_map(task_map, f"terms.{name}")
+    return SquaredDerivative(
+        task_map, (order,), weight, times=times, label=label or f"{tag}({task_map.name})"
+    )

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from symmo import checks
 from symmo import times as _times
 from symmo.terms.base import Term
 from symmo.terms.derivatives import SquaredDerivative
@@ -33,6 +34,7 @@ class KineticEnergy(SquaredDerivative):
     family = "kinetic_energy"
 
     def __init__(self, robot, weight: float = 1.0, bodies=None, times=_times.ALL, label=None):
+        checks.robot(robot, "KineticEnergy")
         super().__init__(
             robot.inertial_map(bodies), (1,), weight, times=times, label=label or "kinetic_energy"
         )
@@ -52,6 +54,7 @@ class TraditionalKineticEnergy(Term):
     family = "traditional_kinetic_energy"
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
+        checks.robot(robot, "TraditionalKineticEnergy")
         super().__init__(robot.identity(), (0, 1), weight, times, True, label or "traditional_kinetic_energy")
         self._mass = robot.mass_matrix()
         self._nq = robot.nq
@@ -78,6 +81,7 @@ class CholeskyKineticEnergy(Term):
     custom_oracle = True
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
+        checks.robot(robot, "CholeskyKineticEnergy")
         super().__init__(robot.identity(), (1,), weight, times, True, label or "cholesky_kinetic_energy")
         self._mass = robot.mass_matrix()
         self._nq = robot.nq

@@ -45,7 +45,8 @@ class FunctionTerm(Term):
         integrate: bool = True,
         label: str = "function_term",
     ):
-        super().__init__(task_map, orders, weight, times, integrate, label)
+        super().__init__(task_map, orders, weight, times, integrate, label or "function_term")
+        label = self.label
         y = ca.SX.sym("y", task_map.dim * len(self.orders))
         try:
             value = ca.SX(f(y))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.task_map import TaskMap
@@ -34,15 +35,15 @@ class JointLimitProximity(Term):
     family = "joint_limit_proximity"
 
     def __init__(self, robot, margin: float = 0.1, weight: float = 1.0, times=_times.ALL, label=None):
+        checks.robot(robot, "JointLimitProximity")
         super().__init__(
             robot.identity(), (0,), weight, times, integrate=True, label=label or "joint_limit_proximity"
         )
         span = np.asarray(robot.upper_limits) - np.asarray(robot.lower_limits)
-        if not np.isfinite(margin) or margin < 0 or np.any(2 * margin >= span):
-            raise SpecError(
-                f"joint-limit margin must be >= 0 and less than half of every joint range "
-                f"(smallest range {span.min():.3g}); got {margin!r}."
-            )
+        fix = f"It must be less than half of every joint range (smallest range {span.min():.3g})."
+        margin = checks.number(margin, f"{self.label}: margin", low=0, fix=fix)
+        if np.any(2 * margin >= span):
+            raise SpecError(f"{self.label}: margin {margin!r} is too large. {fix}")
         self.margin = float(margin)
         self.lower = np.asarray(robot.lower_limits, float) + self.margin
         self.upper = np.asarray(robot.upper_limits, float) - self.margin
@@ -81,13 +82,17 @@ class QuadraticPotential(Term):
         integrate: bool = False,
         label: str | None = None,
     ):
+        checks.task_map(task_map, "QuadraticPotential")
         super().__init__(task_map, (0,), weight, times, integrate, label or f"potential({task_map.name})")
         m = task_map.dim
-        self.target = _vector(target, m, f"{self.label} target")
-        cw = np.ones(m) if component_weights is None else _vector(component_weights, m, "component_weights")
-        if np.any(cw < 0):
-            raise SpecError(f"{self.label}: component_weights must be >= 0; got {cw.tolist()}.")
-        self.component_weights = cw
+        self.target = checks.vector(target, m, f"{self.label}: target", broadcast=True)
+        self.component_weights = (
+            np.ones(m)
+            if component_weights is None
+            else checks.vector(
+                component_weights, m, f"{self.label}: component_weights", broadcast=True, nonnegative=True
+            )
+        )
 
     def residual(self, y: ca.SX) -> ca.SX:
         """sqrt(c) (z - target)."""
@@ -107,6 +112,7 @@ def posture(
     robot, default, weight: float = 1.0, times=_times.ALL, label: str | None = None
 ) -> QuadraticPotential:
     r"""Posture potential :math:`\frac{w}{2}\|q - q_{default}\|^2 \Delta t` on every step."""
+    checks.robot(robot, "posture")
     return QuadraticPotential(
         robot.identity(), default, weight, times=times, integrate=True, label=label or "posture"
     )
@@ -132,10 +138,11 @@ class UniformPotential(Term):
     def __init__(
         self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None
     ):
+        checks.task_map(task_map, "UniformPotential")
         super().__init__(task_map, (0,), weight, times, integrate, label or f"uniform({task_map.name})")
-        u = _vector(direction, task_map.dim, f"{self.label} direction")
+        u = checks.vector(direction, task_map.dim, f"{self.label}: direction", broadcast=True)
         if np.linalg.norm(u) == 0:
-            raise SpecError(f"{self.label}: direction must be nonzero.")
+            raise SpecError(f"{self.label}: direction must be nonzero; got {u.tolist()}.")
         self.direction = u / np.linalg.norm(u)
 
     def cost(self, y: ca.SX) -> ca.SX:
@@ -155,12 +162,3 @@ class UniformPotential(Term):
     def params(self) -> dict:
         """The unit direction."""
         return {"direction": self.direction.tolist()}
-
-
-def _vector(value, m: int, what: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.size == 1 and m > 1:
-        arr = np.full(m, float(arr[0]))
-    if arr.shape != (m,) or not np.all(np.isfinite(arr)):
-        raise SpecError(f"{what} must be {m} finite numbers; got {np.asarray(value).tolist()!r}.")
-    return arr

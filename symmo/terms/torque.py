@@ -18,9 +18,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
-from symmo.errors import SpecError
 from symmo.model.dynamics import inverse_dynamics
+from symmo.parameters import check_nonnegative
 from symmo.terms.base import Term
 
 
@@ -45,17 +46,15 @@ class Torque(Term):
     parameter_fields = ("weight", "weights_per_joint")
 
     def __init__(self, robot, weight: float = 1.0, weights_per_joint=None, times=_times.ALL, label="torque"):
-        if not callable(getattr(robot, "identity", None)) or not hasattr(robot, "coordinates"):
-            raise SpecError(f"Torque needs a symmo Robot; got {type(robot).__name__}.")
+        checks.robot(robot, "Torque")
         super().__init__(robot.identity(), (0, 1, 2), weight, times, True, label or "torque")
         nq = robot.nq
-        wj = np.ones(nq) if weights_per_joint is None else np.asarray(weights_per_joint, dtype=float)
-        if wj.shape != (nq,) or not np.all(np.isfinite(wj)) or np.any(wj < 0):
-            raise SpecError(
-                f"{self.label}: weights_per_joint must be {nq} finite numbers >= 0, one per joint "
-                f"({', '.join(robot.joint_names)}); got {weights_per_joint!r}."
-            )
-        self.weights_per_joint = wj
+        what, joints = f"{self.label}: weights_per_joint", f"One per joint: {', '.join(robot.joint_names)}."
+        self.weights_per_joint = (
+            np.ones(nq)
+            if weights_per_joint is None
+            else checks.vector(weights_per_joint, nq, what, nonnegative=True, fix=joints)
+        )
         self.joint_names = list(robot.joint_names)
         self._nq = nq
         self._tau = inverse_dynamics(robot)
@@ -73,11 +72,7 @@ class Torque(Term):
     def check_parameter(self, field, value):
         """Per-joint weights are >= 0 (size and finiteness: the base class)."""
         value = super().check_parameter(field, value)
-        if field == "weights_per_joint" and np.any(np.asarray(value) < 0):
-            raise SpecError(
-                f"parameter '{self.label}.{field}' must be >= 0; got {np.asarray(value).tolist()}."
-            )
-        return value
+        return check_nonnegative(value, f"{self.label}.{field}") if field == "weights_per_joint" else value
 
     def params(self) -> dict:
         """Per-joint weights and the joints they belong to."""
