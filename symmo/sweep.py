@@ -295,6 +295,8 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
             phase = time.perf_counter()
             execute(client, todo, sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
             timing["run_phase_s"] = (closing := time.perf_counter()) - phase
+        for stale in runs.glob(".*.tmp*"):  # the temporary of a worker killed while writing
+            stale.unlink(missing_ok=True)
         timing["close_s"] = time.perf_counter() - closing
     start = time.perf_counter()
     table = assemble_table(plan, runs)
@@ -356,6 +358,16 @@ def map_solves(tasks, scheduler: str | None = None, workers: int | None = None, 
     checked = keyed([_as_task(t) for t in tasks])
     with open_client(scheduler, workers) as client:
         return execute(client, checked, summary_task, (), error_summary, progress)
+
+
+def solve_on(client, tasks, progress=None):
+    """:func:`map_solves` on a client already open (:func:`open_client`; None: serially here).
+
+    Several batches of solves share one cluster this way (an experiment's phases), instead of
+    starting one per batch.
+    """
+    checked = keyed([_as_task(t) for t in tasks])
+    return execute(client, checked, summary_task, (), error_summary, progress)
 
 
 def _as_task(item) -> SolveTask:

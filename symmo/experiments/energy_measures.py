@@ -1,4 +1,4 @@
-"""How the kinetic-energy experiment measures: one neutral energy quadrature, and Hessian costs.
+"""How the kinetic-energy experiment measures: one neutral energy quadrature, Hessian costs, curvature.
 
 * :func:`kinetic_energy`: the energy of a motion by the midpoint rule on the piecewise-linear
   motion, the same for every formulation (so they are compared on one measure);
@@ -13,6 +13,7 @@ import time
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from symmo.problem import Problem
 from symmo.terms.energy import KineticEnergy, TraditionalKineticEnergy
@@ -91,3 +92,36 @@ def hessian_timing(rb, T: int, dt: float, q0, repeats: int = 20) -> dict:
         out["traditional_exact"]["median_s"] / out["inertial_map_gauss_newton"]["median_s"]
     )
     return out
+
+
+def curvature_diagnostics(nlp, x) -> dict:
+    r"""Exact vs Gauss-Newton objective Hessian at ``x`` (n,), two ways.
+
+    * ``block_frobenius_error_mean`` / ``_max``: over the diagonal d x d blocks t = 1..T,
+      :math:`\|H_t - \tilde H_t\|_F / \|H_t\|_F` (the paper's measure);
+    * ``max_generalised_eigenvalue``: the largest :math:`\lambda` with
+      :math:`H v = \lambda \tilde H v` over the whole trajectory (``min_...`` the smallest):
+      how much more curvature than modelled the worst direction has;
+    * ``top_mode_joint_share``: the fraction of :math:`\|v\|^2` on each joint;
+      ``top_mode_late_half_share``: the fraction on the second half of the steps.
+
+    The constraints' curvature and the AL penalty are not included (objective only).
+    """
+    exact = nlp.hessian(x, "exact").toarray()
+    gn = nlp.hessian(x, "gauss_newton").toarray()
+    d, blocks = nlp.block_size, nlp.n_blocks - 1  # the free suffix block is not a step
+    errs = []
+    for t in range(blocks):
+        sl = slice(t * d, (t + 1) * d)
+        errs.append(np.linalg.norm(exact[sl, sl] - gn[sl, sl]) / np.linalg.norm(exact[sl, sl]))
+    vals, vecs = scipy.linalg.eigh(exact, gn)
+    v = vecs[:, -1].reshape(nlp.n_blocks, d) ** 2
+    v /= v.sum()
+    return {
+        "block_frobenius_error_mean": float(np.mean(errs)),
+        "block_frobenius_error_max": float(np.max(errs)),
+        "max_generalised_eigenvalue": float(vals[-1]),
+        "min_generalised_eigenvalue": float(vals[0]),
+        "top_mode_joint_share": v.sum(axis=0).round(3).tolist(),
+        "top_mode_late_half_share": float(v[nlp.n_blocks // 2 :].sum()),
+    }

@@ -37,7 +37,8 @@ exceeds the exact formulation's by more than :data:`FAIL_MARGIN`.
 
 **Curvature diagnostics.** al-gn needs many more Newton iterations on the exact
 formulation than al-exact does, although the theorem's block-diagonal measure says
-the GN Hessian is accurate. :func:`curvature_diagnostics` reports both views at a
+the GN Hessian is accurate.
+:func:`~symmo.experiments.energy_measures.curvature_diagnostics` reports both views at a
 solution: the mean normalised Frobenius error of the diagonal blocks (the paper's
 measure, falling as :math:`\Delta t^2`) and the largest generalised eigenvalue of
 (exact, GN) objective Hessians, i.e. the worst ratio of true to modelled curvature
@@ -46,8 +47,9 @@ direction. In full mode it is repeated for one trial at smaller dt (same duratio
 
 Start, target and weight are parameters (``q0``, ``goal.target``, ``<energy term>.weight``), so
 one structure per formulation (:func:`trial_problem`) serves every trial; the solves go through
-:func:`symmo.sweep.map_solves` (``workers=0``: serially in this process, the default; ``workers``
-or ``scheduler``: on a dask cluster, each structure compiled once).
+:func:`symmo.sweep.solve_on`, on one client for the whole run (``workers=0``: serially in this
+process, the default; ``workers`` or ``scheduler``: on a dask cluster, each structure compiled
+once).
 """
 
 from __future__ import annotations
@@ -57,17 +59,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
 
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
-from symmo.experiments.energy_measures import SUBSTEPS, hessian_timing, kinetic_energy
+from symmo.experiments.energy_measures import SUBSTEPS, curvature_diagnostics, hessian_timing, kinetic_energy
 from symmo.io.sweep_file import SolveTask
 from symmo.model.robot import load_robot
 from symmo.problem import Problem
 from symmo.result import Result
 from symmo.solvers import solve
-from symmo.sweep import map_solves
+from symmo.sweep import open_client, solve_on
 from symmo.sweep_runs import built_nlp
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
@@ -163,8 +164,8 @@ def trial_task(formulation, solver: str, target, q0, weight: float, T: int, dt: 
     return SolveTask(TRIAL_BUILDER, build, params, solver, SOLVER_OPTIONS)
 
 
-def _solved(tasks, workers, scheduler, say, what: str) -> list:
-    """map_solves, with a progress line every 10 % and every failure raised (as a serial solve would)."""
+def _solved(tasks, client, say, what: str) -> list:
+    """The tasks solved on ``client`` (None: here), a progress line every 10 %, every failure raised."""
     marks = set()
 
     def show(p):
@@ -173,7 +174,7 @@ def _solved(tasks, workers, scheduler, say, what: str) -> list:
             marks.add(tenth)
             say(f"{what}: {p.done}/{p.total} solves ({p.elapsed_s:.0f} s, ETA {p.eta_s:.0f} s)")
 
-    results = map_solves(tasks, scheduler=scheduler, workers=workers, progress=show)
+    results = solve_on(client, tasks, progress=show)
     for r in results:
         if r.error is not None:
             raise RuntimeError(f"{what}: a solve raised {r.error}")
@@ -190,44 +191,11 @@ def _solve_from(nlp, solver, q0):
     return solve(nlp, solver, options=SOLVER_OPTIONS, x0=x0, params={"q0": np.asarray(q0, float)})
 
 
-def curvature_diagnostics(nlp, x) -> dict:
-    r"""Exact vs Gauss-Newton objective Hessian at ``x`` (n,), two ways.
-
-    * ``block_frobenius_error_mean`` / ``_max``: over the diagonal d x d blocks t = 1..T,
-      :math:`\|H_t - \tilde H_t\|_F / \|H_t\|_F` (the paper's measure);
-    * ``max_generalised_eigenvalue``: the largest :math:`\lambda` with
-      :math:`H v = \lambda \tilde H v` over the whole trajectory (``min_...`` the smallest):
-      how much more curvature than modelled the worst direction has;
-    * ``top_mode_joint_share``: the fraction of :math:`\|v\|^2` on each joint;
-      ``top_mode_late_half_share``: the fraction on the second half of the steps.
-
-    The constraints' curvature and the AL penalty are not included (objective only).
-    """
-    exact = nlp.hessian(x, "exact").toarray()
-    gn = nlp.hessian(x, "gauss_newton").toarray()
-    d, blocks = nlp.block_size, nlp.n_blocks - 1  # the free suffix block is not a step
-    errs = []
-    for t in range(blocks):
-        sl = slice(t * d, (t + 1) * d)
-        errs.append(np.linalg.norm(exact[sl, sl] - gn[sl, sl]) / np.linalg.norm(exact[sl, sl]))
-    vals, vecs = scipy.linalg.eigh(exact, gn)
-    v = vecs[:, -1].reshape(nlp.n_blocks, d) ** 2
-    v /= v.sum()
-    return {
-        "block_frobenius_error_mean": float(np.mean(errs)),
-        "block_frobenius_error_max": float(np.max(errs)),
-        "max_generalised_eigenvalue": float(vals[-1]),
-        "min_generalised_eigenvalue": float(vals[0]),
-        "top_mode_joint_share": v.sum(axis=0).round(3).tolist(),
-        "top_mode_late_half_share": float(v[nlp.n_blocks // 2 :].sum()),
-    }
-
-
-def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None, workers=0, scheduler=None):
+def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None, client=None):
     """Curvature diagnostics and iterations of the exact formulation vs dt, on the representative trial.
 
     For each dt (T = duration / dt) and weight: al-gn and al-exact from the same start; the
-    diagnostics at al-exact's solution.
+    diagnostics at al-exact's solution. The solves run on ``client`` (None: here, serially).
     """
     i, j = REPRESENTATIVE
     cases = [(dt, int(round(duration / dt)), float(w)) for dt in dts for w in weights]
@@ -236,7 +204,7 @@ def dt_sweep(rb, weights, *, duration: float = 2.0, dts=SWEEP_DTS, say=None, wor
         for dt, T, w in cases
         for solver in ("al-exact", "al-gn")
     ]
-    results = _solved(tasks, workers, scheduler, say or (lambda s: None), "kinetic-energy: dt sweep")
+    results = _solved(tasks, client, say or (lambda s: None), "kinetic-energy: dt sweep")
     rows = []
     for c, (dt, T, weight) in enumerate(cases):
         r_exact, r_gn = results[2 * c], results[2 * c + 1]
@@ -276,6 +244,11 @@ def run(out_dir=None, *, quick: bool = False, progress=None, workers: int | None
         scheduler: the address of a dask scheduler to run the solves on instead.
     """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
+    with open_client(scheduler, workers) as client:  # one cluster for every phase's solves
+        return _run(client, out_dir, quick, say)
+
+
+def _run(client, out_dir, quick: bool, say) -> dict:
     rb = load_robot("apollo")
     T, dt = (10, 0.1) if quick else (20, 0.1)
     starts, targets = (STARTS[:2], TARGETS[:2]) if quick else (STARTS, TARGETS)
@@ -304,7 +277,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None, workers: int | None
                 slots.append((name, solver, k, w))
     zero_conv[:] = True
     for task, (name, solver, k, w), r in zip(
-        tasks, slots, _solved(tasks, workers, scheduler, say, "kinetic-energy"), strict=True
+        tasks, slots, _solved(tasks, client, say, "kinetic-energy"), strict=True
     ):
         if name is None:
             zero[solver][k] = kinetic_energy(rb, r.q, dt)
@@ -375,7 +348,7 @@ def run(out_dir=None, *, quick: bool = False, progress=None, workers: int | None
     out["main_wall_s"] = time.perf_counter() - clock
     if not quick:
         out["exact"]["curvature"]["dt_sweep"] = dt_sweep(
-            rb, weights[[0, -1]], duration=T * dt, say=say, workers=workers, scheduler=scheduler
+            rb, weights[[0, -1]], duration=T * dt, say=say, client=client
         )
     say("kinetic-energy: Hessian timing")
     out["hessian_timing"] = hessian_timing(rb, T, dt, STARTS[0])
