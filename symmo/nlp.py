@@ -154,6 +154,25 @@ class TrajectoryNLP:
             raise SpecError("x0 must be finite; it holds NaN or inf.")
         return arr
 
+    def shifted_rows(self, values, which: str, steps: int) -> np.ndarray:
+        """Per-row values of g (``which="g"``) or h advanced by ``steps``, for a receding horizon.
+
+        Each row takes the value of the same row of its group ``steps`` later; rows with no such
+        later step keep their own (the multipliers of a shifted solution, row for row).
+        """
+        values = np.asarray(values, dtype=float).reshape(-1)
+        out = values.copy()
+        for grp in self.structure.groups:
+            m = grp.m_g if which == "g" else grp.m_h
+            if not m or not steps:
+                continue
+            index = (grp.g_index if which == "g" else grp.h_index).reshape(len(grp.steps), m)
+            later = np.searchsorted(grp.steps, grp.steps + steps)
+            found = later < len(grp.steps)
+            found[found] = grp.steps[later[found]] == grp.steps[found] + steps
+            out[index[found]] = values[index[later[found]]]
+        return out
+
     # --- numeric evaluation (results, tests, diagnostics; not the solvers' hot loops) -------
     def _trajectory_evaluator(self) -> TrajectoryEvaluator:
         key = ("trajectory", self.structure.effective(self.evaluator))

@@ -139,7 +139,7 @@ def replan(
         out.solve_s.append(result.solve_s)
         out.results.append(result)
         q0 = _inside_limits(result.q[shift], nlp)
-        x0 = result.shifted(shift)
+        x0 = result.warm_start(shift)  # the shifted solution, multipliers and penalty
         executed += list(result.q[1 : shift + 1])
     out.compiles = _compiled.compiler_runs() - before
     out.executed = np.vstack([np.asarray(executed[: len(executed)]), out.results[-1].q[shift + 1 :]])

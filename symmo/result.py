@@ -27,6 +27,7 @@ import numpy as np
 
 from symmo.errors import SpecError
 from symmo.nlp import TrajectoryNLP, worst_label
+from symmo.warm_start import WarmStart
 
 #: Tolerances a result is judged by (``converged`` and the defaults of ``is_optimal``).
 TOLERANCES = {
@@ -159,6 +160,22 @@ class Result:
         traj = self.q[1:]
         k = min(int(steps), traj.shape[0] - 1)
         return np.vstack([traj[k:], np.repeat(traj[-1:], k, axis=0)]).reshape(-1)
+
+    def warm_start(self, steps: int = 0) -> WarmStart:
+        """A start for the next solve: this solution (shifted by ``steps``, see :meth:`shifted`).
+
+        An AL-Newton result also passes its multipliers (shifted the same way, row for row) and
+        its final penalty, so the next solve does not climb the penalty ladder again; any other
+        result passes its trajectory only.
+        """
+        x = self.shifted(steps) if steps else self.x.copy()
+        mu = self.history.get("mu") or [None]
+        if not self.solver.startswith("al-") or mu[-1] is None or not np.all(np.isfinite(x)):
+            return WarmStart(x)
+        nlp = self.nlp
+        lam_g = nlp.shifted_rows(self.lam_g, "g", steps)
+        lam_h = nlp.shifted_rows(self.lam_h, "h", steps)
+        return WarmStart(x, lam_g, lam_h, float(mu[-1]))
 
     @property
     def feasible(self) -> bool:

@@ -185,7 +185,8 @@ def test_limits_in_symmo_joint_order():
     velocities = dict(zip(names, velocity_limits(robot).tolist(), strict=True))
     assert velocities == {"slide": 1.0, "tilt": 2.0, "spin": 3.0, "left": 1.0}
     apollo = _load("apollo")
-    assert effort_limits(apollo).tolist() == [176.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0, 5.0]  # KUKA LWR 4+
+    kuka_lwr4 = [176.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0]  # N m, the data sheet's
+    assert effort_limits(apollo).tolist() == [*kuka_lwr4, 5.0]
     assert velocity_limits(apollo).tolist() == [1.92, 1.92, 2.23, 2.23, 3.56, 3.21, 3.21, 2.0]
 
 

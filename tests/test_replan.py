@@ -81,3 +81,50 @@ def test_cli_replan_bad_label_is_one_line_and_exit_2(capsys, tmp_path):
     _, err = capsys.readouterr()
     assert code == 2 and err.count("\n") == 1 and "unknown parameter label" in err
     assert not page.exists()
+
+
+def test_a_warm_start_carries_the_multipliers_and_saves_the_penalty_ladder(grasp_nlp):
+    """Moved 5 mm, the grasp re-solves from its predecessor's multipliers and penalty in far fewer
+    iterations than from its trajectory alone, to the same solution."""
+    import symmo
+
+    first = symmo.solve(grasp_nlp, "al-gn")
+    moved = grasp_nlp.with_parameters({"can.center": [0.7, -0.295, 0.45]})
+    cold = symmo.solve(moved, "al-gn", x0=first.x)
+    warm = symmo.solve(moved, "al-gn", x0=first)  # a Result: its warm_start()
+    assert first.converged and cold.converged and warm.converged
+    assert warm.iterations <= cold.iterations / 2, (warm.iterations, cold.iterations)
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-4)
+    start = first.warm_start()
+    assert start.mu == first.history["mu"][-1] and np.array_equal(start.lam_g, first.lam_g)
+    ipopt = symmo.solve(moved, "ipopt-exact", x0=first, options={"max_iter": 1})  # Ipopt: the trajectory
+    assert ipopt.iterations == 1 and ipopt.solver_status in ("max_iterations", "converged")
+
+
+def test_shifted_multipliers_move_row_for_row(grasp_nlp):
+    lam = np.arange(grasp_nlp.m_g, dtype=float)
+    shifted = grasp_nlp.shifted_rows(lam, "g", 1)
+    for grp in grasp_nlp.structure.groups:
+        if not grp.m_g:
+            continue
+        index = grp.g_index.reshape(len(grp.steps), grp.m_g)
+        for s, t in enumerate(grp.steps):
+            later = np.flatnonzero(grp.steps == t + 1)
+            expected = lam[index[later[0]]] if later.size else lam[index[s]]
+            np.testing.assert_array_equal(shifted[index[s]], expected)
+    np.testing.assert_array_equal(grasp_nlp.shifted_rows(lam, "g", 0), lam)
+
+
+def test_a_warm_start_of_another_structure_is_a_spec_error(grasp_nlp):
+    import symmo
+    from symmo.warm_start import WarmStart
+
+    bad = WarmStart(grasp_nlp.x0, np.zeros(3), np.zeros(2), 10.0)
+    with pytest.raises(SpecError, match="same problem structure"):
+        symmo.solve(grasp_nlp, "al-gn", x0=bad)
+    with pytest.raises(SpecError, match="penalty mu"):
+        symmo.solve(
+            grasp_nlp,
+            "al-gn",
+            x0=WarmStart(grasp_nlp.x0, np.zeros(grasp_nlp.m_g), np.zeros(grasp_nlp.m_h), -1.0),
+        )

@@ -46,7 +46,7 @@ def make_solver(solver: str, options=None):
         UnknownNameError: for a name not in :data:`SOLVERS`.
         SolverError: for options of the wrong type or unknown fields.
     """
-    if solver not in SOLVERS:
+    if not isinstance(solver, str) or solver not in SOLVERS:
         raise UnknownNameError("solver", solver, SOLVERS)
     cls, defaults = SOLVERS[solver]
     if options is None:
@@ -74,7 +74,7 @@ def time_limit_options(solver: str, seconds) -> dict:
         SolverError: unless ``seconds`` is a finite number > 0.
         UnknownNameError: for an unknown solver.
     """
-    if solver not in SOLVERS:
+    if not isinstance(solver, str) or solver not in SOLVERS:
         raise UnknownNameError("solver", solver, SOLVERS)
     if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds < float("inf"):
         raise SolverError(f"--time-limit must be a finite number of seconds > 0; got {seconds!r}")
@@ -128,8 +128,9 @@ def solve(
         solver: a name from :data:`SOLVERS`.
         options: see :func:`make_solver`.
         x0: the initial trajectory q_1 .. q_{T+1}: an array of shape (n,) or (T+1, nq), or a
-            previous :class:`~symmo.result.Result` (its solution; ``result.shifted(k)`` for a
-            receding horizon). Default: ``nlp.x0``.
+            previous :class:`~symmo.result.Result` or its ``result.warm_start(k)`` (shifted by k
+            steps for a receding horizon), whose multipliers and penalty AL-Newton starts from
+            too. Default: ``nlp.x0``.
         params: label -> value of parameters to change for this instance (``nlp.parameters``
             lists them, e.g. ``{"object.center": [0.71, -0.3, 0.45]}``); the structure, and its
             compiled code, is reused.
@@ -137,8 +138,6 @@ def solve(
             together (see :func:`setup_within`); None: only the options' own limit on the solve.
     """
     nlp = require_nlp(nlp, "symmo.solve and the solvers").with_parameters(params)
-    if isinstance(x0, Result):
-        x0 = x0.x
     return setup_within(nlp, solver, options, time_limit).run(x0)
 
 

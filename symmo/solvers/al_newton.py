@@ -69,6 +69,7 @@ from symmo.linalg.banded import NotPositiveDefiniteError
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.solvers.al_options import ALNewtonOptions
+from symmo.warm_start import start_of
 
 __all__ = ["ALNewtonOptions", "ALNewtonSolver"]
 
@@ -133,17 +134,25 @@ class ALNewtonSolver:
         return v
 
     def run(self, x0=None) -> Result:
-        """Solve from ``x0`` (n,) (default ``nlp.x0``) and return a :class:`~symmo.result.Result`."""
+        """Solve from ``x0`` and return a :class:`~symmo.result.Result`.
+
+        ``x0``: an array (n,) (default ``nlp.x0``), or a :class:`~symmo.warm_start.WarmStart` or
+        previous Result, whose multipliers and penalty are the start too (AL results only).
+        """
         if self.nlp is None:
             raise SolverError("call setup(nlp) before run(x0)")
         nlp, opt = self.nlp, self.options
         start = time.perf_counter()
         deadline = start + opt.time_limit_s
         self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
+        x0, warm = start_of(x0)
         self._x[:] = nlp.check_x(nlp.x0 if x0 is None else x0)
-        self._lam[:] = 0.0
-        self._kappa[:] = 0.0
-        self._mu[0] = opt.mu0
+        multipliers = None if warm is None else warm.multipliers_for(nlp.m_g, nlp.m_h)
+        if multipliers is None:
+            self._lam[:], self._kappa[:], self._mu[0] = 0.0, 0.0, opt.mu0
+        else:  # a warm start: the previous multipliers and penalty (symmo.warm_start)
+            self._lam[:], self._kappa[:] = np.maximum(multipliers[0], 0.0), multipliers[1]
+            self._mu[0] = min(max(multipliers[2], opt.mu0), opt.mu_max)
         self._state = {"damping": opt.damping_init, "total": 0, "last_step": math.inf}
         self._saved = {"x": np.zeros(self._x.size), "grad": np.zeros(self._grad.size)}
         self._saved.update(g=np.zeros(self._g.size), h=np.zeros(self._h.size))

@@ -38,6 +38,7 @@ from symmo.errors import SolverError
 from symmo.evaluators.trajectory import ipopt_functions
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
+from symmo.warm_start import start_of
 
 #: Ipopt's return status -> symmo's status.
 IPOPT_STATUS = {
@@ -212,6 +213,7 @@ class IpoptSolver:
         if self.nlp is None:
             raise SolverError("call setup(nlp) before run(x0)")
         nlp = self.nlp
+        x0 = start_of(x0)[0]  # a WarmStart or Result: its trajectory
         x_start = nlp.check_x(nlp.x0 if x0 is None else x0)
         p_value = np.concatenate([nlp.q0, nlp.P])
         start = time.perf_counter()
