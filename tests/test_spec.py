@@ -1,6 +1,7 @@
 """Problems rebuilt from their JSON records give the same NLP: the records are complete."""
 
 import json
+import re
 
 import casadi as ca
 import numpy as np
@@ -58,3 +59,19 @@ def test_unknown_families_and_bad_records():
         problem_from_dict(record, robot)
     with pytest.raises(SpecError, match="schema"):
         problem_from_dict({"schema": "other"}, robot)
+
+
+@pytest.mark.parametrize(
+    "edit, where",
+    [
+        (lambda d: d["terms"][2].update(orders=[1]), "terms[2].orders"),  # joint_limit_proximity: [0]
+        (lambda d: d["terms"][2].update(lower=[0.0] * 8), "terms[2].lower"),  # from the URDF
+        (lambda d: d["terms"][0]["map"].update(dim=3), "terms[0].map.dim"),
+    ],
+)
+def test_an_edited_record_that_no_longer_describes_its_entries_is_refused(edit, where):
+    problem = build_problem("reach")
+    record = problem.to_dict()
+    edit(record)
+    with pytest.raises(SpecError, match=re.escape(where)):
+        problem_from_dict(record, problem.robot)

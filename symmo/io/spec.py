@@ -193,6 +193,39 @@ def _entry(where: str, build, *args):
         ) from None
 
 
+def _check_rebuilt(where: str, recorded, rebuilt, path: str = "") -> None:
+    """A SpecError unless the rebuilt entry's record equals the recorded one (numbers to 1e-12).
+
+    The reader recomputes some entries from the robot (a term's map, its orders); an edited
+    record whose entries no longer describe what they rebuild is refused, not half-believed.
+    """
+    if isinstance(recorded, dict) and isinstance(rebuilt, dict):
+        for key in sorted(set(recorded) | set(rebuilt), key=str):
+            if key not in recorded or key not in rebuilt:
+                continue  # optional entries (defaults) may be left out of either
+            _check_rebuilt(where, recorded[key], rebuilt[key], f"{path}.{key}" if path else str(key))
+        return
+    if isinstance(recorded, (list, tuple)) and isinstance(rebuilt, (list, tuple)):
+        if len(recorded) == len(rebuilt):
+            for i, (a, b) in enumerate(zip(recorded, rebuilt, strict=True)):
+                _check_rebuilt(where, a, b, f"{path}[{i}]")
+            return
+    elif _number(recorded) and _number(rebuilt):
+        a, b = float(recorded), float(rebuilt)
+        if a == b or abs(a - b) <= 1e-12 * max(1.0, abs(b)):
+            return
+    elif recorded == rebuilt:
+        return
+    raise SpecError(
+        f"malformed problem record: {where}.{path} is {recorded!r}, but the entry it rebuilds has "
+        f"{rebuilt!r}; the record was edited (rebuild it with Problem.to_dict())."
+    )
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def problem_from_dict(spec: dict, robot) -> Problem:
     """Rebuild the problem recorded by ``Problem.to_dict()`` on ``robot``.
 
@@ -214,6 +247,8 @@ def problem_from_dict(spec: dict, robot) -> Problem:
         if not isinstance(entries, list):
             raise SpecError(f"malformed problem record: {key!r} must be a list of records; got {entries!r}.")
         parts[key] = [_entry(f"{key}[{k}]", build, e, robot) for k, e in enumerate(entries)]
+        for k, (entry, part) in enumerate(zip(entries, parts[key], strict=True)):
+            _check_rebuilt(f"{key}[{k}]", entry, part.to_spec())
     problem = _entry(
         "its top-level entries (T, dt, q0, ...)",
         lambda: Problem(
