@@ -34,6 +34,18 @@ TARGET = [0.66, 0.0, 0.45]
 #: level approach at this height needs joint 6 past its limit).
 APPROACH = [np.cos(np.pi / 6), 0.0, -np.sin(np.pi / 6)]
 MARGIN = 0.01
+#: Spheres per link of the covers the constraints use (coarser than the robot's own fit,
+#: still conservative): obstacle rows on links whose over-approximation is at most 37 mm,
+#: self-collision on at most 2 spheres per link (54 mm), whose pairs stay far apart on this
+#: reach. With the reach rule of Collision: 85 + 80 rows per step instead of 195 + 354; al-gn
+#: 26 ms instead of 173 ms (docs/measurements/bench-panda-shelf.md).
+COLLISION_SPHERES, SELF_SPHERES = 3, 2
+#: The goal configuration the initial trajectory heads for, in a straight line from
+#: ``Q_HOME`` (the usual seed: inverse kinematics, then joint-space interpolation): the
+#: inverse-kinematics solution of ``TARGET`` and ``APPROACH`` in the arm's vertical plane
+#: (joints 1, 3, 5 at 0, joint 7 as at home; least squares on q2, q4, q6, residual < 1e-6);
+#: the tests check it. A moved goal keeps this seed, which is only the initial guess.
+Q_GOAL = np.array([0.0, -0.007799, 0.0, -2.239674, 0.0, 3.279072, 0.785398])
 
 _DEPTH, _WIDTH = (0.50, 0.86), 0.36
 _CX, _HX = 0.5 * sum(_DEPTH), 0.5 * (_DEPTH[1] - _DEPTH[0])
@@ -52,6 +64,12 @@ def robot():
     return load_robot("panda", locked=LOCKED)
 
 
+def initial_trajectory(T: int = T) -> np.ndarray:
+    """q_1 .. q_{T+1}, (T + 1, 7): straight from ``Q_HOME`` to ``Q_GOAL`` in T steps, then at rest."""
+    s = np.minimum(np.arange(1, T + 2) / T, 1.0)[:, None]
+    return Q_HOME + s * (Q_GOAL - Q_HOME)
+
+
 def build(robot=None, T: int = T, dt: float = DT) -> Problem:
     """The shelf reach on ``robot`` (default: :func:`robot`)."""
     rb = robot or globals()["robot"]()
@@ -65,8 +83,8 @@ def build(robot=None, T: int = T, dt: float = DT) -> Problem:
     constraints = [
         JointLimits(rb),
         VelocityLimits(rb),
-        Collision(rb, SHELF, margin=MARGIN, label="shelf"),
-        SelfCollision(rb),
+        Collision(rb, SHELF, margin=MARGIN, label="shelf", spheres_per_link=COLLISION_SPHERES),
+        SelfCollision(rb, spheres_per_link=SELF_SPHERES),
         PointGoal(tool, TARGET, robot=rb),
         AxisAlignment(rb, TOOL, "z", APPROACH, label="approach"),
     ]
@@ -77,6 +95,7 @@ def build(robot=None, T: int = T, dt: float = DT) -> Problem:
         Q_HOME,
         terms=terms,
         constraints=constraints,
+        q_init=initial_trajectory(T),
         name="panda_shelf",
         description=DESCRIPTION,
         trail_frames=[TOOL],

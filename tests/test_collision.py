@@ -19,6 +19,7 @@ import pytest
 from symmo.constraints.collision import Collision, SelfCollision, _StartContext
 from symmo.errors import CollisionModelError, FrameNameError, SpecError
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
+from symmo.model import collision as collision_module
 from symmo.model import sphere_fit
 from symmo.model.collision import CollisionSphere, cache_key, geometry_model, sphere_model
 from symmo.model.robot import Robot, load_robot
@@ -27,7 +28,7 @@ robot_data = pytest.mark.robot_data
 SEEDS = range(20)
 #: Worst over-approximation allowed on the Panda's moving links, and measured (see report).
 PANDA_MOVING_LIMIT = 0.03
-PANDA_BASE_LIMIT = 0.045
+PANDA_BASE_LIMIT = 0.035  # the base's flat 23 x 19 cm footprint: 32.4 mm with 8 spheres
 
 
 def _rotation(seed):
@@ -203,7 +204,15 @@ def test_fit_is_cached_by_urdf_and_parameters(meshy, tmp_path, monkeypatch):
     first = sphere_model(meshy, cache_dir=folder)
     [entry] = list(folder.iterdir())
     assert entry.name == cache_key(meshy.urdf_text, 8, first.tolerance) + ".json"
-    assert json.loads(entry.read_text())["version"] == 1
+    assert json.loads(entry.read_text())["version"] == collision_module.FIT_VERSION
+    # the key follows the fitting algorithm: its version and its search settings
+    key = cache_key(meshy.urdf_text, 8, first.tolerance)
+    monkeypatch.setattr(collision_module, "FIT_VERSION", collision_module.FIT_VERSION + 1)
+    assert cache_key(meshy.urdf_text, 8, first.tolerance) != key
+    monkeypatch.undo()
+    monkeypatch.setattr(sphere_fit, "SEARCH_ROUNDS", sphere_fit.SEARCH_ROUNDS + 1)
+    assert cache_key(meshy.urdf_text, 8, first.tolerance) != key
+    monkeypatch.undo()
 
     def no_fit(*args, **kwargs):
         raise AssertionError("the second load must read the cache")
@@ -345,13 +354,63 @@ def test_collision_rows_are_margin_plus_radius_minus_distance(panda):
         rows = np.asarray(ca.DM(con.rows(_StartContext(q, 0.1), 0))).reshape(-1)
         pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q))
         expect = []
-        for shape in con.obstacles:
-            for s in con.spheres:
+        for shape, kept in zip(con.obstacles, con.pairs, strict=True):
+            for s in (con.spheres[i] for i in kept):
                 c = data.oMf[panda.model.getFrameId(s.link)].act(s.center)
                 expect.append(0.02 + s.radius - shape.distance_numeric(c))
         np.testing.assert_allclose(rows, expect, atol=1e-12)
     assert len(con.row_names(3, rows.size)) == rows.size
     assert all(s.link != "panda_link0" for s in con.spheres)  # fixed to the world: left out
+    # the shoulder (links 1 and 2) cannot reach the box or the floor 10 cm below the base
+    shoulder = {"panda_link1", "panda_link2"}
+    for kept in con.pairs:
+        assert {con.spheres[i].link for i in kept} == {s.link for s in con.spheres} - shoulder
+
+
+@robot_data
+def test_obstacle_pairs_out_of_reach_are_pruned_soundly(panda):
+    """Pairs dropped by the reach rule stay clear at random configurations; moving into reach is refused."""
+    far = Box([0.0, 0.9, 0.3], [0.1, 0.05, 0.3])  # beside the base, beyond the upper arm's reach
+    con = Collision(panda, [far], margin=0.01)
+    dropped = sorted(set(range(len(con.spheres))) - set(con.pairs[0]))
+    links = {con.spheres[i].link for i in dropped}
+    assert {"panda_link1", "panda_link2", "panda_link3"} <= links and "panda_hand" not in links
+    rng = np.random.default_rng(1)
+    data = panda.model.createData()
+    for _ in range(300):
+        pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(_random_q(panda, rng)))
+        for i in dropped:
+            s = con.spheres[i]
+            c = data.oMf[panda.model.getFrameId(s.link)].act(s.center)
+            assert far.distance_numeric(c) > s.radius + con.prune_clearance
+    moved = {"obstacle0.center": np.array([0.0, 0.9, 0.3])}
+    assert con.with_parameter_items(moved).pairs == con.pairs
+    with pytest.raises(SpecError, match="within reach of .* build a new Collision"):
+        con.with_parameter_items({"obstacle0.center": np.array([0.0, 0.3, 0.3])})
+    with pytest.raises(SpecError, match="exceeds the clearance"):
+        con.with_parameter_items({"margin": np.array(0.2)})
+
+
+@robot_data
+def test_coarser_covers_are_conservative_and_fewer(panda, panda_geometry):
+    """spheres_per_link: a refit with fewer spheres per link, holding every atom point like the default."""
+    coarse = SelfCollision(panda, spheres_per_link=2)
+    assert len(coarse.spheres) < len(panda.collision_spheres)
+    counts = {}
+    for s in coarse.spheres:
+        counts[s.link] = counts.get(s.link, 0) + 1
+    assert max(counts.values()) == 2 and len(coarse.pairs) < len(SelfCollision(panda).pairs)
+    box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05])
+    assert len(Collision(panda, [box], spheres_per_link=3).spheres) < len(Collision(panda, [box]).spheres)
+    data, gdata = _placements(panda, panda_geometry, np.zeros(panda.nq))
+    for k, obj in enumerate(panda_geometry.geometryObjects):
+        link = panda.model.frames[obj.parentFrame].name
+        frame = data.oMf[panda.model.getFrameId(link)]
+        balls = [(frame.act(s.center), s.radius) for s in coarse.spheres if s.link == link]
+        atoms, _ = sphere_fit.local_atoms(obj.geometry)  # mesh triangles or primitive corners
+        vertices = np.vstack(atoms) @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation
+        inside = [np.linalg.norm(vertices - c, axis=1) <= r + 1e-9 for c, r in balls]
+        assert np.logical_or.reduce(inside).all(), link
 
 
 @robot_data

@@ -119,7 +119,30 @@ def test_panda_shelf_reaches_between_the_boards_without_touching_them(panda_solv
     robot = problem.robot
     assert robot.nq == 7 and robot.locked == panda_shelf.LOCKED
     np.testing.assert_allclose(robot.position(panda_shelf.TOOL)(result.q[-2]), panda_shelf.TARGET, atol=1e-5)
-    assert obstacle_clearance(robot, panda_shelf.SHELF, _samples(result.q)) >= -TOLERANCE
+    clearance = obstacle_clearance(robot, panda_shelf.SHELF, _samples(result.q))
+    assert clearance >= -TOLERANCE
+    # not vacuous: the arm passes within 5 cm of the upper board, where shelf rows are active
+    assert clearance < 0.05
+    nlp = problem.build()
+    g, _ = nlp.constraints(result.x)
+    shelf = np.array([label.startswith("shelf ") for label in nlp.g_labels])
+    assert shelf.sum() > 0 and g[shelf].max() > -1e-5
+
+
+@pytest.mark.robot_data
+def test_panda_shelf_seed_heads_for_an_inverse_kinematics_solution():
+    robot = panda_shelf.robot()
+    goal = panda_shelf.Q_GOAL
+    assert np.all(goal >= robot.lower_limits) and np.all(goal <= robot.upper_limits)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.pinocchio_configuration(goal))
+    tool = data.oMf[robot.model.getFrameId(panda_shelf.TOOL)]
+    np.testing.assert_allclose(tool.translation, panda_shelf.TARGET, atol=1e-6)
+    np.testing.assert_allclose(tool.rotation[:, 2], panda_shelf.APPROACH, atol=1e-6)
+    seed = panda_shelf.initial_trajectory()
+    assert seed.shape == (panda_shelf.T + 1, 7)
+    np.testing.assert_allclose(seed[-2:], [goal, goal])
+    np.testing.assert_allclose(seed[0], panda_shelf.Q_HOME + (goal - panda_shelf.Q_HOME) / panda_shelf.T)
 
 
 @pytest.mark.robot_data

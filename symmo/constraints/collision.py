@@ -4,12 +4,14 @@ Each sphere (link l, centre :math:`o` in the link frame, radius r) moves with th
 :math:`c(q) = p_l(q) + R_l(q)\, o` (:meth:`symmo.model.robot.Robot.point`; all centres are one
 stacked task map, evaluated once per step).
 
-* :class:`Collision`: for each sphere and obstacle shape S,
+* :class:`Collision`: for each sphere and obstacle shape S that the sphere can reach,
   :math:`\epsilon + r - d_S(c(q_t)) \le 0`. Every supported shape's ``distance`` is a
   1-Lipschitz function that is zero on the surface and at most the Euclidean distance
   outside (exact for spheres, capsules, boxes, half-spaces and infinite cylinders; a
   lower bound for finite cylinders past their rims and for ellipsoids), so each row is
-  conservative: it holds only if the sphere stays :math:`\epsilon` clear of S.
+  conservative: it holds only if the sphere stays :math:`\epsilon` clear of S. A pair is
+  left out when the kinematic chain cannot bring the sphere within reach of S
+  (:func:`symmo.model.collision.world_reach`); new obstacle values that would are refused.
 * :class:`SelfCollision`: for sphere pairs of different links,
   :math:`\epsilon + r_a + r_b - \|c_a - c_b\| \le 0` (a smooth norm).
 
@@ -29,11 +31,11 @@ from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, _smooth_norm
-from symmo.model.collision import CollisionSphere
+from symmo.model.collision import CollisionSphere, body_joint, lower_distance, sphere_model, world_reach
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: SelfCollision prunes sphere pairs that stay at least this much (plus the margin) apart.
+#: Collision and SelfCollision prune sphere pairs that stay at least this much (plus the margin) apart.
 PRUNE_CLEARANCE = 0.05
 
 
@@ -68,8 +70,13 @@ def sphere_centers(robot, spheres) -> tm.TaskMap:
     return tm.stack([robot.point(s.link, s.center) for s in spheres], name="collision_spheres")
 
 
-def moving_spheres(robot, links=None, spheres=None, label: str = "collision") -> list[CollisionSphere]:
+def moving_spheres(
+    robot, links=None, spheres=None, label: str = "collision", spheres_per_link=None
+) -> list[CollisionSphere]:
     """The spheres of ``links`` (default: every link with geometry that a joint moves).
+
+    ``spheres_per_link`` takes them from a fit with at most that many spheres per link
+    instead of the robot's own (:func:`symmo.model.collision.sphere_model`).
 
     Links fixed to the world are left out: their rows would be constants of no variable.
 
@@ -78,16 +85,16 @@ def moving_spheres(robot, links=None, spheres=None, label: str = "collision") ->
         CollisionModelError: a named link without collision geometry.
         SpecError: a named link fixed to the world, or no sphere at all.
     """
+    model = robot.collision_model if spheres_per_link is None else sphere_model(robot, spheres_per_link)
     if spheres is not None:
         chosen = as_spheres(spheres)
     elif links is None:
-        chosen = [s for s in robot.collision_spheres if _body(robot, s.link) != 0]
+        chosen = [s for s in model.spheres if body_joint(robot, s.link) != 0]
     else:
-        model = robot.collision_model
         chosen = []
         for link in links:
             fit = model.link(link, robot.frame_names)
-            if _body(robot, link) == 0:
+            if body_joint(robot, link) == 0:
                 raise SpecError(
                     f'{label}: link "{link}" is fixed to the world, so no joint moves its spheres; '
                     "leave it out."
@@ -130,9 +137,13 @@ def check_start(con, problem) -> None:
         )
 
 
-def _body(robot, link: str) -> int:
-    # The joint that moves the link; links joined by fixed joints share it (one rigid body).
-    return int(robot.model.frames[robot.frame_id(link)].parentJoint)
+def _within_clearance(margin: float, clearance: float, label: str, kind: str) -> float:
+    if margin > clearance:
+        raise SpecError(
+            f"parameter '{label}.margin' = {margin} exceeds the clearance {clearance} m the sphere pairs "
+            f"were pruned with; build a new {kind} with this margin."
+        )
+    return margin
 
 
 class Collision(Constraint):
@@ -147,6 +158,8 @@ class Collision(Constraint):
         label: a name for rows and tables.
         spheres: the spheres themselves (``[link, cx, cy, cz, r]`` rows), overriding
             ``links``; what a problem record stores, so rebuilding it needs no mesh.
+        spheres_per_link: a coarser cover: the robot's geometry fitted anew with at most this
+            many spheres per link (conservative like the default fit, and cached).
     """
 
     family = "collision"
@@ -154,7 +167,15 @@ class Collision(Constraint):
     parameter_children = {"obstacle": "obstacles"}
 
     def __init__(
-        self, robot, obstacles, margin=0.0, links=None, times=_times.ALL, label="collision", spheres=None
+        self,
+        robot,
+        obstacles,
+        margin=0.0,
+        links=None,
+        times=_times.ALL,
+        label="collision",
+        spheres=None,
+        spheres_per_link=None,
     ):
         super().__init__("ineq", times, label)
         self.obstacles = list(obstacles) if isinstance(obstacles, (list, tuple)) else [obstacles]
@@ -168,28 +189,61 @@ class Collision(Constraint):
                     f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.maps.geometry)."
                 )
         self.margin = _margin(margin, label)
+        self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
         self.links = None if links is None else list(links)
-        self.spheres = moving_spheres(robot, self.links, spheres, label)
-        self.centers = sphere_centers(robot, self.spheres)
+        self.spheres = moving_spheres(robot, self.links, spheres, label, spheres_per_link)
+        self._reach = [world_reach(robot, s) for s in self.spheres]
+        #: per obstacle, the spheres that can reach it (the rows kept)
+        self.pairs = [
+            [i for i in range(len(self.spheres)) if self._reachable(shape, i, self.prune_clearance)]
+            for shape in self.obstacles
+        ]
+        if not any(self.pairs):
+            raise SpecError(
+                f"{label}: no sphere of the robot can reach any obstacle; leave the constraint out."
+            )
+        used = sorted({i for kept in self.pairs for i in kept})
+        self._index = {i: k for k, i in enumerate(used)}
+        self.centers = sphere_centers(robot, [self.spheres[i] for i in used])
+
+    def _reachable(self, shape, i: int, clearance: float) -> bool:
+        # d_S is 1-Lipschitz: d_S(c) >= d_S(o_1) - |c - o_1| >= d_S(o_1) - rho (the module doc)
+        origin, rho = self._reach[i]
+        return shape.distance_numeric(origin) - rho <= self.spheres[i].radius + clearance
 
     def rows(self, ctx, t):
-        """One row per (obstacle, sphere), obstacle-major; the margin and shapes may be SX."""
+        """One row per (obstacle, sphere within reach), obstacle-major; the margin and shapes may be SX."""
         z = ctx.z(self.centers, t)
-        return ca.vertcat(
-            *[
-                self.margin + s.radius - shape.distance(z[3 * i : 3 * i + 3])
-                for shape in self.obstacles
-                for i, s in enumerate(self.spheres)
-            ]
-        )
+        out = []
+        for shape, kept in zip(self.obstacles, self.pairs, strict=True):
+            for i in kept:
+                k = self._index[i]
+                out.append(self.margin + self.spheres[i].radius - shape.distance(z[3 * k : 3 * k + 3]))
+        return ca.vertcat(*out)
 
     def row_names(self, t, n_rows):
         """'<label> <kind><k> ~ <link>#<i> t=..'."""
         return [
-            f"{self.label} {shape.kind}{k} ~ {s.link}#{i} t={t}"
-            for k, shape in enumerate(self.obstacles)
-            for i, s in enumerate(self.spheres)
+            f"{self.label} {shape.kind}{k} ~ {self.spheres[i].link}#{i} t={t}"
+            for k, (shape, kept) in enumerate(zip(self.obstacles, self.pairs, strict=True))
+            for i in kept
         ]
+
+    def with_parameter_items(self, values):
+        """New obstacle values and margin, refused where they bring a left-out sphere within reach."""
+        new = super().with_parameter_items(values)
+        for k, (shape, kept) in enumerate(zip(new.obstacles, new.pairs, strict=True)):
+            near = [
+                i for i in range(len(new.spheres)) if i not in kept and new._reachable(shape, i, new.margin)
+            ]
+            if near:
+                s = new.spheres[near[0]]
+                raise SpecError(
+                    f"parameter '{self.label}.obstacle{k}': the new {shape.kind} comes within reach of "
+                    f"{len(near)} sphere(s) (e.g. {s.link}) whose rows were left out when the constraint was "
+                    "built for the obstacle where it was; build a new Collision with the obstacle there."
+                )
+        return new
 
     def scene(self):
         """The obstacles."""
@@ -200,17 +254,18 @@ class Collision(Constraint):
         check_start(self, problem)
 
     def check_parameter(self, field, value):
-        """The margin is >= 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        return _margin(value, f"parameter '{self.label}.{field}'")
+        """The margin is >= 0 and at most the pruning clearance (size and finiteness: the base class)."""
+        value = _margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
+        return _within_clearance(value, self.prune_clearance, self.label, "Collision")
 
     def params(self):
-        """Obstacles, margin, links and the spheres."""
+        """Obstacles, margin, links, the spheres and, per obstacle, the spheres kept."""
         return {
             "obstacles": [shape.to_spec() for shape in self.obstacles],
             "margin": float(self.margin),
             "links": self.links,
             "spheres": _sphere_rows(self.spheres),
+            "pairs": [list(kept) for kept in self.pairs],
         }
 
 
@@ -238,20 +293,35 @@ class SelfCollision(Constraint):
         label: a name for rows and tables.
         disabled: link pairs to leave out instead of the robot's SRDF pairs.
         spheres: the spheres (``[link, cx, cy, cz, r]`` rows); default the robot's.
+        spheres_per_link: a coarser cover for these rows: the robot's geometry fitted anew
+            with at most this many spheres per link (:func:`symmo.model.collision.sphere_model`,
+            conservative like the default fit, and cached); ignored when ``spheres`` is given.
     """
 
     family = "self_collision"
     parameter_fields = ("margin",)
 
     def __init__(
-        self, robot, margin=0.0, times=_times.ALL, label="self_collision", disabled=None, spheres=None
+        self,
+        robot,
+        margin=0.0,
+        times=_times.ALL,
+        label="self_collision",
+        disabled=None,
+        spheres=None,
+        spheres_per_link=None,
     ):
         super().__init__("ineq", times, label)
         self.margin = _margin(margin, label)
         self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
         pairs = robot.disabled_collision_pairs if disabled is None else disabled
         self.disabled = sorted({tuple(sorted(map(str, p))) for p in pairs})
-        self.spheres = as_spheres(spheres) if spheres is not None else list(robot.collision_spheres)
+        if spheres is not None:
+            self.spheres = as_spheres(spheres)
+        elif spheres_per_link is not None:
+            self.spheres = sphere_model(robot, spheres_per_link).spheres
+        else:
+            self.spheres = list(robot.collision_spheres)
         self.pairs = self._pairs(robot)
         if not self.pairs:
             raise SpecError(f'{label}: no sphere pair of robot "{robot.name}" is left to check.')
@@ -261,7 +331,7 @@ class SelfCollision(Constraint):
 
     def _pairs(self, robot) -> list[tuple[int, int]]:
         model, disabled = robot.model, set(self.disabled)
-        body = {s.link: _body(robot, s.link) for s in self.spheres}
+        body = {s.link: body_joint(robot, s.link) for s in self.spheres}
         out = []
         for i, a in enumerate(self.spheres):
             for j in range(i + 1, len(self.spheres)):
@@ -271,7 +341,7 @@ class SelfCollision(Constraint):
                     continue
                 if tuple(sorted((a.link, b.link))) in disabled:
                     continue
-                if _lower_distance(robot, a, b) > a.radius + b.radius + self.prune_clearance:
+                if lower_distance(robot, a, b) > a.radius + b.radius + self.prune_clearance:
                     continue
                 out.append((i, j))
         return out
@@ -303,12 +373,7 @@ class SelfCollision(Constraint):
     def check_parameter(self, field, value):
         """The margin is >= 0 and at most the pruning clearance the pairs were chosen with."""
         value = _margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        if value > self.prune_clearance:
-            raise SpecError(
-                f"parameter '{self.label}.margin' = {value} exceeds the clearance {self.prune_clearance} m "
-                "the sphere pairs were pruned with; build a new SelfCollision with this margin."
-            )
-        return value
+        return _within_clearance(value, self.prune_clearance, self.label, "SelfCollision")
 
     def params(self):
         """Margin, the disabled link pairs and the spheres (the kept pairs follow from them)."""
@@ -318,31 +383,3 @@ class SelfCollision(Constraint):
             "spheres": _sphere_rows(self.spheres),
             "pairs": len(self.pairs),
         }
-
-
-def _lower_distance(robot, a: CollisionSphere, b: CollisionSphere) -> float:
-    """A lower bound of |c_a - c_b| over every configuration (rule 4), or -inf when none applies."""
-    model = robot.model
-    ja, jb = _body(robot, a.link), _body(robot, b.link)
-    if ja in list(model.supports[jb]):
-        anc, desc = (ja, a), (jb, b)
-    elif jb in list(model.supports[ja]):
-        anc, desc = (jb, b), (ja, a)
-    else:
-        return -math.inf
-    chain = list(model.supports[desc[0]])
-    chain = chain[chain.index(anc[0]) + 1 :]  # J_1 .. J_k
-    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in chain[1:])
-    for j in chain:
-        if robot.kinematics.joints[j].kind == "prismatic":
-            idx = robot.kinematics.joints[j].idx_q
-            reach += max(abs(model.lowerPositionLimit[idx]), abs(model.upperPositionLimit[idx]))
-    reach += float(np.linalg.norm(_in_joint(robot, desc[1])))
-    o1 = np.asarray(model.jointPlacements[chain[0]].translation, float)
-    return float(np.linalg.norm(_in_joint(robot, anc[1]) - o1)) - reach
-
-
-def _in_joint(robot, s: CollisionSphere) -> np.ndarray:
-    # The sphere centre in the frame of the joint that moves its link.
-    frame = robot.model.frames[robot.frame_id(s.link)]
-    return np.asarray(frame.placement.act(np.asarray(s.center, float)), float)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 import xml.etree.ElementTree as ET
@@ -34,7 +35,7 @@ from symmo.errors import CollisionModelError, FrameNameError
 from symmo.model import sphere_fit
 
 #: Bumped whenever the fit changes what it returns (old cache entries are then ignored).
-FIT_VERSION = 1
+FIT_VERSION = 2  # 2: local search on each link's full cover
 DEFAULT_MAX_SPHERES = 8
 #: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres).
 #: Measured on the Panda (8 spheres at most): 0.003 m -> 53 spheres, worst moving link 26.0 mm;
@@ -244,6 +245,7 @@ def cache_key(urdf_text: str, max_spheres_per_link: int, tolerance: float) -> st
         "atom_size": sphere_fit.ATOM_SIZE,
         "samples": sphere_fit.SAMPLES_PER_SPHERE,
         "kmeans_starts": sphere_fit.KMEANS_STARTS,
+        "search": [sphere_fit.SEARCH_ROUNDS, sphere_fit.SEARCH_PATIENCE],
     }
     return hashlib.sha256((urdf_text + json.dumps(params, sort_keys=True)).encode()).hexdigest()
 
@@ -313,3 +315,60 @@ def sphere_model(
     if use_cache:
         _write_cache(path, model)
     return model
+
+
+# --- where the spheres can go ----------------------------------------------------------
+def body_joint(robot, link: str) -> int:
+    """The joint that moves ``link``; links joined by fixed joints share it (one rigid body)."""
+    return int(robot.model.frames[robot.frame_id(link)].parentJoint)
+
+
+def _chain_reach(robot, chain, s: CollisionSphere) -> float:
+    """Bound of |c_s - o_1| over every configuration, o_1 the origin of joint chain[0] (in its parent)."""
+    model = robot.model
+    reach = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in chain[1:])
+    for j in chain:
+        joint = robot.kinematics.joints[j]
+        if joint.kind == "prismatic":
+            idx = joint.idx_q
+            reach += max(abs(model.lowerPositionLimit[idx]), abs(model.upperPositionLimit[idx]))
+        elif joint.kind not in ("revolute", "continuous"):
+            return math.inf  # a free or planar joint: no bound
+    return reach + float(np.linalg.norm(sphere_in_joint(robot, s)))
+
+
+def world_reach(robot, s: CollisionSphere) -> tuple[np.ndarray, float]:
+    r"""(o_1, rho): the centre of s stays within rho of the world point o_1 in every configuration.
+
+    With :math:`J_1 \ldots J_k` the joints from the world to the body of s, :math:`o_1` the
+    origin of :math:`J_1` (fixed in the world) and
+    :math:`\rho = \sum_{i \ge 2} |{}^{J_{i-1}}p_{J_i}| + \sum_{\text{prismatic}} \max|q| + |{}^{J_k}c|`,
+    since each joint only turns (or slides along a bounded axis) its subtree about its origin.
+    :class:`symmo.constraints.collision.Collision` leaves a pair out when
+    :math:`d_S(o_1) - \rho > r + \max(\epsilon, 0.05\,\mathrm{m})`.
+    """
+    chain = [j for j in robot.model.supports[body_joint(robot, s.link)] if j != 0]
+    origin = np.asarray(robot.model.jointPlacements[chain[0]].translation, float)
+    return origin, _chain_reach(robot, chain, s)
+
+
+def lower_distance(robot, a: CollisionSphere, b: CollisionSphere) -> float:
+    """A lower bound of |c_a - c_b| over every configuration (SelfCollision's rule 4), or -inf."""
+    model = robot.model
+    ja, jb = body_joint(robot, a.link), body_joint(robot, b.link)
+    if ja in list(model.supports[jb]):
+        anc, desc = (ja, a), (jb, b)
+    elif jb in list(model.supports[ja]):
+        anc, desc = (jb, b), (ja, a)
+    else:
+        return -math.inf
+    chain = list(model.supports[desc[0]])
+    chain = chain[chain.index(anc[0]) + 1 :]  # J_1 .. J_k
+    o1 = np.asarray(model.jointPlacements[chain[0]].translation, float)
+    return float(np.linalg.norm(sphere_in_joint(robot, anc[1]) - o1)) - _chain_reach(robot, chain, desc[1])
+
+
+def sphere_in_joint(robot, s: CollisionSphere) -> np.ndarray:
+    """The centre of s in the frame of the joint that moves its link, (3,)."""
+    frame = robot.model.frames[robot.frame_id(s.link)]
+    return np.asarray(frame.placement.act(np.asarray(s.center, float)), float)

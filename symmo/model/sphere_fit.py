@@ -49,6 +49,10 @@ PRISM_SIDES = 8
 ATOM_SIZE = 0.03
 #: Seeded k-means starts of the cover, besides the principal-axis one.
 KMEANS_STARTS = 3
+#: Perturbation rounds of :func:`local_search` on a link's full cover, and the rounds
+#: without a gain after which it stops. Measured on the Panda's base (8 spheres):
+#: 37.0 mm before, 32.2 mm after 60 rounds.
+SEARCH_ROUNDS, SEARCH_PATIENCE = 60, 20
 _REFINE_ROUNDS = 12
 _REFINE_GAIN = 1e-4  # metres: stop refining when a round gains less
 _NELDER_MEAD = {"xatol": 1e-4, "fatol": 1e-5, "maxiter": 300}
@@ -334,12 +338,58 @@ def cover(atoms: list[np.ndarray], planes: list[np.ndarray], k: int, seed: int =
     return best, best_bound
 
 
+def _bulge(flat, starts, planes, centers) -> tuple[float, np.ndarray]:
+    cost = _radii_needed(flat, starts, centers) + _signed_distance_bound(centers, planes)[:, None]
+    return float(cost.min(axis=0).max()), cost
+
+
+def local_search(atoms: list[np.ndarray], planes: list[np.ndarray], centers: np.ndarray, seed: int = 0):
+    r"""Iterated local search on the centres: perturb, :func:`refine_centers`, keep the better bound.
+
+    Each round moves one ball (the least used, or a random one) to the atom that bulges
+    most, jitters every centre by 1 cm (seeded) and refines; :func:`refine_centers` alone
+    stops in the first local minimum of :math:`\max_a \min_j [\rho(a, c_j) + s(c_j)]`.
+
+    Returns:
+        (centres (k, 3), bound).
+    """
+    flat = np.vstack(atoms)
+    starts = np.cumsum([0] + [len(a) for a in atoms[:-1]])
+    best = np.array(centers, float)
+    best_h, _ = _bulge(flat, starts, planes, best)
+    rng = np.random.default_rng(seed)
+    idle = 0
+    for _ in range(SEARCH_ROUNDS if len(best) > 1 else 0):
+        trial = best.copy()
+        _, cost = _bulge(flat, starts, planes, trial)
+        use = np.bincount(cost.argmin(axis=0), minlength=len(trial))
+        j = int(use.argmin()) if rng.random() < 0.5 else int(rng.integers(len(trial)))
+        trial[j] = atoms[int(cost.min(axis=0).argmax())].mean(axis=0)
+        trial = refine_centers(atoms, planes, trial + rng.normal(scale=0.01, size=trial.shape))
+        h, _ = _bulge(flat, starts, planes, trial)
+        idle = 0 if h < best_h - _REFINE_GAIN else idle + 1
+        if h < best_h:
+            best, best_h = trial, h
+        if idle >= SEARCH_PATIENCE:
+            break
+    return best, best_h
+
+
+def _balls(atoms, planes, centers):
+    # Each atom in its cheapest ball; each radius the farthest point of its atoms (an exact cover).
+    flat = np.vstack(atoms)
+    need = _radii_needed(flat, np.cumsum([0] + [len(a) for a in atoms[:-1]]), centers)
+    owner = np.argmin(need + _signed_distance_bound(centers, planes)[:, None], axis=0)
+    return [(centers[j], float(need[j, owner == j].max())) for j in range(len(centers)) if np.any(owner == j)]
+
+
 def fit_link(
     pieces: list[Piece], max_spheres: int, tolerance: float
 ) -> tuple[list[tuple[np.ndarray, float]], float]:
     """The fewest spheres, at most ``max_spheres`` (sphere primitives included), covering the pieces.
 
-    Fits ``max_spheres`` balls, then bisects for the fewest k whose bulge bound is within
+    Fits ``max_spheres`` balls (:func:`cover`, then :func:`local_search`), then bisects for the
+    fewest k whose bulge bound is within
     ``tolerance`` of that fit's (sharp rims put a floor under the bulge that more balls barely lower,
     so fewer balls often cost almost nothing). The returned over-approximation is
     measured (:func:`over_approximation`), not the bound.
@@ -355,7 +405,9 @@ def fit_link(
         [np.vstack([(p.rotation @ a.T).T + p.translation for a in p.atoms]) for p in pieces if p.atoms]
     )
     limit = max(1, max_spheres - len(kept))
-    balls, bound = cover(atoms, planes, limit)
+    balls, _ = cover(atoms, planes, limit)
+    centers, bound = local_search(atoms, planes, np.array([c for c, _ in balls]))
+    balls = _balls(atoms, planes, centers)
     # The bound falls (nearly) monotonically with k: bisect for the fewest balls within tolerance.
     lo, hi = 0, min(limit, len(atoms))
     while hi - lo > 1:
