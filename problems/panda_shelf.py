@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmo.constraints.collision import Collision, SelfCollision
+from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.maps.geometry import Box
 from symmo.model.robot import load_robot

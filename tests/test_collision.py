@@ -16,7 +16,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from symmo.constraints.collision import Collision, SelfCollision, _StartContext
+from symmo.constraints.collision import Collision, _StartContext
+from symmo.constraints.self_collision import SelfCollision
 from symmo.errors import CollisionModelError, FrameNameError, SpecError
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
 from symmo.model import collision as collision_module
@@ -252,10 +253,20 @@ def test_bad_collision_inputs_are_clear_errors(meshy, tmp_path, monkeypatch):
         Collision(meshy, [box], links=["nolink"])
     with pytest.raises(SpecError, match="obstacle 0 is a dict.*supported: sphere, capsule"):
         Collision(meshy, [{"kind": "box"}])
-    with pytest.raises(SpecError, match="margin must be a finite number of metres >= 0"):
+    with pytest.raises(SpecError, match="margin must be a finite number >= 0; got -0.1"):
         Collision(meshy, [box], margin=-0.1)
     with pytest.raises(SpecError, match="at least one obstacle"):
         Collision(meshy, [])
+    with pytest.raises(SpecError, match="Collision needs a symmo Robot"):
+        Collision("meshy", [box])
+    with pytest.raises(SpecError, match="SelfCollision needs a symmo Robot"):
+        SelfCollision(None)
+    with pytest.raises(SpecError, match="margin must be a number >= 0; got True"):
+        SelfCollision(meshy, margin=True)
+    with pytest.raises(SpecError, match="disabled must be a list of \\(link, link\\) pairs; got 'ab'"):
+        SelfCollision(meshy, disabled="ab")
+    with pytest.raises(SpecError, match="disabled must hold \\(link, link\\) pairs"):
+        SelfCollision(meshy, disabled=[("arm",)])
     with pytest.raises(CollisionModelError, match="max_spheres_per_link must be an integer >= 1"):
         sphere_model(meshy, 0)
 

@@ -167,3 +167,21 @@ def test_panda_shelf_has_no_self_collision_outside_the_srdf(panda_solved):
 @pytest.mark.robot_data
 def test_panda_shelf_record_rebuilds_the_same_rows(panda_solved):
     _record_round_trip(*panda_solved)
+
+
+@pytest.mark.robot_data
+def test_a_moved_obstacle_record_rebuilds_the_same_structure(panda_solved):
+    """The record keeps the rows pruning kept, so the moved instance rebuilds its own structure."""
+    problem, _ = panda_solved
+    nlp = problem.build(evaluator="reference")
+    center = np.asarray(nlp.parameters["shelf.obstacle0.center"])
+    moved = problem.with_parameters({"shelf.obstacle0.center": center + [0.0, 0.0, 0.01]})
+    back = problem_from_dict(moved.to_dict(), problem.robot)
+    (a,) = [c for c in moved.constraints if c.family == "collision"]
+    (b,) = [c for c in back.constraints if c.family == "collision"]
+    assert a.pairs == b.pairs and back.build(evaluator="reference").structure.key == nlp.structure.key
+    record = moved.to_dict()
+    (entry,) = [c for c in record["constraints"] if c["constraint"] == "collision"]
+    entry["pairs"] = [[999]] * len(entry["pairs"])
+    with pytest.raises(symmo.SymmoError, match="pairs must be sphere indices"):
+        problem_from_dict(record, problem.robot)

@@ -238,7 +238,8 @@ def test_a_time_limit_covers_the_setup_and_falls_back_to_the_vm(tmp_path):
 
     import symmo
 
-    nlp = build_problem("reach").build(cache_dir=tmp_path)  # an empty cache: gcc would take seconds
+    # a structure no other test builds (the in-process cache is keyed by structure), an empty cache
+    nlp = build_problem("reach", T=13).build(cache_dir=tmp_path)
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

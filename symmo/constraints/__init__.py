@@ -1,11 +1,12 @@
 """Constraints, one family per module; this package only re-exports."""
 
 from symmo.constraints.base import Constraint
-from symmo.constraints.collision import Collision, SelfCollision
+from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
 

@@ -12,8 +12,8 @@ stacked task map, evaluated once per step).
   conservative: it holds only if the sphere stays :math:`\epsilon` clear of S. A pair is
   left out when the kinematic chain cannot bring the sphere within reach of S
   (:func:`symmo.model.collision.world_reach`); new obstacle values that would are refused.
-* :class:`SelfCollision`: for sphere pairs of different links,
-  :math:`\epsilon + r_a + r_b - \|c_a - c_b\| \le 0` (a smooth norm).
+* :class:`~symmo.constraints.self_collision.SelfCollision` (its own module): sphere pairs of
+  different links kept apart.
 
 Since the spheres cover the links' geometry (:mod:`symmo.model.sphere_fit`), rows that hold
 keep the real geometry clear too; the price is each link's reported over-approximation.
@@ -21,17 +21,16 @@ keep the real geometry clear too; the price is each link's reported over-approxi
 
 from __future__ import annotations
 
-import math
-
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps import task_map as tm
-from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, _smooth_norm
-from symmo.model.collision import CollisionSphere, body_joint, lower_distance, sphere_model, world_reach
+from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
+from symmo.model.collision import CollisionSphere, body_joint, sphere_model, world_reach
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -39,14 +38,9 @@ SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
 PRUNE_CLEARANCE = 0.05
 
 
-def _margin(value, label: str) -> float:
-    try:
-        m = float(value)
-    except (TypeError, ValueError):
-        m = math.nan
-    if not math.isfinite(m) or m < 0:
-        raise SpecError(f"{label}: margin must be a finite number of metres >= 0; got {value!r}.")
-    return m
+def check_margin(value, label: str) -> float:
+    """A clearance in metres: a finite number >= 0, or a SpecError naming ``label``."""
+    return checks.number(value, f"{label}: margin", low=0.0)
 
 
 def as_spheres(items) -> list[CollisionSphere]:
@@ -61,8 +55,24 @@ def as_spheres(items) -> list[CollisionSphere]:
     return out
 
 
-def _sphere_rows(spheres) -> list[list]:
+def sphere_rows(spheres) -> list[list]:
+    """``[link, cx, cy, cz, r]`` rows of spheres, as problem records store them."""
     return [[s.link, *map(float, s.center), float(s.radius)] for s in spheres]
+
+
+def _recorded_pairs(pairs, n_obstacles: int, n_spheres: int, label: str) -> list[list[int]]:
+    """Per obstacle, sphere indices in 0..n_spheres-1 (a problem record's ``pairs``), checked."""
+    if not isinstance(pairs, (list, tuple)) or len(pairs) != n_obstacles:
+        raise SpecError(f"{label}: pairs must hold one list of sphere indices per obstacle; got {pairs!r}.")
+    out = []
+    for kept in pairs:
+        ok = isinstance(kept, (list, tuple)) and all(
+            isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n_spheres for i in kept
+        )
+        if not ok:
+            raise SpecError(f"{label}: pairs must be sphere indices in 0..{n_spheres - 1}; got {kept!r}.")
+        out.append(sorted(set(kept)))
+    return out
 
 
 def sphere_centers(robot, spheres) -> tm.TaskMap:
@@ -137,7 +147,8 @@ def check_start(con, problem) -> None:
         )
 
 
-def _within_clearance(margin: float, clearance: float, label: str, kind: str) -> float:
+def within_clearance(margin: float, clearance: float, label: str, kind: str) -> float:
+    """``margin`` unless it exceeds the pruning ``clearance`` the constraint was built with."""
     if margin > clearance:
         raise SpecError(
             f"parameter '{label}.margin' = {margin} exceeds the clearance {clearance} m the sphere pairs "
@@ -160,6 +171,9 @@ class Collision(Constraint):
             ``links``; what a problem record stores, so rebuilding it needs no mesh.
         spheres_per_link: a coarser cover: the robot's geometry fitted anew with at most this
             many spheres per link (conservative like the default fit, and cached).
+        pairs: per obstacle, the indices of the spheres whose rows are kept (what a problem
+            record stores, so an instance whose obstacles moved rebuilds the same structure);
+            default: those the kinematic chain can bring within reach of each obstacle.
     """
 
     family = "collision"
@@ -176,8 +190,10 @@ class Collision(Constraint):
         label="collision",
         spheres=None,
         spheres_per_link=None,
+        pairs=None,
     ):
         super().__init__("ineq", times, label)
+        checks.robot(robot, "Collision")
         self.obstacles = list(obstacles) if isinstance(obstacles, (list, tuple)) else [obstacles]
         if not self.obstacles:
             raise SpecError(f"{label}: give at least one obstacle shape.")
@@ -188,16 +204,20 @@ class Collision(Constraint):
                     f"{label}: obstacle {k} is a {kind}, which Collision does not support; supported: "
                     f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.maps.geometry)."
                 )
-        self.margin = _margin(margin, label)
+        self.margin = check_margin(margin, label)
         self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
         self.links = None if links is None else list(links)
         self.spheres = moving_spheres(robot, self.links, spheres, label, spheres_per_link)
         self._reach = [world_reach(robot, s) for s in self.spheres]
         #: per obstacle, the spheres that can reach it (the rows kept)
-        self.pairs = [
-            [i for i in range(len(self.spheres)) if self._reachable(shape, i, self.prune_clearance)]
-            for shape in self.obstacles
-        ]
+        if pairs is None:
+            self.pairs = [
+                [i for i in range(len(self.spheres)) if self._reachable(shape, i, self.prune_clearance)]
+                for shape in self.obstacles
+            ]
+        else:
+            self.pairs = _recorded_pairs(pairs, len(self.obstacles), len(self.spheres), label)
+            self._refuse_left_out_within_reach(label)
         if not any(self.pairs):
             raise SpecError(
                 f"{label}: no sphere of the robot can reach any obstacle; leave the constraint out."
@@ -232,18 +252,23 @@ class Collision(Constraint):
     def with_parameter_items(self, values):
         """New obstacle values and margin, refused where they bring a left-out sphere within reach."""
         new = super().with_parameter_items(values)
-        for k, (shape, kept) in enumerate(zip(new.obstacles, new.pairs, strict=True)):
+        new._refuse_left_out_within_reach(f"parameter '{self.label}.obstacle")
+        return new
+
+    def _refuse_left_out_within_reach(self, where: str) -> None:
+        for k, (shape, kept) in enumerate(zip(self.obstacles, self.pairs, strict=True)):
             near = [
-                i for i in range(len(new.spheres)) if i not in kept and new._reachable(shape, i, new.margin)
+                i
+                for i in range(len(self.spheres))
+                if i not in kept and self._reachable(shape, i, self.margin)
             ]
             if near:
-                s = new.spheres[near[0]]
+                s = self.spheres[near[0]]
                 raise SpecError(
-                    f"parameter '{self.label}.obstacle{k}': the new {shape.kind} comes within reach of "
-                    f"{len(near)} sphere(s) (e.g. {s.link}) whose rows were left out when the constraint was "
-                    "built for the obstacle where it was; build a new Collision with the obstacle there."
+                    f"{where}{k}': the {shape.kind} comes within reach of {len(near)} sphere(s) (e.g. "
+                    f"{s.link}) whose rows were left out when the constraint was built for the obstacle "
+                    "where it was; build a new Collision with the obstacle there."
                 )
-        return new
 
     def scene(self):
         """The obstacles."""
@@ -255,8 +280,8 @@ class Collision(Constraint):
 
     def check_parameter(self, field, value):
         """The margin is >= 0 and at most the pruning clearance (size and finiteness: the base class)."""
-        value = _margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        return _within_clearance(value, self.prune_clearance, self.label, "Collision")
+        value = check_margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
+        return within_clearance(value, self.prune_clearance, self.label, "Collision")
 
     def params(self):
         """Obstacles, margin, links, the spheres and, per obstacle, the spheres kept."""
@@ -264,122 +289,6 @@ class Collision(Constraint):
             "obstacles": [shape.to_spec() for shape in self.obstacles],
             "margin": float(self.margin),
             "links": self.links,
-            "spheres": _sphere_rows(self.spheres),
+            "spheres": sphere_rows(self.spheres),
             "pairs": [list(kept) for kept in self.pairs],
-        }
-
-
-class SelfCollision(Constraint):
-    r"""Rows :math:`\epsilon + r_a + r_b - \|c_a(q_t) - c_b(q_t)\| \le 0` for the sphere pairs kept.
-
-    Pairs left out, in order:
-
-    1. spheres of one rigid body: links joined by fixed joints count as one (Pinocchio
-       merges them into the joint that moves them);
-    2. adjacent bodies: one moved by the parent joint of the other's;
-    3. link pairs the SRDF disables (``robot.disabled_collision_pairs``, or ``disabled``);
-    4. pairs that can never meet: when body B descends from body A through joints
-       :math:`J_1 \ldots J_k`, the centre of b stays within
-       :math:`\rho_b = \sum_{i \ge 2} |{}^{J_{i-1}}p_{J_i}| + \sum_{\text{prismatic}} \max|q| + |{}^{J_k}c_b|`
-       of the origin :math:`o_1` of :math:`J_1` (fixed in A), so
-       :math:`\|c_a - c_b\| \ge \|c_a - o_1\| - \rho_b`; the pair is dropped when that
-       bound exceeds :math:`r_a + r_b + \max(\epsilon, 0.05\,\mathrm{m})`
-       (:data:`PRUNE_CLEARANCE`; margins above it need a rebuild).
-
-    Args:
-        robot: the robot.
-        margin: clearance :math:`\epsilon` (m, >= 0); a runtime parameter up to the pruning clearance.
-        times: active steps (default all).
-        label: a name for rows and tables.
-        disabled: link pairs to leave out instead of the robot's SRDF pairs.
-        spheres: the spheres (``[link, cx, cy, cz, r]`` rows); default the robot's.
-        spheres_per_link: a coarser cover for these rows: the robot's geometry fitted anew
-            with at most this many spheres per link (:func:`symmo.model.collision.sphere_model`,
-            conservative like the default fit, and cached); ignored when ``spheres`` is given.
-    """
-
-    family = "self_collision"
-    parameter_fields = ("margin",)
-
-    def __init__(
-        self,
-        robot,
-        margin=0.0,
-        times=_times.ALL,
-        label="self_collision",
-        disabled=None,
-        spheres=None,
-        spheres_per_link=None,
-    ):
-        super().__init__("ineq", times, label)
-        self.margin = _margin(margin, label)
-        self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
-        pairs = robot.disabled_collision_pairs if disabled is None else disabled
-        self.disabled = sorted({tuple(sorted(map(str, p))) for p in pairs})
-        if spheres is not None:
-            self.spheres = as_spheres(spheres)
-        elif spheres_per_link is not None:
-            self.spheres = sphere_model(robot, spheres_per_link).spheres
-        else:
-            self.spheres = list(robot.collision_spheres)
-        self.pairs = self._pairs(robot)
-        if not self.pairs:
-            raise SpecError(f'{label}: no sphere pair of robot "{robot.name}" is left to check.')
-        used = sorted({i for p in self.pairs for i in p})
-        self._index = {i: k for k, i in enumerate(used)}
-        self.centers = sphere_centers(robot, [self.spheres[i] for i in used])
-
-    def _pairs(self, robot) -> list[tuple[int, int]]:
-        model, disabled = robot.model, set(self.disabled)
-        body = {s.link: body_joint(robot, s.link) for s in self.spheres}
-        out = []
-        for i, a in enumerate(self.spheres):
-            for j in range(i + 1, len(self.spheres)):
-                b = self.spheres[j]
-                ja, jb = body[a.link], body[b.link]
-                if ja == jb or model.parents[ja] == jb or model.parents[jb] == ja:
-                    continue
-                if tuple(sorted((a.link, b.link))) in disabled:
-                    continue
-                if lower_distance(robot, a, b) > a.radius + b.radius + self.prune_clearance:
-                    continue
-                out.append((i, j))
-        return out
-
-    def rows(self, ctx, t):
-        """One row per pair kept; the margin may be SX."""
-        z = ctx.z(self.centers, t)
-
-        def c(i):
-            k = self._index[i]
-            return z[3 * k : 3 * k + 3]
-
-        return ca.vertcat(
-            *[
-                self.margin + self.spheres[i].radius + self.spheres[j].radius - _smooth_norm(c(i) - c(j))
-                for i, j in self.pairs
-            ]
-        )
-
-    def row_names(self, t, n_rows):
-        """'<label> <link>#<i> ~ <link>#<j> t=..'."""
-        s = self.spheres
-        return [f"{self.label} {s[i].link}#{i} ~ {s[j].link}#{j} t={t}" for i, j in self.pairs]
-
-    def validate(self, problem):
-        """The start must be clear (:func:`check_start`)."""
-        check_start(self, problem)
-
-    def check_parameter(self, field, value):
-        """The margin is >= 0 and at most the pruning clearance the pairs were chosen with."""
-        value = _margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        return _within_clearance(value, self.prune_clearance, self.label, "SelfCollision")
-
-    def params(self):
-        """Margin, the disabled link pairs and the spheres (the kept pairs follow from them)."""
-        return {
-            "margin": float(self.margin),
-            "disabled": [list(p) for p in self.disabled],
-            "spheres": _sphere_rows(self.spheres),
-            "pairs": len(self.pairs),
         }

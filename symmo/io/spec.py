@@ -12,11 +12,12 @@ from __future__ import annotations
 import casadi as ca
 
 from symmo import checks
-from symmo.constraints.collision import Collision, SelfCollision
+from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.errors import SpecError, SymmoError, UnknownNameError
@@ -150,6 +151,7 @@ CONSTRAINTS = {
         s["times"],
         s["label"],
         s["spheres"],
+        pairs=s.get("pairs"),
     ),
     "self_collision": lambda r, s: SelfCollision(
         r, s["margin"], s["times"], s["label"], s["disabled"], s["spheres"]
