@@ -35,16 +35,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from symmo.errors import SymmoError
-from symmo.io.sweep_file import (
-    ERROR_STATUS,
-    SolveTask,
-    assemble_table,
-    completed_row,
-    keyed,
-    load_sweep,
-    run_paths,
-    write_table,
-)
+from symmo.io.sweep_file import ERROR_STATUS, SolveTask, keyed, load_sweep
+from symmo.io.sweep_table import assemble_table, completed_row, run_paths, write_table
 from symmo.sweep_runs import (
     SolveSummary,
     error_run_row,

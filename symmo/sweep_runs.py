@@ -16,13 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from symmo.io.sweep_file import (
-    ERROR_STATUS,
-    SolveTask,
-    build_problem,
-    completed_row,
-    run_paths,
-)
+from symmo.io.sweep_file import ERROR_STATUS, SolveTask, build_problem
+from symmo.io.sweep_table import completed_row, run_paths
 
 #: Structures a process keeps built (the least recently used are dropped).
 MAX_BUILT = 32
