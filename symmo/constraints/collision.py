@@ -157,7 +157,24 @@ def within_clearance(margin: float, clearance: float, label: str, kind: str) -> 
     return margin
 
 
-class Collision(Constraint):
+class SphereConstraint(Constraint):
+    """What the constraints on the collision spheres share: a clear start, and a bounded margin.
+
+    The margin parameter may be at most the clearance the pairs were pruned with
+    (``prune_clearance``).
+    """
+
+    def validate(self, problem):
+        """The start must be clear (:func:`check_start`)."""
+        check_start(self, problem)
+
+    def check_parameter(self, field, value):
+        """The margin is >= 0 and at most the pruning clearance (size and finiteness: the base class)."""
+        value = check_margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
+        return within_clearance(value, self.prune_clearance, self.label, type(self).__name__)
+
+
+class Collision(SphereConstraint):
     r"""Rows :math:`\epsilon + r_i - d_{S_k}(c_i(q_t)) \le 0` for every sphere i and obstacle k.
 
     Args:
@@ -273,15 +290,6 @@ class Collision(Constraint):
     def scene(self):
         """The obstacles."""
         return [shape.scene("obstacle") for shape in self.obstacles]
-
-    def validate(self, problem):
-        """The start must be clear (:func:`check_start`)."""
-        check_start(self, problem)
-
-    def check_parameter(self, field, value):
-        """The margin is >= 0 and at most the pruning clearance (size and finiteness: the base class)."""
-        value = check_margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        return within_clearance(value, self.prune_clearance, self.label, "Collision")
 
     def params(self):
         """Obstacles, margin, links, the spheres and, per obstacle, the spheres kept."""

@@ -11,15 +11,13 @@ import casadi as ca
 
 from symmo import checks
 from symmo import times as _times
-from symmo.constraints.base import Constraint
 from symmo.constraints.collision import (
     PRUNE_CLEARANCE,
+    SphereConstraint,
     as_spheres,
     check_margin,
-    check_start,
     sphere_centers,
     sphere_rows,
-    within_clearance,
 )
 from symmo.errors import SpecError
 from symmo.maps.geometry import _smooth_norm
@@ -38,7 +36,7 @@ def _disabled_pairs(value, label: str) -> list[tuple[str, str]]:
     return sorted(set(pairs))
 
 
-class SelfCollision(Constraint):
+class SelfCollision(SphereConstraint):
     r"""Rows :math:`\epsilon + r_a + r_b - \|c_a(q_t) - c_b(q_t)\| \le 0` for the sphere pairs kept.
 
     Pairs left out, in order:
@@ -135,15 +133,6 @@ class SelfCollision(Constraint):
         """'<label> <link>#<i> ~ <link>#<j> t=..'."""
         s = self.spheres
         return [f"{self.label} {s[i].link}#{i} ~ {s[j].link}#{j} t={t}" for i, j in self.pairs]
-
-    def validate(self, problem):
-        """The start must be clear (:func:`check_start`)."""
-        check_start(self, problem)
-
-    def check_parameter(self, field, value):
-        """The margin is >= 0 and at most the pruning clearance the pairs were chosen with."""
-        value = check_margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        return within_clearance(value, self.prune_clearance, self.label, "SelfCollision")
 
     def params(self):
         """Margin, the disabled link pairs and the spheres (the kept pairs follow from them)."""
