@@ -86,3 +86,15 @@ def test_registry_and_option_errors():
         make_solver("ipopt-exact", object())
     assert IpoptSolver(IpoptOptions(hessian="lbfgs")).name == "ipopt-lbfgs"
     assert IpoptOptions(extra={"mu_strategy": "adaptive"}).nlpsol_options()["ipopt.mu_strategy"] == "adaptive"
+
+
+def test_time_limited_solves_keep_a_bounded_number_of_ipopt_instances():
+    """Each time-limited solve has its own max_wall_time; the structure keeps the last few only."""
+    import symmo
+    from symmo.solvers.ipopt import MAX_CACHED
+
+    nlp = chain_nlp(T=4)
+    for _ in range(MAX_CACHED + 4):
+        result = symmo.solve(nlp, "ipopt-exact", time_limit=30.0)
+        assert result.converged
+    assert 1 <= len(nlp.structure.cache["ipopt"]) <= MAX_CACHED

@@ -26,6 +26,7 @@ import io
 import signal
 import threading
 import time
+from collections import OrderedDict
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -162,6 +163,10 @@ def _check_extra(options: IpoptOptions) -> None:
         ) from None
 
 
+#: nlpsol instances kept per structure (older ones are dropped; a solver object keeps its own).
+MAX_CACHED = 8
+
+
 class IpoptSolver:
     """Ipopt on a :class:`~symmo.nlp.TrajectoryNLP`.
 
@@ -183,9 +188,13 @@ class IpoptSolver:
         self.nlp = nlp
         if self.options.hessian == "exact":
             nlp.require_exact_hessian("ipopt-gn, ipopt-lbfgs or al-gn")
-        cache = nlp.structure.cache
+        # the nlpsol instances of this structure, the most recent MAX_CACHED (a time limit
+        # makes Ipopt's max_wall_time, and so the options, differ from solve to solve)
+        cache = nlp.structure.cache.setdefault("ipopt", OrderedDict())
         key = (self.options.cache_key(), nlp.structure.effective(nlp.evaluator))
-        if key not in cache:
+        if key in cache:
+            cache.move_to_end(key)
+        else:
             kind = "gauss_newton" if self.options.hessian == "gauss_newton" else "exact"
             fns = ipopt_functions(nlp.structure, nlp.evaluator, kind)
             opts = self.options.nlpsol_options()
@@ -198,6 +207,8 @@ class IpoptSolver:
             problem = {"x": fns["x"], "p": fns["p"], "f": fns["f"], "g": fns["g"]}
             name = f"s{nlp.structure.key[:12]}_{self.name}".replace("-", "_")
             cache[key] = ca.nlpsol(name, "ipopt", problem, opts)
+            while len(cache) > MAX_CACHED:
+                cache.popitem(last=False)
         self._solver = cache[key]
         self._lbg = np.concatenate([np.full(nlp.m_g, -np.inf), np.zeros(nlp.m_h)])
         self._ubg = np.zeros(nlp.m_g + nlp.m_h)
