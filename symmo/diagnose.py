@@ -46,9 +46,9 @@ from scipy.sparse.linalg import norm as sparse_norm
 
 from symmo.errors import SpecError
 
-#: Largest n for dense generalised eigen-solves; ARPACK on the sparse band beyond. Measured on
-#: the lift_cylinder solution (n = 248, 2 shared cores): LAPACK's dense sygvd 0.39 s per pencil,
-#: ARPACK 0.06 s for both extremes, equal to 1e-12; the frequency bands' pencils stay dense.
+#: Largest n for dense generalised eigen-solves; ARPACK on the sparse band beyond (it finds the
+#: same extremes, several times faster at a trajectory's size); the frequency bands' pencils
+#: stay dense.
 DENSE_MAX = 128
 #: Relative regularisation of a term's own pencil (see the module doc).
 REGULARISATION = 1e-9

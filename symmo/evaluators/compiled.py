@@ -18,11 +18,11 @@ file whose bytes match a sidecar written after the file was complete, and a
 writer never overwrites a library in place (a process that has the old one mapped
 keeps it). The cache lives in ``$SYMMO_CACHE_DIR`` or ``~/.cache/symmo``.
 
-Straight-line code from whole-trajectory SX functions is large: gcc at ``-O1``
-costs roughly 0.15 ms per SX instruction (25 s for the 164k-instruction AL Newton
-function of ``reach``, T=30), ``-O2`` about twice and ``-O3`` about 2.5 times that,
-while all three run equally fast (the code is bound by instruction fetch, not by
-scheduling). Hence the default ``("-O1",)``.
+Straight-line code from large SX functions costs gcc time in proportion to its size,
+more at each optimisation level, while large straight-line code runs about equally fast
+at all of them (it is bound by instruction fetch, not by scheduling). Hence the default
+``("-O1",)``; small per-step functions that run every Newton iteration get faster flags
+(:data:`symmo.evaluators.roles.FAST_FLAGS`).
 
 The reference path is the uncompiled function itself (CasADi's VM); tests compare
 the two to 1e-10.
@@ -48,7 +48,7 @@ from filelock import FileLock
 
 from symmo.errors import SymmoError
 
-#: gcc flags of :func:`compile_function` (see the module doc for the measurements).
+#: gcc flags of :func:`compile_function` (see the module doc).
 DEFAULT_FLAGS = ("-O1",)
 
 #: Name of the generated C file; fixed so the source depends only on the function.

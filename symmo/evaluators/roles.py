@@ -28,18 +28,16 @@ from symmo.evaluators.compiled import DEFAULT_FLAGS
 HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
 
 #: gcc flags of small per-step functions evaluated on many steps every Newton iteration (the
-#: clique functions of :mod:`symmo.evaluators.structure`): on the cylinder grasp's 30-step
-#: term-and-obstacle group (10k instructions) a mapped call took 85 us at ``-O3
-#: -march=native``, 102 us at ``-O2 -march=native`` and 126 us at ``-O1``. ``-march=native``
-#: is safe in this cache because the key of such code holds what it resolves to
-#: (:func:`symmo.evaluators.compiled.native_target`).
+#: clique functions of :mod:`symmo.evaluators.structure`), where the optimiser's scheduling
+#: pays for its compile time. ``-march=native`` is safe in this cache because the key of such
+#: code holds what it resolves to (:func:`symmo.evaluators.compiled.native_target`).
 FAST_FLAGS = ("-O3", "-march=native")
 
 #: Instruction counts (``Function.n_instructions``) above which a per-step function is
 #: compiled at ``-O1`` (gcc's time grows with the optimisation level), and above which it
-#: stays in CasADi's VM: gcc takes about 0.15 ms per instruction at ``-O1``, so the exact
-#: Hessian of a torque term through the RNEA (about a million instructions) would cost
-#: minutes of compiling for one evaluation's worth of speed.
+#: stays in CasADi's VM: gcc's time grows with the instructions, so the exact Hessian of a
+#: torque term through the RNEA (about a million instructions) would cost minutes of
+#: compiling for one evaluation's worth of speed.
 FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
 
 #: Steps from which a hot function earns the fast flags (a one-step group runs once per call).

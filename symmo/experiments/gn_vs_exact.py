@@ -23,11 +23,9 @@ the recomputed residuals (``Result.converged``; ``status`` the fraction whose so
 neutral quadrature :func:`~symmo.experiments.energy_measures.kinetic_energy`. The sentences
 are chosen from the numbers with :data:`SLOW_RATIO`, :data:`EXPLAINS` and :data:`SAME`.
 
-**Evaluator.** CasADi's VM throughout: measured on the T=10 reach (2 cores), compiling one
-structure's GN and exact oracles took 10 s and 22 s, after which a solve ran about 8x faster
-(508 iterations: 0.27 s against 2.1 s). The study builds 2 dts x 3 problems and three oracle
-kinds, about 18 compiles (5-9 minutes), while on the VM the whole full study took 345 s and
-the quick one 36 s (load 5-7 on 2 cores); compiled code only pays off for repeated runs.
+**Evaluator.** CasADi's VM throughout: the study builds 2 dts x 3 problems and three oracle
+kinds, each solved a few times, so the compiles (about 18) would cost more than the faster
+solves save; compiled code pays off for repeated runs.
 """
 
 from __future__ import annotations

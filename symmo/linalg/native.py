@@ -5,11 +5,10 @@ b = 23. LAPACK's ``dpbsv`` handles a band that narrow with its unblocked ``dpbtf
 one BLAS ``dsyr`` call (and, inside OpenBLAS, one ``daxpy`` per column of it) per
 column: about 450k instructions per solve, for 68k multiply-adds. :func:`band_solve`
 does the same right-looking band Cholesky and the two triangular solves in straight C
-loops over contiguous columns (about a third of the instructions, 22 us against 36 us
-here), on the reversed ordering :math:`P (H + \delta I) P = L L^T`: a trajectory's
+loops over contiguous columns (about a third of the instructions), on the reversed
+ordering :math:`P (H + \delta I) P = L L^T`: a trajectory's
 Hessian is most often made indefinite by its terminal constraints, which the reversed
-order meets first, so a failed attempt costs a few columns instead of all of them
-(on the cylinder grasp every failure was in the last 13 of 248 columns).
+order meets first, so a failed attempt costs a few columns instead of all of them.
 :func:`scatter_add` replaces ``np.bincount`` for summing the per-step clique Hessians
 into band storage.
 

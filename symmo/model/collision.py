@@ -37,9 +37,8 @@ from symmo.model import sphere_fit
 #: Bumped whenever the fit changes what it returns (old cache entries are then ignored).
 FIT_VERSION = 2  # 2: local search on each link's full cover
 DEFAULT_MAX_SPHERES = 8
-#: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres).
-#: Measured on the Panda (8 spheres at most): 0.003 m -> 53 spheres, worst moving link 26.0 mm;
-#: 0.006 m -> 45 spheres, 26.4 mm; 0.01 m -> 35 spheres, 32.4 mm.
+#: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres):
+#: a smaller tolerance buys little over-approximation for many more spheres (rows).
 DEFAULT_TOLERANCE = 0.006
 
 

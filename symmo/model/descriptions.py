@@ -50,9 +50,8 @@ MAX_URDF_BYTES = 10_000_000
 #: 130 links; humanoids with hands have 50 to 90). Fixed links cost only frames.
 MAX_LINKS = 1000
 #: The most moving (non-fixed) joints accepted. Pinocchio's model data holds tensors of
-#: nv^3 entries (second-order derivatives of the dynamics), so memory grows with the cube:
-#: measured for serial chains, 0.6 GB at nv = 200, 1.8 GB at 300, over 8 GB at 500. 200 is twice
-#: TIAGo dual's 101 moving joints and four times a humanoid with hands (Romeo, 55).
+#: nv^3 entries (second-order derivatives of the dynamics), so memory grows with the cube;
+#: 200 is twice TIAGo dual's 101 moving joints and four times a humanoid with hands (Romeo, 55).
 MAX_MOVING_JOINTS = 200
 
 

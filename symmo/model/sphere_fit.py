@@ -50,8 +50,7 @@ ATOM_SIZE = 0.03
 #: Seeded k-means starts of the cover, besides the principal-axis one.
 KMEANS_STARTS = 3
 #: Perturbation rounds of :func:`local_search` on a link's full cover, and the rounds
-#: without a gain after which it stops. Measured on the Panda's base (8 spheres):
-#: 37.0 mm before, 32.2 mm after 60 rounds.
+#: without a gain after which it stops.
 SEARCH_ROUNDS, SEARCH_PATIENCE = 60, 20
 _REFINE_ROUNDS = 12
 _REFINE_GAIN = 1e-4  # metres: stop refining when a round gains less

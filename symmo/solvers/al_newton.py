@@ -17,9 +17,8 @@ reason to decay it slowly.
 ``mu_increase`` (capped at ``mu_max``) after every outer iteration, as in KOMO's
 AuLa, unless its violation fell below ``violation_decrease`` times the previous one
 (the Conn-Gould-Toint rule; the default 0 raises it every time). Raising it every
-time was measured to take fewer Newton iterations on the Apollo reaches (reach,
-al-gn: 12 against 16 with the 0.25 rule) and keeps al-gn within three iterations of
-al-exact on every problem and toy in the tests.
+time takes fewer Newton iterations on the Apollo reaches than the 0.25 rule and keeps
+al-gn close to al-exact on every problem and toy in the tests.
 
 **Inexact inner solves.** An inner solve converges when
 :math:`\|\nabla L\|_\infty \le` ``gradient_tolerance`` or (after at least one Newton

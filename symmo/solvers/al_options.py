@@ -44,10 +44,8 @@ class ALNewtonOptions:
         damping_decrease_fast: factor on delta after an accepted full step whose decrease of
             L matched its quadratic model's (gain ratio >= ``fast_decrease_gain``): the model
             is trustworthy, so the damping left from a hard phase (after mu was raised) is
-            cut faster. Measured on the seven Apollo problems (compiled al-gn): 228 Newton
-            iterations in all against 254 with one factor 0.3, every objective the same or
-            lower (grasp_cylinder 37 against 47, grasp_cup 46 against 63, thin_cylinders
-            0.890 against 1.029).
+            cut faster (fewer Newton iterations over the Apollo problems than one factor 0.3,
+            at the same or lower objectives).
         fast_decrease_gain: the gain ratio (actual over predicted decrease of L) from which
             ``damping_decrease_fast`` applies; ``inf`` turns it off.
         damping_min: lower bound of delta.
