@@ -280,16 +280,14 @@ class Structure:
         if not missing:
             return
         sx = {role: self._sx_functions(role) for role in missing}
-        todo = [fn for role in missing for fn in sx[role] if fn is not None]
         flags = {}
         for role in missing:
             for fn, grp in zip(sx[role], self.groups, strict=True):
                 if fn is not None:
                     flags[id(fn)] = _roles.compile_flags(fn, role, len(grp.steps))
-        built = {}
+        fns = [fn for role in missing for fn in sx[role] if fn is not None and flags[id(fn)] is not None]
         before = _compiled.compiler_runs()
         try:
-            fns = [fn for fn in todo if flags[id(fn)] is not None]
             done = _compiled.compile_functions(
                 fns, flags=[flags[id(fn)] for fn in fns], cache_dir=self._cache_dir
             )
