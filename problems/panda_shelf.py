@@ -36,10 +36,9 @@ TARGET = [0.66, 0.0, 0.45]
 APPROACH = [np.cos(np.pi / 6), 0.0, -np.sin(np.pi / 6)]
 MARGIN = 0.01
 #: Spheres per link of the covers the constraints use (coarser than the robot's own fit,
-#: still conservative): obstacle rows on links whose over-approximation is at most 37 mm,
-#: self-collision on at most 2 spheres per link (54 mm), whose pairs stay far apart on this
-#: reach. With the reach rule of Collision: 85 + 80 rows per step instead of 195 + 354; al-gn
-#: 26 ms instead of 173 ms (docs/measurements/bench-panda-shelf.md).
+#: still conservative): fewer rows per step for the obstacles, and far fewer pairs for
+#: self-collision, whose pairs stay far apart on this reach; the solve time this buys is in
+#: docs/measurements/bench-panda-shelf.md.
 COLLISION_SPHERES, SELF_SPHERES = 3, 2
 #: The goal configuration the initial trajectory heads for, in a straight line from
 #: ``Q_HOME`` (the usual seed: inverse kinematics, then joint-space interpolation): the
