@@ -156,45 +156,6 @@ def mapping(value, what: str, example: str, *, error: type[Exception] = SpecErro
     return dict(value)
 
 
-def robot(value, who: str):
-    """``value`` if it is a :class:`~symmo.model.robot.Robot`, else a SpecError naming ``who``."""
-    from symmo.model.robot import Robot  # the robot's modules import these checks
-
-    if not isinstance(value, Robot):
-        raise SpecError(
-            f"{who} needs a symmo Robot (robot = symmo.load_robot(...)); got {type(value).__name__}."
-        )
-    return value
-
-
-def task_map(value, who: str, dim: int | None = None):
-    """``value`` if it is a :class:`~symmo.maps.task_map.TaskMap` (of dimension ``dim``), else a SpecError."""
-    from symmo.maps.task_map import TaskMap  # the task-map module imports these checks
-
-    if not isinstance(value, TaskMap):
-        hint = f" (for a frame, robot.position({value!r}))" if isinstance(value, str) else ""
-        raise SpecError(
-            f"{who} needs a TaskMap; got {type(value).__name__}{hint}. "
-            "Build one from the robot, e.g. robot.position('palm') or robot.identity()."
-        )
-    if dim is not None and value.dim != dim:
-        raise SpecError(f"{who} needs a {dim}-D task map; got {value!r}.")
-    return value
-
-
-def shape(value, what: str):
-    """``value`` if it is a shape of :mod:`symmo.maps.geometry`, else a SpecError naming ``what``."""
-    from symmo.maps.geometry import SHAPES, Shape  # the geometry module imports these checks
-
-    if not isinstance(value, Shape):
-        kinds = ", ".join(c.__name__ for c in SHAPES.values())
-        raise SpecError(
-            f"{what} must be a geometry shape (symmo.maps.geometry), got {type(value).__name__}; "
-            f"one of {kinds}."
-        )
-    return value
-
-
 def _range_text(low, high, low_open, high_open) -> str:
     if low is not None and high is not None:
         return f" in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"

@@ -29,6 +29,7 @@ from symmo.constraints.base import Constraint
 from symmo.errors import ConfigurationError, SpecError, check_finite_vector
 from symmo.maps.finite_difference import MAX_ORDER, stencil
 from symmo.maps.task_map import TaskMap
+from symmo.model.robot import require_robot
 from symmo.terms.base import Term
 
 SCHEMA = "symmo.problem/1"
@@ -92,7 +93,7 @@ class Problem:
                 f"dt must be a finite number of seconds in [{MIN_DT:g}, {MAX_DT:g}]; got {self.dt!r}."
             )
         self.dt = dt
-        checks.robot(self.robot, "Problem")
+        require_robot(self.robot, "Problem")
         self.name = checks.text(self.name, "Problem name")
         if not isinstance(self.description, str):
             raise SpecError(f"description must be a string (one line); got {self.description!r}.")

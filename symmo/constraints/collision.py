@@ -31,6 +31,7 @@ from symmo.errors import SpecError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
 from symmo.model.collision import CollisionSphere, body_joint, sphere_model, world_reach
+from symmo.model.robot import require_robot
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -210,7 +211,7 @@ class Collision(SphereConstraint):
         pairs=None,
     ):
         super().__init__("ineq", times, label)
-        checks.robot(robot, "Collision")
+        require_robot(robot, "Collision")
         self.obstacles = list(obstacles) if isinstance(obstacles, (list, tuple)) else [obstacles]
         if not self.obstacles:
             raise SpecError(f"{label}: give at least one obstacle shape.")

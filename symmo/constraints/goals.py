@@ -15,8 +15,9 @@ from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.maps.geometry import Shape
-from symmo.maps.task_map import TaskMap
+from symmo.maps.geometry import Shape, require_shape
+from symmo.maps.task_map import TaskMap, require_task_map
+from symmo.model.robot import require_robot
 from symmo.parameters import as_casadi
 
 
@@ -35,11 +36,11 @@ class PointGoal(Constraint):
 
     def __init__(self, task_map: TaskMap, target, times=_times.LAST, robot=None, label: str = "goal"):
         super().__init__("eq", times, label)
-        self.task_map = checks.task_map(task_map, f"{self.label} (PointGoal)")
+        self.task_map = require_task_map(task_map, f"{self.label} (PointGoal)")
         self.target = checks.vector(target, task_map.dim, f"{self.label}: target")
         if robot is not None and task_map.dim == 3:
             check_reachable(
-                checks.robot(robot, f"{self.label} (PointGoal)"), task_map, self.target, self.label
+                require_robot(robot, f"{self.label} (PointGoal)"), task_map, self.target, self.label
             )
 
     def rows(self, ctx, t):
@@ -73,8 +74,8 @@ class SetGoal(Constraint):
 
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
-        self.shape = checks.shape(shape, f"{self.label}: shape")
-        self.task_map = checks.task_map(task_map, f"{self.label}: a goal set", dim=3)
+        self.shape = require_shape(shape, f"{self.label}: shape")
+        self.task_map = require_task_map(task_map, f"{self.label}: a goal set", dim=3)
 
     def rows(self, ctx, t):
         """d_S(z)."""
@@ -107,14 +108,14 @@ class SurfaceContact(Constraint):
     def __init__(
         self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"
     ):
-        checks.robot(robot, "SurfaceContact")
+        require_robot(robot, "SurfaceContact")
         super().__init__("eq", times, label)
         label = self.label
         self.frames = checks.names(frames, f"{label}: frames")
         if not self.frames:
             raise SpecError(f"{label}: give at least one frame.")
         self.maps = [robot.position(f) for f in self.frames]
-        self.surface = checks.shape(surface, f"{label}: surface")
+        self.surface = require_shape(surface, f"{label}: surface")
         self.offset = checks.number(offset, f"{label}: offset", fix="(the signed distance to keep, metres)")
 
     def rows(self, ctx, t):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
+from symmo.model.robot import require_robot
 
 
 class JointLimits(Constraint):
@@ -21,7 +21,7 @@ class JointLimits(Constraint):
     family = "joint_limits"
 
     def __init__(self, robot, times=_times.FREE, label: str = "joint_limits"):
-        checks.robot(robot, "JointLimits")
+        require_robot(robot, "JointLimits")
         super().__init__("ineq", times, label)
         self.lower = np.asarray(robot.lower_limits, float)
         self.upper = np.asarray(robot.upper_limits, float)

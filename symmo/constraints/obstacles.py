@@ -14,7 +14,8 @@ from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
-from symmo.maps.geometry import Shape
+from symmo.maps.geometry import Shape, require_shape
+from symmo.model.robot import require_robot
 from symmo.parameters import as_casadi, check_nonnegative
 
 
@@ -36,10 +37,10 @@ class ObstacleAvoidance(Constraint):
     def __init__(
         self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
     ):
-        checks.robot(robot, "ObstacleAvoidance")
+        require_robot(robot, "ObstacleAvoidance")
         super().__init__("ineq", times, label)
         label = self.label
-        checks.shape(shape, f"{label}: shape")
+        require_shape(shape, f"{label}: shape")
         example = "{'palm': 0.0} (frame name -> margin in metres)"
         margins = checks.mapping(margins, f"{label}: margins", example)
         if not margins:

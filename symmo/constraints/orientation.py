@@ -14,6 +14,7 @@ import numpy as np
 from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
+from symmo.model.robot import require_robot
 
 
 class AxisAlignment(Constraint):
@@ -30,7 +31,7 @@ class AxisAlignment(Constraint):
     family = "axis_alignment"
 
     def __init__(self, robot, frame: str, axis, direction, times=_times.LAST, label: str = "orientation"):
-        checks.robot(robot, "AxisAlignment")
+        require_robot(robot, "AxisAlignment")
         super().__init__("eq", times, label)
         self.direction = checks.unit_vector(direction, f"{self.label}: direction")
         self.frame = frame

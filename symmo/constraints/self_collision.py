@@ -22,6 +22,7 @@ from symmo.constraints.collision import (
 from symmo.errors import SpecError
 from symmo.maps.geometry import _smooth_norm
 from symmo.model.collision import body_joint, lower_distance, sphere_model
+from symmo.model.robot import require_robot
 
 
 def _disabled_pairs(value, label: str) -> list[tuple[str, str]]:
@@ -81,7 +82,7 @@ class SelfCollision(SphereConstraint):
         super().__init__("ineq", times, label)
         self.margin = check_margin(margin, label)
         self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
-        checks.robot(robot, "SelfCollision")
+        require_robot(robot, "SelfCollision")
         pairs = robot.disabled_collision_pairs if disabled is None else disabled
         self.disabled = _disabled_pairs(pairs, label)
         if spheres is not None:

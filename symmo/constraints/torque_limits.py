@@ -11,11 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.maps.finite_difference import clique_window, difference
 from symmo.model.dynamics import inverse_dynamics, require_effort_limits
+from symmo.model.robot import require_robot
 
 
 class TorqueLimits(ScaledLimits):
@@ -36,7 +36,7 @@ class TorqueLimits(ScaledLimits):
     window = clique_window((0, 1, 2))
 
     def __init__(self, robot, scale: float = 1.0, times=_times.ALL, label: str = "torque_limits"):
-        checks.robot(robot, "TorqueLimits")
+        require_robot(robot, "TorqueLimits")
         super().__init__("ineq", times, label)
         self._set_scale(scale)
         self.effort = require_effort_limits(robot, label)

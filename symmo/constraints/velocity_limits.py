@@ -11,11 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import clique_window, difference
+from symmo.model.robot import require_robot
 
 
 class VelocityLimits(ScaledLimits):
@@ -35,7 +35,7 @@ class VelocityLimits(ScaledLimits):
     window = clique_window((1,))
 
     def __init__(self, robot, scale: float = 1.0, times=_times.FREE, label: str = "velocity_limits"):
-        checks.robot(robot, "VelocityLimits")
+        require_robot(robot, "VelocityLimits")
         super().__init__("ineq", times, label)
         self._set_scale(scale)
         limits = np.asarray(robot.velocity_limits, dtype=float)

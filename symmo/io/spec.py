@@ -23,6 +23,7 @@ from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.errors import SpecError, SymmoError, UnknownNameError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import shape_from_spec
+from symmo.model.robot import require_robot
 from symmo.problem import SCHEMA, Problem
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
@@ -239,7 +240,7 @@ def problem_from_dict(spec: dict, robot) -> Problem:
     if not isinstance(spec, dict) or spec.get("schema") != SCHEMA:
         got = spec.get("schema") if isinstance(spec, dict) else type(spec).__name__
         raise SpecError(f"not a symmo problem record: schema {got!r}, expected {SCHEMA!r}.")
-    checks.robot(robot, "problem_from_dict")
+    require_robot(robot, "problem_from_dict")
     nq = _entry("'robot'", lambda: spec["robot"]["nq"])
     if nq != robot.nq:
         raise SpecError(f"the problem was made for a robot with nq={nq!r}, this one has nq={robot.nq}.")

@@ -295,3 +295,14 @@ def shape_from_spec(spec: dict) -> Shape:
             f"missing {missing}, unknown {unknown}."
         )
     return cls(**args)
+
+
+def require_shape(value, what: str):
+    """``value`` if it is a shape of :mod:`symmo.maps.geometry`, else a SpecError naming ``what``."""
+    if not isinstance(value, Shape):
+        kinds = ", ".join(c.__name__ for c in SHAPES.values())
+        raise SpecError(
+            f"{what} must be a geometry shape (symmo.maps.geometry), got {type(value).__name__}; "
+            f"one of {kinds}."
+        )
+    return value

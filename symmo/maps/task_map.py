@@ -241,7 +241,7 @@ def _as_offset(value, dim: int, name: str) -> np.ndarray:
 def _task_maps(maps, who: str) -> list[TaskMap]:
     if isinstance(maps, TaskMap) or not isinstance(maps, (list, tuple)):
         raise SpecError(f"{who} takes a list of task maps; got {type(maps).__name__}.")
-    maps = [checks.task_map(m, f"{who} (map {k})") for k, m in enumerate(maps)]
+    maps = [require_task_map(m, f"{who} (map {k})") for k, m in enumerate(maps)]
     if not maps:
         raise SpecError(f"{who} needs at least one task map; got none.")
     return maps
@@ -253,3 +253,16 @@ def _check_dims(a: TaskMap, b: TaskMap, what: str) -> None:
             f'Cannot {what} task maps "{a.name}" (dim {a.dim}) and "{b.name}" (dim {b.dim}): '
             "dimensions must match."
         )
+
+
+def require_task_map(value, who: str, dim: int | None = None):
+    """``value`` if it is a :class:`~symmo.maps.task_map.TaskMap` (of dimension ``dim``), else a SpecError."""
+    if not isinstance(value, TaskMap):
+        hint = f" (for a frame, robot.position({value!r}))" if isinstance(value, str) else ""
+        raise SpecError(
+            f"{who} needs a TaskMap; got {type(value).__name__}{hint}. "
+            "Build one from the robot, e.g. robot.position('palm') or robot.identity()."
+        )
+    if dim is not None and value.dim != dim:
+        raise SpecError(f"{who} needs a {dim}-D task map; got {value!r}.")
+    return value

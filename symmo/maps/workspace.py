@@ -37,7 +37,7 @@ import numpy as np
 from symmo import checks
 from symmo.errors import SpecError
 from symmo.maps.geometry import Shape
-from symmo.maps.task_map import TaskMap
+from symmo.maps.task_map import TaskMap, require_task_map
 
 
 def geometry_expression(x: ca.SX, obstacles: Sequence[Shape], strength: float, length_scale: float) -> ca.SX:
@@ -69,7 +69,7 @@ def workspace_geometry_map(
     Raises:
         SpecError: for a non-3-D map, no obstacles, or nonpositive parameters.
     """
-    checks.task_map(position, "workspace_geometry_map", dim=3)
+    require_task_map(position, "workspace_geometry_map", dim=3)
     if isinstance(obstacles, Shape) or not isinstance(obstacles, (list, tuple)):
         raise SpecError(
             f"workspace_geometry_map takes a list of obstacle shapes; got {type(obstacles).__name__}."

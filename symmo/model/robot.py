@@ -59,7 +59,7 @@ def load_robot(
     Args:
         name_or_urdf_path: a name of :data:`ROBOTS` or the path of a ``.urdf`` file.
         srdf: an SRDF file (path or text) whose ``<disable_collisions>`` pairs
-            :class:`~symmo.constraints.collision.SelfCollision` leaves out; default: the
+            :class:`~symmo.constraints.self_collision.SelfCollision` leaves out; default: the
             named robot's own SRDF, none for a path.
         locked: joint name -> value: joints fixed at load, so they are not variables
             (see :func:`symmo.model.descriptions.lock_joints`).
@@ -404,3 +404,12 @@ class Robot:
         from symmo.model.dynamics import inverse_dynamics
 
         return inverse_dynamics(self)
+
+
+def require_robot(value, who: str):
+    """``value`` if it is a :class:`~symmo.model.robot.Robot`, else a SpecError naming ``who``."""
+    if not isinstance(value, Robot):
+        raise SpecError(
+            f"{who} needs a symmo Robot (robot = symmo.load_robot(...)); got {type(value).__name__}."
+        )
+    return value

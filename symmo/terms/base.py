@@ -26,7 +26,7 @@ from symmo import checks
 from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
-from symmo.maps.task_map import TaskMap
+from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.parameters import Parametric
 
 
@@ -57,7 +57,7 @@ class Term(Parametric):
         label: str | None = None,
     ):
         who = type(self).__name__
-        checks.task_map(task_map, who)
+        require_task_map(task_map, who)
         if isinstance(orders, (int, np.integer)) and not isinstance(orders, bool):
             orders = (orders,)
         if (

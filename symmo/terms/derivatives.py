@@ -19,7 +19,7 @@ import numpy as np
 
 from symmo import checks
 from symmo import times as _times
-from symmo.maps.task_map import TaskMap
+from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.parameters import as_casadi, check_nonnegative
 from symmo.terms.base import Term
 
@@ -106,7 +106,7 @@ _ORDER_NAMES = {1: ("velocity", "vel"), 2: ("acceleration", "acc"), 3: ("jerk", 
 
 def _of_order(task_map, order: int, weight, times, label) -> SquaredDerivative:
     name, tag = _ORDER_NAMES[order]
-    checks.task_map(task_map, f"terms.{name}")
+    require_task_map(task_map, f"terms.{name}")
     return SquaredDerivative(
         task_map, (order,), weight, times=times, label=label or f"{tag}({task_map.name})"
     )

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from symmo import checks
 from symmo import times as _times
+from symmo.model.robot import require_robot
 from symmo.terms.base import Term
 from symmo.terms.derivatives import SquaredDerivative
 
@@ -34,7 +34,7 @@ class KineticEnergy(SquaredDerivative):
     family = "kinetic_energy"
 
     def __init__(self, robot, weight: float = 1.0, bodies=None, times=_times.ALL, label=None):
-        checks.robot(robot, "KineticEnergy")
+        require_robot(robot, "KineticEnergy")
         super().__init__(
             robot.inertial_map(bodies), (1,), weight, times=times, label=label or "kinetic_energy"
         )
@@ -54,7 +54,7 @@ class TraditionalKineticEnergy(Term):
     family = "traditional_kinetic_energy"
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
-        checks.robot(robot, "TraditionalKineticEnergy")
+        require_robot(robot, "TraditionalKineticEnergy")
         super().__init__(robot.identity(), (0, 1), weight, times, True, label or "traditional_kinetic_energy")
         self._mass = robot.mass_matrix()
         self._nq = robot.nq
@@ -81,7 +81,7 @@ class CholeskyKineticEnergy(Term):
     custom_oracle = True
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
-        checks.robot(robot, "CholeskyKineticEnergy")
+        require_robot(robot, "CholeskyKineticEnergy")
         super().__init__(robot.identity(), (1,), weight, times, True, label or "cholesky_kinetic_energy")
         self._mass = robot.mass_matrix()
         self._nq = robot.nq

@@ -17,7 +17,8 @@ import numpy as np
 from symmo import checks
 from symmo import times as _times
 from symmo.errors import SpecError
-from symmo.maps.task_map import TaskMap
+from symmo.maps.task_map import TaskMap, require_task_map
+from symmo.model.robot import require_robot
 from symmo.parameters import as_casadi, check_nonnegative
 from symmo.terms.base import Term
 
@@ -35,7 +36,7 @@ class JointLimitProximity(Term):
     family = "joint_limit_proximity"
 
     def __init__(self, robot, margin: float = 0.1, weight: float = 1.0, times=_times.ALL, label=None):
-        checks.robot(robot, "JointLimitProximity")
+        require_robot(robot, "JointLimitProximity")
         super().__init__(
             robot.identity(), (0,), weight, times, integrate=True, label=label or "joint_limit_proximity"
         )
@@ -82,7 +83,7 @@ class QuadraticPotential(Term):
         integrate: bool = False,
         label: str | None = None,
     ):
-        checks.task_map(task_map, "QuadraticPotential")
+        require_task_map(task_map, "QuadraticPotential")
         super().__init__(task_map, (0,), weight, times, integrate, label or f"potential({task_map.name})")
         m = task_map.dim
         self.target = checks.vector(target, m, f"{self.label}: target", broadcast=True)
@@ -112,7 +113,7 @@ def posture(
     robot, default, weight: float = 1.0, times=_times.ALL, label: str | None = None
 ) -> QuadraticPotential:
     r"""Posture potential :math:`\frac{w}{2}\|q - q_{default}\|^2 \Delta t` on every step."""
-    checks.robot(robot, "posture")
+    require_robot(robot, "posture")
     return QuadraticPotential(
         robot.identity(), default, weight, times=times, integrate=True, label=label or "posture"
     )
@@ -138,7 +139,7 @@ class UniformPotential(Term):
     def __init__(
         self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None
     ):
-        checks.task_map(task_map, "UniformPotential")
+        require_task_map(task_map, "UniformPotential")
         super().__init__(task_map, (0,), weight, times, integrate, label or f"uniform({task_map.name})")
         u = checks.vector(direction, task_map.dim, f"{self.label}: direction", broadcast=True)
         if np.linalg.norm(u) == 0:

@@ -21,6 +21,7 @@ import numpy as np
 from symmo import checks
 from symmo import times as _times
 from symmo.model.dynamics import inverse_dynamics
+from symmo.model.robot import require_robot
 from symmo.parameters import check_nonnegative
 from symmo.terms.base import Term
 
@@ -46,7 +47,7 @@ class Torque(Term):
     parameter_fields = ("weight", "weights_per_joint")
 
     def __init__(self, robot, weight: float = 1.0, weights_per_joint=None, times=_times.ALL, label="torque"):
-        checks.robot(robot, "Torque")
+        require_robot(robot, "Torque")
         super().__init__(robot.identity(), (0, 1, 2), weight, times, True, label or "torque")
         nq = robot.nq
         what, joints = f"{self.label}: weights_per_joint", f"One per joint: {', '.join(robot.joint_names)}."
