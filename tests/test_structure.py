@@ -15,6 +15,7 @@ import symmo
 from problems import build_problem
 from symmo.evaluators import compiled as compiled_module
 from symmo.evaluators import structure as structure_module
+from symmo.evaluators.oracle import CliqueOracle
 from symmo.evaluators.trajectory import ipopt_functions
 
 pytestmark = pytest.mark.gcc
@@ -127,3 +128,11 @@ def test_a_corrupt_structure_record_is_rebuilt(tmp_path, compiled):
         record.write_text("{not json")
     again = _child(tmp_path)
     assert again["converged"] and again["emitted"] and again["compiles"] == 0  # the libraries were fine
+
+
+def test_an_oracle_is_compiled_only_while_compilation_is_on(compiled, monkeypatch):
+    """SYMMO_COMPILE=0 evaluates in the VM even when this process compiled the structure before."""
+    nlp = build_problem("reach", T=3).build()
+    assert CliqueOracle(nlp.structure, evaluator="compiled").compiled
+    monkeypatch.setenv("SYMMO_COMPILE", "0")
+    assert not CliqueOracle(nlp.structure, evaluator="compiled").compiled

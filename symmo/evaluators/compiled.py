@@ -167,6 +167,29 @@ def compile_functions(
     Raises:
         CompileError: when code generation, a compiler run or loading fails.
     """
+    return compile_batch(fns, flags=flags, cache_dir=cache_dir, compiler=compiler, jobs=jobs)[0]
+
+
+def compile_batch(
+    fns,
+    sources=(),
+    *,
+    flags=DEFAULT_FLAGS,
+    cache_dir=None,
+    compiler: str = "gcc",
+    jobs: int | None = None,
+) -> tuple[list[ca.Function], list[Path]]:
+    """CasADi functions and plain C sources compiled in one pool (see :func:`compile_functions`).
+
+    Args:
+        fns: CasADi functions, loaded with ``casadi.external`` once built.
+        sources: (name, C source, flags) triples, built into libraries of their own
+            (:func:`compile_library`'s entries).
+        flags: the functions' flags: one tuple for all, or one tuple per function.
+
+    Returns:
+        (the loaded functions, the libraries of ``sources``), in the given orders.
+    """
     folder, per_function = _folder(cache_dir), _flags_per_function(flags, len(fns))
     entries = []
     for fn, fl in zip(fns, per_function, strict=True):
@@ -175,12 +198,17 @@ def compile_functions(
         except RuntimeError as exc:
             raise CompileError(f"CasADi cannot generate C for function {fn.name()!r}: {exc}") from exc
         entries.append((fn, source, _entry(folder, fn.name(), cache_key(source, compiler, fl)), fl))
+    plain = [
+        (source, _entry(folder, name, cache_key(source, compiler, tuple(fl))), tuple(fl))
+        for name, source, fl in sources
+    ]
     loaded = [_load_verified(fn, so) for fn, _, so, _ in entries]
     missing = [
         (source, so, _verified_bytes(so), fl)
         for (_, source, so, fl), done in zip(entries, loaded, strict=True)
         if done is None
     ]
+    missing += [(source, so, False, fl) for source, so, fl in plain if not _verified_bytes(so)]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
@@ -195,7 +223,15 @@ def compile_functions(
                 "function's signature; delete the cache folder and retry."
             )
         out.append(done)
-    return out
+    for _, so, _ in plain:
+        if not _verified_bytes(so):
+            raise CompileError(f"The library compiled at {so} does not verify; delete it and retry.")
+    return out, [so for _, so, _ in plain]
+
+
+def library_verified(so: Path) -> bool:
+    """Whether the library ``so`` exists and its bytes match its sidecar (safe to load)."""
+    return _verified_bytes(Path(so))
 
 
 def load_library(name: str, so: Path) -> ca.Function | None:

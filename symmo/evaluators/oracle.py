@@ -30,6 +30,7 @@ from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import CliqueGroup
 from symmo.evaluators.compiled import bind_buffer
+from symmo.evaluators.lanes import bind_mapped
 from symmo.evaluators.roles import active_curvature_needed
 from symmo.linalg import native as native_kernels
 from symmo.linalg.banded import BandedMatrix
@@ -73,6 +74,7 @@ class CliqueOracle:
         if hessian not in ("gauss_newton", "exact"):
             raise SpecError(f"hessian must be 'gauss_newton' or 'exact'; got {hessian!r}")
         constraint_curvature = constraint_curvature or hessian == "exact"
+        evaluator = structure.effective(evaluator)  # "reference" where SYMMO_COMPILE=0
         self.structure = structure
         self.d, self.T, self.n = structure.d, structure.T, structure.n
         self.groups = structure.groups
@@ -140,12 +142,12 @@ class CliqueOracle:
         self._L_trial, L_trial = _joined_views(steps_n)
         self._calls, self._buffers = [], []
         for k, grp in enumerate(groups):
-            newton_buf, newton_call = bind_buffer(
+            newton_buf, newton_call = bind_mapped(
                 newton[k],
                 [qc[k], P[k], lam[k], kappa[k], mu[k]],
                 [L[k], f[k], g_out[k], h_out[k], grad_all[k], hess_all[k]],
             )
-            merit_buf, merit_call = bind_buffer(
+            merit_buf, merit_call = bind_mapped(
                 merit[k], [qc_trial[k], P[k], lam[k], kappa[k], mu[k]], [L_trial[k]]
             )
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
@@ -290,10 +292,10 @@ class _ActiveCurvature:
         """Evaluate on the active steps (after the group's Newton call) and add into its Hessians."""
         nu = self._nu
         nu[:] = shifted_multipliers(self._lam, 0.0, self._mu[0], self._g, 0.0)[0]
+        if not nu.any():  # most iterations: no obstacle row is active
+            return
         active = np.flatnonzero(self._nu_steps.any(axis=1))
         k = active.size
-        if not k:
-            return
         size = min(1 << (k - 1).bit_length(), self._S)
         qc, nu_in, out, evaluate, (_, P) = self._buffers(size)
         P[:] = self._P[0]  # the instance's parameters (set_instance may have changed them)

@@ -43,6 +43,15 @@ FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
 #: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
 FAST_STEPS = 4
 
+#: Roles whose per-step function runs as a lane kernel (:mod:`symmo.evaluators.lanes`, four
+#: steps per instruction) on groups of at least :data:`FAST_STEPS` steps: the functions that
+#: AL-Newton evaluates on every step of every iteration.
+LANE_ROLES = ("newton", "merit")
+
+#: gcc flags of lane kernels: their vector code runs about as fast at -O1 as at -O3 and
+#: compiles in two thirds of the time; -fno-math-errno keeps sqrt a single instruction.
+LANE_FLAGS = ("-O1", "-march=native", "-fno-math-errno")
+
 
 def compile_flags(fn: ca.Function, role: str, steps: int) -> tuple[str, ...] | None:
     """The gcc flags of a role's per-step function (None: too large, keep it in CasADi's VM).
@@ -58,6 +67,13 @@ def compile_flags(fn: ca.Function, role: str, steps: int) -> tuple[str, ...] | N
     hot = role.split(":")[0] in HOT_ROLES
     fast = hot and steps >= FAST_STEPS and size <= FAST_INSTRUCTIONS
     return FAST_FLAGS if fast else DEFAULT_FLAGS
+
+
+def uses_lanes(fn: ca.Function, role: str, steps: int) -> bool:
+    """Whether a role's per-step function is compiled as a lane kernel (see :data:`LANE_ROLES`)."""
+    if role.split(":")[0] not in LANE_ROLES or steps < FAST_STEPS or not fn.is_a("SXFunction"):
+        return False
+    return fn.n_instructions() <= FAST_INSTRUCTIONS
 
 
 def function_name(key: str, index: int, role: str) -> str:

@@ -31,6 +31,8 @@ from filelock import FileLock
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
 from symmo.evaluators import compiled as _compiled
+from symmo.evaluators import lanes as _lanes
+from symmo.evaluators import libraries as _libraries
 from symmo.evaluators import roles as _roles
 from symmo.parameters import ParameterLayout
 
@@ -228,7 +230,11 @@ class Structure:
         return "reference" if self.fell_back else evaluator
 
     def functions(self, role: str, evaluator: str) -> list:
-        """The per-step functions of ``role``, one per group (None where the group has none)."""
+        """The per-step functions of ``role``, one per group (None where the group has none).
+
+        Compiled, a group of a hot role (:data:`~symmo.evaluators.roles.LANE_ROLES`) holds its
+        :class:`~symmo.evaluators.lanes.LaneKernel`, which evaluates all its steps at once.
+        """
         evaluator = self.effective(evaluator)
         key = (role, evaluator)
         if key not in self._functions:
@@ -244,7 +250,7 @@ class Structure:
         if key not in self._mapped:
             fns = self.functions(role, evaluator)
             self._mapped[key] = [
-                None if fn is None else fn.map(len(grp.steps), "serial")
+                fn if fn is None or isinstance(fn, _lanes.LaneKernel) else fn.map(len(grp.steps), "serial")
                 for fn, grp in zip(fns, self.groups, strict=True)
             ]
         return self._mapped[key]
@@ -252,7 +258,9 @@ class Structure:
     def is_compiled(self, role: str) -> bool:
         """Whether ``role``'s compiled functions are C (False after a VM fallback)."""
         fns = self._functions.get((role, "compiled"))
-        return bool(fns) and all(fn is None or fn.class_name() == "External" for fn in fns)
+        return bool(fns) and all(
+            fn is None or isinstance(fn, _lanes.LaneKernel) or fn.class_name() == "External" for fn in fns
+        )
 
     def _sx_functions(self, role: str) -> list:
         cache = self._functions.setdefault(("sx", role), None)
@@ -280,18 +288,9 @@ class Structure:
         if not missing:
             return
         sx = {role: self._sx_functions(role) for role in missing}
-        flags = {}
-        for role in missing:
-            for fn, grp in zip(sx[role], self.groups, strict=True):
-                if fn is not None:
-                    flags[id(fn)] = _roles.compile_flags(fn, role, len(grp.steps))
-        fns = [fn for role in missing for fn in sx[role] if fn is not None and flags[id(fn)] is not None]
         before = _compiled.compiler_runs()
         try:
-            done = _compiled.compile_functions(
-                fns, flags=[flags[id(fn)] for fn in fns], cache_dir=self._cache_dir
-            )
-            built = {id(fn): lib for fn, lib in zip(fns, done, strict=True)}
+            built, records = _libraries.compile_roles(self.key, sx, self.groups, self._cache_dir)
         except _compiled.CompileTimeout:
             raise  # a time limit's cut: nothing is kept, so a later prepare compiles these roles
         except (_compiled.CompileError, OSError) as exc:
@@ -303,40 +302,20 @@ class Structure:
         finally:
             self.compiles += _compiled.compiler_runs() - before
         for role in missing:
-            self._functions[(role, "compiled")] = [
-                None if fn is None else built.get(id(fn), fn) for fn in sx[role]
-            ]
-            self._store_libraries(role, sx[role], flags)
+            self._functions[(role, "compiled")] = built[role]
+            if records[role] is not None:
+                self._store_record(role, records[role])
 
     def _compiled_functions(self, role: str) -> list:
         self.prepare([role], "compiled")
         return self._functions[(role, "compiled")]
 
     def _load_libraries(self, role: str):
-        paths = self.libraries.get(role)
-        if paths is None:
-            return None
-        out = []
-        for i, path in enumerate(paths):
-            if path is None:
-                out.append(None)
-                continue
-            fn = _compiled.load_library(_roles.function_name(self.key, i, role), Path(path))
-            if fn is None:
-                return None
-            out.append(fn)
-        return out
+        record = self.libraries.get(role)
+        return None if record is None else _libraries.load_role(self.key, role, record, self.groups)
 
-    def _store_libraries(self, role: str, fns: list, flags: dict) -> None:
-        if any(fn is not None and flags[id(fn)] is None for fn in fns):
-            return  # a function kept in the VM: the next process emits this role again
-        paths = [
-            None
-            if fn is None
-            else str(_compiled.entry_path(fn, cache_dir=self._cache_dir, flags=flags[id(fn)]))
-            for fn in fns
-        ]
-        self.libraries[role] = paths
+    def _store_record(self, role: str, record: list) -> None:
+        self.libraries[role] = record
         path = _meta_path(self.key, self._cache_dir)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -345,7 +324,7 @@ class Structure:
                     meta = json.loads(path.read_text())
                 except (OSError, ValueError):
                     meta = dict(self._meta, groups=[g.to_dict() for g in self.groups])
-                meta.setdefault("libraries", {})[role] = paths
+                meta.setdefault("libraries", {})[role] = record
                 _atomic_write(path, json.dumps(meta))
         except OSError as exc:  # an unwritable cache: this process still has the functions
             warnings.warn(f"could not write the structure cache at {path}: {exc}", stacklevel=5)
