@@ -197,12 +197,16 @@ def test_a_corrupted_library_does_not_load(cache):
 
 
 def test_the_grasp_evaluates_its_long_groups_by_lanes(compiled):
-    """The cylinder grasp's many-step groups run lane kernels; its one-step groups CasADi's C."""
+    """The cylinder grasp's many-step groups run lane kernels (its obstacle curvature too); its
+    one-step groups CasADi's C."""
     nlp = build_problem("grasp_cylinder").build()
     oracle = CliqueOracle(nlp.structure, "gauss_newton", True, "compiled")
     assert oracle.compiled
-    newton = nlp.structure.functions("newton:gauss_newton:1", "compiled")
     groups = nlp.structure.groups
-    kinds = [(len(g.steps), isinstance(fn, lanes.LaneKernel)) for g, fn in zip(groups, newton, strict=True)]
-    assert all(is_lane == (steps >= roles.FAST_STEPS) for steps, is_lane in kinds), kinds
-    assert any(is_lane for _, is_lane in kinds)
+    for role in ("newton:gauss_newton:1", "merit"):
+        fns = nlp.structure.functions(role, "compiled")
+        kinds = [(len(g.steps), isinstance(fn, lanes.LaneKernel)) for g, fn in zip(groups, fns, strict=True)]
+        assert all(is_lane == (steps >= roles.FAST_STEPS) for steps, is_lane in kinds), (role, kinds)
+        assert any(is_lane for _, is_lane in kinds)
+    curvature = nlp.structure.functions("active_curvature", "compiled")
+    assert any(isinstance(fn, lanes.LaneKernel) for fn in curvature)

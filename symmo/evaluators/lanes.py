@@ -204,9 +204,16 @@ class LaneKernel:
     def bind(self, args, results):
         """Bind one contiguous float array per input and output; returns (keep-alive, evaluate).
 
+        ``evaluate()`` runs the kernel on all ``steps`` steps.
+
         Raises:
             ValueError: when the arrays do not match the kernel's inputs and outputs.
         """
+        keep, run = self.bind_first(args, results)
+        return keep, partial(run, self.steps)
+
+    def bind_first(self, args, results):
+        """As :meth:`bind`, but ``evaluate(n)`` runs the kernel on the first n <= ``steps`` steps."""
         arrays = [*args, *results]
         sizes = [n * self.steps for n in (*self.nnz_in, *self.nnz_out)]
         if len(args) != len(self.nnz_in) or len(results) != len(self.nnz_out):
@@ -217,7 +224,14 @@ class LaneKernel:
         pointers = [a.ctypes.data if a.size else None for a in arrays]
         arg = (ctypes.c_void_p * len(args))(*pointers[: len(args)])
         res = (ctypes.c_void_p * len(results))(*pointers[len(args) :])
-        return (arg, res, arrays), partial(self._fn, self.steps, arg, res)
+        fn, limit = self._fn, self.steps
+
+        def evaluate(n: int) -> int:
+            if not 0 <= n <= limit:
+                raise ValueError(f"{self.name}: {n} steps asked of buffers for {limit}")
+            return fn(n, arg, res)
+
+        return (arg, res, arrays), evaluate
 
 
 def load_kernel(name: str, path: Path, steps: int) -> LaneKernel | None:

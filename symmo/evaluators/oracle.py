@@ -30,7 +30,7 @@ from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import CliqueGroup
 from symmo.evaluators.compiled import bind_buffer
-from symmo.evaluators.lanes import bind_mapped
+from symmo.evaluators.lanes import LaneKernel, bind_mapped
 from symmo.evaluators.roles import active_curvature_needed
 from symmo.linalg import native as native_kernels
 from symmo.linalg.banded import BandedMatrix
@@ -250,10 +250,11 @@ class _ActiveCurvature:
 
     A step is active when one of its rows has :math:`\nu_i = \max(0, \lambda_i + 2\mu g_i) > 0`.
     The active steps' cliques and multipliers are packed into the inputs of the per-step
-    curvature function mapped over the smallest power of two (at most S) that holds them,
-    the padding repeating the first active clique with :math:`\nu = 0` (which adds 0), and
-    the results are added to those steps' lower Hessian triangles. The maps and their
-    buffers are made on first use of each size.
+    curvature function, and the results are added to those steps' lower Hessian triangles.
+    A :class:`~symmo.evaluators.lanes.LaneKernel` runs on exactly the k active steps; a
+    CasADi function is mapped over the smallest power of two (at most S) that holds them,
+    the padding repeating the first active clique with :math:`\nu = 0` (which adds 0), each
+    map and its buffers made on first use of its size.
 
     Args:
         grp: the group: S steps, clique size W d, m inequality rows per step.
@@ -269,6 +270,7 @@ class _ActiveCurvature:
     def __init__(self, grp: CliqueGroup, fn, qc, P, lam, g, hess, mu):
         S = len(grp.steps)
         self._fn, self._S = fn, S
+        self._lanes = isinstance(fn, LaneKernel)
         self._qc, self._lam, self._g, self._mu = qc.reshape(S, -1), lam, g, mu
         self._P = P.reshape(S, -1)
         self._hess = hess.reshape(S, -1)
@@ -278,13 +280,15 @@ class _ActiveCurvature:
 
     def _buffers(self, size: int):
         if size not in self._sizes:
-            fn = self._fn.map(size, "serial")
             qc = np.zeros((size, self._qc.shape[1]))
             nu = np.zeros((size, self._nu_steps.shape[1]))
             out = np.zeros((size, self._hess.shape[1]))
             P = np.ascontiguousarray(self._P[:size])  # P is the same on every step
             args = [qc.reshape(-1), P.reshape(-1), nu.reshape(-1), np.zeros(0)]
-            buf, evaluate = bind_buffer(fn, args, [out.reshape(-1)])
+            if self._lanes:
+                buf, evaluate = self._fn.bind_first(args, [out.reshape(-1)])
+            else:
+                buf, evaluate = bind_buffer(self._fn.map(size, "serial"), args, [out.reshape(-1)])
             self._sizes[size] = (qc, nu, out, evaluate, (buf, P))
         return self._sizes[size]
 
@@ -296,15 +300,18 @@ class _ActiveCurvature:
             return
         active = np.flatnonzero(self._nu_steps.any(axis=1))
         k = active.size
-        size = min(1 << (k - 1).bit_length(), self._S)
+        size = self._S if self._lanes else min(1 << (k - 1).bit_length(), self._S)
         qc, nu_in, out, evaluate, (_, P) = self._buffers(size)
-        P[:] = self._P[0]  # the instance's parameters (set_instance may have changed them)
+        P[:k] = self._P[0]  # the instance's parameters (set_instance may have changed them)
         qc[:k] = self._qc[active]
         nu_in[:k] = self._nu_steps[active]
-        if k < size:
+        if self._lanes:
+            evaluate(k)
+        else:
+            P[k:] = self._P[0]
             qc[k:] = qc[0]
             nu_in[k:] = 0.0
-        evaluate()
+            evaluate()
         self._hess[active] += out[:k]
 
 

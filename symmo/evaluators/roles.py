@@ -45,8 +45,9 @@ FAST_STEPS = 4
 
 #: Roles whose per-step function runs as a lane kernel (:mod:`symmo.evaluators.lanes`, four
 #: steps per instruction) on groups of at least :data:`FAST_STEPS` steps: the functions that
-#: AL-Newton evaluates on every step of every iteration.
-LANE_ROLES = ("newton", "merit")
+#: AL-Newton evaluates on every step of every iteration, and the curvature it evaluates on
+#: the active steps.
+LANE_ROLES = ("newton", "merit", "active_curvature")
 
 #: gcc flags of lane kernels: their vector code runs about as fast at -O1 as at -O3 and
 #: compiles in two thirds of the time; -fno-math-errno keeps sqrt a single instruction.
@@ -73,7 +74,8 @@ def uses_lanes(fn: ca.Function, role: str, steps: int) -> bool:
     """Whether a role's per-step function is compiled as a lane kernel (see :data:`LANE_ROLES`)."""
     if role.split(":")[0] not in LANE_ROLES or steps < FAST_STEPS or not fn.is_a("SXFunction"):
         return False
-    return fn.n_instructions() <= FAST_INSTRUCTIONS
+    # at every size up to the compile limit, gcc builds a lane kernel no slower than CasADi's C
+    return fn.n_instructions() <= MAX_INSTRUCTIONS
 
 
 def function_name(key: str, index: int, role: str) -> str:
