@@ -103,6 +103,7 @@ def measure_row(
         "problem": problem,
         "solver": solver,
         "evaluator": result.evaluator if getattr(engine, "compiled", True) else "reference",
+        "lane_groups": int(getattr(engine, "lane_groups", 0)),  # AL-Newton's lane kernels; Ipopt: 0
         "T": int(nlp.n_blocks - 1),
         "repeats": len(times),
         "median_solve_s": statistics.median(times),

@@ -15,7 +15,7 @@ ROW_KEYS = {
     "kind", "problem", "solver", "evaluator", "T", "repeats", "median_solve_s", "min_solve_s", "max_solve_s",
     "problem_s", "setup_cold_s", "setup_cached_s", "setup_instance_s", "instance_compiles", "self_check_s",
     "iterations", "per_iteration_s", "per_iteration_split_s", "status", "converged", "stationarity",
-    "objective", "max_violation", "peak_memory_mb", "base_memory_mb", "ratio_to_ipopt_exact",
+    "objective", "max_violation", "peak_memory_mb", "base_memory_mb", "ratio_to_ipopt_exact", "lane_groups",
 }  # fmt: skip
 
 
@@ -43,6 +43,7 @@ def test_rows_have_every_key_and_sane_values(rows):
     al, ref = rows
     assert set(al["per_iteration_split_s"]) == set(bench_measure.SPLITS)
     assert ref["ratio_to_ipopt_exact"] == 1.0
+    assert al["lane_groups"] >= 1 and ref["lane_groups"] == 0  # reach's 5 steps run by lanes under AL
     assert al["ratio_to_ipopt_exact"] == pytest.approx(al["median_solve_s"] / ref["median_solve_s"])
     assert al["objective"] == pytest.approx(ref["objective"], rel=1e-3)
     json.dumps(rows)  # JSON-able

@@ -57,6 +57,7 @@ class CliqueOracle:
         bandwidth: lower half-bandwidth of H_L, (k + 1) d - 1.
         groups: the :class:`~symmo.evaluators.cliques.CliqueGroup` list.
         compiled: whether the per-step functions run as compiled C.
+        lane_groups: how many groups' Newton functions run as lane kernels.
         x, x_trial: decision vectors, shape (n,).
         lam, kappa: multipliers, shapes (m_g,), (m_h,); mu: shape (1,).
         L, L_trial, f: shape (1,); g, h: shapes (m_g,), (m_h,); grad: shape (n,).
@@ -90,6 +91,7 @@ class CliqueOracle:
         merit = structure.mapped("merit", evaluator)
         curvature = structure.functions("active_curvature", evaluator) if any(curvature_groups) else None
         self.compiled = evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
+        self.lane_groups = sum(isinstance(fn, LaneKernel) for fn in newton)
         self._cache_dir = cache_dir
         self._allocate(newton, merit, curvature, curvature_groups)
 

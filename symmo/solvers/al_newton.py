@@ -111,6 +111,7 @@ class ALNewtonSolver:
             nlp.structure.cache[key] = oracle
         oracle.set_instance(nlp.q0, nlp.P)
         self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
+        self.lane_groups = oracle.lane_groups  # groups evaluated four steps at a time
         self._x, self._x_trial = oracle.x, oracle.x_trial
         self._lam, self._kappa, self._mu = oracle.lam, oracle.kappa, oracle.mu
         self._L, self._grad, self._f, self._g, self._h = oracle.L, oracle.grad, oracle.f, oracle.g, oracle.h
