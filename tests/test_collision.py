@@ -29,7 +29,7 @@ robot_data = pytest.mark.robot_data
 SEEDS = range(20)
 #: Worst over-approximation allowed on the Panda's moving links, and measured (see report).
 PANDA_MOVING_LIMIT = 0.03
-PANDA_BASE_LIMIT = 0.035  # the base's flat 23 x 19 cm footprint: 32.4 mm with 8 spheres
+PANDA_BASE_LIMIT = 0.03  # the base, a thin plate under a dome, is the hardest link
 
 
 def _rotation(seed):

@@ -64,3 +64,36 @@ def test_lattice_spacing_shrinks_with_more_points():
     assert sphere_fit.lattice_spacing(2000) < sphere_fit.lattice_spacing(400) < 0.2
     unit = sphere_fit.fibonacci_sphere(100)
     np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0)
+
+
+def test_finer_atoms_cut_triangles_and_keep_other_atoms():
+    tri = np.array([[0.0, 0, 0], [0.03, 0, 0], [0.0, 0.03, 0]])
+    box = sphere_fit.local_atoms(coal.Box(0.1, 0.1, 0.1))[0][0]  # eight corners
+    fine = sphere_fit.finer_atoms([tri, box], 0.015)
+    assert any(a is box for a in fine) and len(fine) > 2
+    tris = [a for a in fine if len(a) == 3]
+    assert all(np.linalg.norm(t - np.roll(t, -1, axis=0), axis=1).max() <= 0.015 for t in tris)
+    area = lambda t: 0.5 * np.linalg.norm(np.cross(t[1] - t[0], t[2] - t[0]))  # noqa: E731
+    assert sum(area(t) for t in tris) == pytest.approx(area(tri), rel=1e-12)
+
+
+def test_a_fit_above_the_target_is_balanced_conservatively_and_no_worse(monkeypatch):
+    # A 20 x 16 x 4 cm plate mesh: six spheres bulge ~39 mm, above the 30 mm target.
+    from test_sphere_search import CUBE, PLATE
+
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(CUBE), 3 * len(CUBE))
+    for tri in CUBE:
+        mesh.addTriangle(*(np.array(p, float) * PLATE for p in tri))
+    mesh.endModel()
+    rot = pin.exp3(np.array([0.2, 0.1, -0.4]))
+    piece = sphere_fit.Piece("plate", mesh, rot, np.array([0.0, 0.1, 0.3]), *sphere_fit.local_atoms(mesh))
+    balls, h = sphere_fit.fit_link([piece], 6, 0.0)
+    assert len(balls) <= 6 and h > sphere_fit.TARGET_BULGE
+    # every cut triangle (the atoms the balancing used) lies wholly inside one sphere
+    fine = sphere_fit.finer_atoms([a @ rot.T + [0.0, 0.1, 0.3] for a in piece.atoms])
+    for atom in fine:
+        assert any(np.linalg.norm(atom - c, axis=1).max() <= r + 1e-12 for c, r in balls)
+    monkeypatch.setattr(sphere_fit, "TARGET_BULGE", np.inf)  # the fit without the extra stage
+    _, plain = sphere_fit.fit_link([piece], 6, 0.0)
+    assert h <= plain

@@ -35,7 +35,7 @@ from symmo.errors import CollisionModelError, FrameNameError
 from symmo.model import sphere_fit
 
 #: Bumped whenever the fit changes what it returns (old cache entries are then ignored).
-FIT_VERSION = 2  # 2: local search on each link's full cover
+FIT_VERSION = 3  # 3: more starts and balancing on finer triangles for links above the target
 DEFAULT_MAX_SPHERES = 8
 #: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres):
 #: a smaller tolerance buys little over-approximation for many more spheres (rows).

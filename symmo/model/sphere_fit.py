@@ -25,11 +25,14 @@ the true value exceeds the estimate by about the lattice spacing times the radiu
 (:func:`lattice_spacing`), which is reported with it.
 
 Fit. A ball about c of radius r bulges out of a convex G by exactly :math:`r + s(c)`, s
-the signed distance (negative inside). For k balls, :func:`cover` starts from the
-principal-axis bins and seeded k-means of the atom centroids and descends
-:math:`\max_a \min_j [\rho(a, c_j) + s(c_j)]` (:func:`refine_centers`, s taken on the
-pieces' convex hulls); :func:`fit_link` takes the fewest k within a tolerance of the
-largest k's bound.
+the signed distance (negative inside), so for a convex G the measured h is the bound
+:math:`\max_a \min_j [\rho(a, c_j) + s(c_j)]` that :mod:`symmo.model.sphere_search` lowers
+(s taken on the pieces' convex hulls). :func:`fit_link` covers with the most balls, takes
+the fewest k within a tolerance of that bound, and, for a link still above
+:data:`TARGET_BULGE`, tries more starts and balances them on finer triangles. A flat, thin
+rim is what bounds h from below (the Panda's base is a thin plate under a dome): every ball
+that holds a piece of the rim bulges past its underside, and the local minima a start
+falls into differ by millimetres, which the extra starts and the balancing are for.
 """
 
 from __future__ import annotations
@@ -38,23 +41,28 @@ from dataclasses import dataclass
 
 import coal
 import numpy as np
-from scipy.optimize import minimize
-from scipy.spatial import ConvexHull, QhullError
+
+from symmo.model import sphere_search
 
 #: Points of the Fibonacci lattice per sphere when measuring the over-approximation.
 SAMPLES_PER_SPHERE = 2000
 #: Sides of the prism circumscribing a cylinder or capsule slab.
 PRISM_SIDES = 8
-#: Mesh triangles are cut (edge midpoints) until no edge is longer than this (metres).
+#: Mesh triangles are cut (edge midpoints) until no edge is longer than this (metres);
+#: the balancing stage cuts them on to :data:`FINE_ATOM_SIZE`.
 ATOM_SIZE = 0.03
 #: Seeded k-means starts of the cover, besides the principal-axis one.
 KMEANS_STARTS = 3
-#: Perturbation rounds of :func:`local_search` on a link's full cover, and the rounds
-#: without a gain after which it stops.
+#: Perturbation rounds of :func:`~symmo.model.sphere_search.local_search` on a link's full
+#: cover, and the rounds without a gain after which it stops.
 SEARCH_ROUNDS, SEARCH_PATIENCE = 60, 20
-_REFINE_ROUNDS = 12
-_REFINE_GAIN = 1e-4  # metres: stop refining when a round gains less
-_NELDER_MEAD = {"xatol": 1e-4, "fatol": 1e-5, "maxiter": 300}
+#: A link whose bulge bound exceeds this (metres; the 3 cm the Panda's links are held to)
+#: gets :data:`EXTRA_STARTS` more starts and the balancing stage, on triangles cut to
+#: :data:`FINE_ATOM_SIZE`, in the phases ``(step, rounds)`` of :data:`BALANCE_SCHEDULE`.
+TARGET_BULGE = 0.03
+EXTRA_STARTS = 1
+FINE_ATOM_SIZE = 0.015
+BALANCE_SCHEDULE = ((1.0, 40), (0.5, 20))
 
 
 @dataclass
@@ -222,164 +230,27 @@ def over_approximation(balls: list[tuple[np.ndarray, float]], pieces: list[Piece
     return worst
 
 
-def _hull_planes(pieces_points: list[np.ndarray]) -> list[np.ndarray]:
-    planes = []
-    for pts in pieces_points:
-        try:
-            planes.append(ConvexHull(pts).equations)
-        except QhullError:  # flat or degenerate: no interior, no plane set
-            continue
-    return planes
+def finer_atoms(atoms: list[np.ndarray], max_edge: float = FINE_ATOM_SIZE) -> list[np.ndarray]:
+    """The atoms with every triangle (an atom of three points) cut by :func:`subdivide` to ``max_edge``."""
+    tris = [a for a in atoms if len(a) == 3]
+    return [a for a in atoms if len(a) != 3] + (subdivide(np.array(tris), max_edge) if tris else [])
 
 
-def _signed_distance_bound(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
-    # Signed distance to the union of hulls: exact inside a hull, a lower bound outside.
-    out = np.full(len(points), np.inf)
-    for eq in planes:
-        out = np.minimum(out, (points @ eq[:, :3].T + eq[:, 3]).max(axis=1))
-    return out
-
-
-def refine_centers(atoms: list[np.ndarray], planes: list[np.ndarray], centers: np.ndarray) -> np.ndarray:
-    r"""Lloyd-style descent of :math:`h(C) = \max_a \min_j [\rho(a, c_j) + s(c_j)]`.
-
-    :math:`\rho(a, c)` is the radius a ball about c needs to hold atom a, and s the signed
-    distance to the hulls: a ball about c of radius r bulges out of a convex geometry by
-    exactly :math:`r + s(c)`. Each round assigns every atom to its cheapest ball, then
-    moves each centre to minimise its own (convex) :math:`\max_v |v - c| + s(c)` over its
-    points (Nelder-Mead).
-
-    Args:
-        atoms: point sets, each (n_i, 3).
-        planes: facet equations of the hulls (rows (n, b) with n.x + b <= 0 inside).
-        centers: the starting centres, (k, 3).
-
-    Returns:
-        The best centres seen, (k, 3).
-    """
-    flat = np.vstack(atoms)
-    starts = np.cumsum([0] + [len(a) for a in atoms[:-1]])
-    atom_of_point = np.repeat(np.arange(len(atoms)), [len(a) for a in atoms])
-    centers = np.array(centers, float)
-    best, best_h = centers.copy(), np.inf
-    for _ in range(_REFINE_ROUNDS):
-        cost = _radii_needed(flat, starts, centers) + _signed_distance_bound(centers, planes)[:, None]
-        owner = np.argmin(cost, axis=0)
-        h = float(cost[owner, np.arange(len(atoms))].max())
-        if h >= best_h - _REFINE_GAIN:
-            if h < best_h:
-                best, best_h = centers.copy(), h
-            break
-        best, best_h = centers.copy(), h
-        point_owner = owner[atom_of_point]
-        for j in range(len(centers)):
-            pts = flat[point_owner == j]
-            if len(pts) == 0:
-                continue
-            if len(pts) > 8:
-                try:  # only the hull's vertices can be farthest from a centre
-                    pts = pts[ConvexHull(pts).vertices]
-                except QhullError:
-                    pass
-
-            def bulge(c, pts=pts):
-                c = c.reshape(1, 3)
-                return np.sqrt(((pts - c) ** 2).sum(-1)).max() + _signed_distance_bound(c, planes)[0]
-
-            res = minimize(bulge, centers[j], method="Nelder-Mead", options=_NELDER_MEAD)
-            if res.fun < bulge(centers[j]):
-                centers[j] = res.x
-    return best
-
-
-def _radii_needed(atoms_flat: np.ndarray, starts: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    # need[j, a]: the radius a ball about centre j needs to hold every point of atom a.
-    dist = np.sqrt(((centers[:, None, :] - atoms_flat[None]) ** 2).sum(-1))
-    return np.maximum.reduceat(dist, starts, axis=1)
-
-
-def cover(atoms: list[np.ndarray], planes: list[np.ndarray], k: int, seed: int = 0):
-    r"""At most k balls holding every atom, from several starts; the one with the smallest bound.
-
-    Starts: k bins of the atom centroids along their principal axis, and
-    :data:`KMEANS_STARTS` seeded k-means runs on the centroids; each refined by
-    :func:`refine_centers`.
-
-    Returns:
-        (balls, bound): balls as (centre (3,), radius), each radius the largest distance
-        to a point of its atoms (so the cover is exact); ``bound`` the bulge
-        :math:`\max_j r_j + s(c_j)`.
-    """
-    flat = np.vstack(atoms)
-    starts = np.cumsum([0] + [len(a) for a in atoms[:-1]])
-    cent = np.array([a.mean(axis=0) for a in atoms])
-    k = min(k, len(atoms))
-    rng = np.random.default_rng(seed)
-    u = np.linalg.svd(cent - cent.mean(axis=0), full_matrices=False)[2][0]
-    order = np.argsort((cent - cent.mean(axis=0)) @ u)
-    inits = [np.array([cent[c].mean(axis=0) for c in np.array_split(order, k)])]
-    for _ in range(KMEANS_STARTS if k > 1 else 0):
-        c = cent[rng.choice(len(cent), k, replace=False)]
-        for _ in range(10):
-            label = np.argmin(((cent[:, None] - c[None]) ** 2).sum(-1), axis=1)
-            c = np.array([cent[label == j].mean(axis=0) if np.any(label == j) else c[j] for j in range(k)])
-        inits.append(c)
-    best, best_bound = None, np.inf
-    for init in inits:
-        centers = refine_centers(atoms, planes, init)
-        need = _radii_needed(flat, starts, centers)
-        depth = _signed_distance_bound(centers, planes)
-        owner = np.argmin(need + depth[:, None], axis=0)
-        balls = [(centers[j], float(need[j, owner == j].max())) for j in range(k) if np.any(owner == j)]
-        bound = max(r + float(d) for (_, r), d in zip(balls, depth[np.unique(owner)], strict=True))
-        if bound < best_bound:
-            best, best_bound = balls, bound
-    return best, best_bound
-
-
-def _bulge(flat, starts, planes, centers) -> tuple[float, np.ndarray]:
-    cost = _radii_needed(flat, starts, centers) + _signed_distance_bound(centers, planes)[:, None]
-    return float(cost.min(axis=0).max()), cost
-
-
-def local_search(atoms: list[np.ndarray], planes: list[np.ndarray], centers: np.ndarray, seed: int = 0):
-    r"""Iterated local search on the centres: perturb, :func:`refine_centers`, keep the better bound.
-
-    Each round moves one ball (the least used, or a random one) to the atom that bulges
-    most, jitters every centre by 1 cm (seeded) and refines; :func:`refine_centers` alone
-    stops in the first local minimum of :math:`\max_a \min_j [\rho(a, c_j) + s(c_j)]`.
-
-    Returns:
-        (centres (k, 3), bound).
-    """
-    flat = np.vstack(atoms)
-    starts = np.cumsum([0] + [len(a) for a in atoms[:-1]])
-    best = np.array(centers, float)
-    best_h, _ = _bulge(flat, starts, planes, best)
-    rng = np.random.default_rng(seed)
-    idle = 0
-    for _ in range(SEARCH_ROUNDS if len(best) > 1 else 0):
-        trial = best.copy()
-        _, cost = _bulge(flat, starts, planes, trial)
-        use = np.bincount(cost.argmin(axis=0), minlength=len(trial))
-        j = int(use.argmin()) if rng.random() < 0.5 else int(rng.integers(len(trial)))
-        trial[j] = atoms[int(cost.min(axis=0).argmax())].mean(axis=0)
-        trial = refine_centers(atoms, planes, trial + rng.normal(scale=0.01, size=trial.shape))
-        h, _ = _bulge(flat, starts, planes, trial)
-        idle = 0 if h < best_h - _REFINE_GAIN else idle + 1
-        if h < best_h:
-            best, best_h = trial, h
-        if idle >= SEARCH_PATIENCE:
-            break
-    return best, best_h
-
-
-def _balls(atoms, planes, centers):
-    # Each atom in its cheapest ball; each radius the farthest point of its atoms (an exact cover).
-    flat = np.vstack(atoms)
-    need = _radii_needed(flat, np.cumsum([0] + [len(a) for a in atoms[:-1]]), centers)
-    owner = np.argmin(need + _signed_distance_bound(centers, planes)[:, None], axis=0)
-    return [(centers[j], float(need[j, owner == j].max())) for j in range(len(centers)) if np.any(owner == j)]
+def _rebalanced(atoms, planes, centers: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    # More seeded starts at the same count, each balanced on finer atoms: the bound's local
+    # minima differ by millimetres, and which one a start leads to is only seen after
+    # balancing. Finer triangles let two balls share a rim instead of one holding a whole
+    # 3 cm triangle that straddles it.
+    k = len(centers)
+    starts = [centers]
+    for seed in range(1, EXTRA_STARTS + 1):
+        balls, _ = sphere_search.cover(atoms, planes, k, KMEANS_STARTS, seed)
+        start = np.array([c for c, _ in balls])
+        start, _ = sphere_search.local_search(atoms, planes, start, SEARCH_ROUNDS, SEARCH_PATIENCE, seed)
+        starts.append(start)
+    fine = finer_atoms(atoms)
+    fits = [sphere_search.balance(fine, planes, start, BALANCE_SCHEDULE) for start in starts]
+    return sphere_search.exact_balls(fine, planes, min(fits, key=lambda fit: fit[1])[0])
 
 
 def fit_link(
@@ -387,10 +258,13 @@ def fit_link(
 ) -> tuple[list[tuple[np.ndarray, float]], float]:
     """The fewest spheres, at most ``max_spheres`` (sphere primitives included), covering the pieces.
 
-    Fits ``max_spheres`` balls (:func:`cover`, then :func:`local_search`), then bisects for the
-    fewest k whose bulge bound is within
-    ``tolerance`` of that fit's (sharp rims put a floor under the bulge that more balls barely lower,
-    so fewer balls often cost almost nothing). The returned over-approximation is
+    Fits ``max_spheres`` balls (:func:`~symmo.model.sphere_search.cover`, then
+    :func:`~symmo.model.sphere_search.local_search`), then bisects for the fewest k whose bulge
+    bound is within ``tolerance`` of that fit's (sharp rims put a floor under the bulge that more
+    balls barely lower, so fewer balls often cost almost nothing). When the chosen fit's bound
+    exceeds :data:`TARGET_BULGE`, :data:`EXTRA_STARTS` more starts are searched and every start
+    is balanced (:func:`~symmo.model.sphere_search.balance`) on :func:`finer_atoms`; the fit
+    with the smaller measured over-approximation is kept. The returned over-approximation is
     measured (:func:`over_approximation`), not the bound.
 
     Returns:
@@ -400,21 +274,28 @@ def fit_link(
     atoms = [(p.rotation @ a.T).T + p.translation for p in pieces for a in p.atoms]
     if not atoms:
         return kept, over_approximation(kept, pieces)
-    planes = _hull_planes(
+    planes = sphere_search.hull_planes(
         [np.vstack([(p.rotation @ a.T).T + p.translation for a in p.atoms]) for p in pieces if p.atoms]
     )
     limit = max(1, max_spheres - len(kept))
-    balls, _ = cover(atoms, planes, limit)
-    centers, bound = local_search(atoms, planes, np.array([c for c, _ in balls]))
-    balls = _balls(atoms, planes, centers)
+    balls, _ = sphere_search.cover(atoms, planes, limit, KMEANS_STARTS)
+    start = np.array([c for c, _ in balls])
+    centers, bound = sphere_search.local_search(atoms, planes, start, SEARCH_ROUNDS, SEARCH_PATIENCE)
+    balls, chosen_bound = sphere_search.exact_balls(atoms, planes, centers), bound
     # The bound falls (nearly) monotonically with k: bisect for the fewest balls within tolerance.
     lo, hi = 0, min(limit, len(atoms))
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        fewer, fewer_bound = cover(atoms, planes, mid)
+        fewer, fewer_bound = sphere_search.cover(atoms, planes, mid, KMEANS_STARTS)
         if fewer_bound <= bound + tolerance:
-            hi, balls = mid, fewer
+            hi, balls, chosen_bound = mid, fewer, fewer_bound
         else:
             lo = mid
     balls = kept + balls
-    return balls, over_approximation(balls, pieces)
+    h = over_approximation(balls, pieces)
+    if chosen_bound > TARGET_BULGE:
+        balanced = kept + _rebalanced(atoms, planes, np.array([c for c, _ in balls[len(kept) :]]))
+        balanced_h = over_approximation(balanced, pieces)
+        if balanced_h < h:
+            balls, h = balanced, balanced_h
+    return balls, h
