@@ -15,6 +15,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from meshes import CUBE_TRIANGLES
 
 from symmo.constraints.collision import Collision, _StartContext
 from symmo.constraints.self_collision import SelfCollision
@@ -126,25 +127,9 @@ def test_spheres_are_conservative_and_within_the_over_approximation(panda, panda
             )
 
 
-STL_CUBE = [  # 12 triangles of the unit cube [0, 1]^3
-    ((0, 0, 0), (1, 1, 0), (1, 0, 0)),
-    ((0, 0, 0), (0, 1, 0), (1, 1, 0)),
-    ((0, 0, 1), (1, 0, 1), (1, 1, 1)),
-    ((0, 0, 1), (1, 1, 1), (0, 1, 1)),
-    ((0, 0, 0), (1, 0, 0), (1, 0, 1)),
-    ((0, 0, 0), (1, 0, 1), (0, 0, 1)),
-    ((0, 1, 0), (1, 1, 1), (1, 1, 0)),
-    ((0, 1, 0), (0, 1, 1), (1, 1, 1)),
-    ((0, 0, 0), (0, 0, 1), (0, 1, 1)),
-    ((0, 0, 0), (0, 1, 1), (0, 1, 0)),
-    ((1, 0, 0), (1, 1, 0), (1, 1, 1)),
-    ((1, 0, 0), (1, 1, 1), (1, 0, 1)),
-]
-
-
 def _write_stl(path):
     lines = ["solid cube"]
-    for tri in STL_CUBE:
+    for tri in CUBE_TRIANGLES:
         lines += ["facet normal 0 0 0", "outer loop", *[f"vertex {x} {y} {z}" for x, y, z in tri]]
         lines += ["endloop", "endfacet"]
     path.write_text("\n".join(lines + ["endsolid cube"]) + "\n")

@@ -2,30 +2,16 @@
 
 import numpy as np
 import pytest
+from meshes import CUBE_TRIANGLES
 
 from symmo.model import sphere_fit, sphere_search
 
-# The 12 triangles of the unit cube [0, 1]^3.
-CUBE = [
-    ((0, 0, 0), (1, 1, 0), (1, 0, 0)),
-    ((0, 0, 0), (0, 1, 0), (1, 1, 0)),
-    ((0, 0, 1), (1, 0, 1), (1, 1, 1)),
-    ((0, 0, 1), (1, 1, 1), (0, 1, 1)),
-    ((0, 0, 0), (1, 0, 0), (1, 0, 1)),
-    ((0, 0, 0), (1, 0, 1), (0, 0, 1)),
-    ((0, 1, 0), (1, 1, 1), (1, 1, 0)),
-    ((0, 1, 0), (0, 1, 1), (1, 1, 1)),
-    ((0, 0, 0), (0, 0, 1), (0, 1, 1)),
-    ((0, 0, 0), (0, 1, 1), (0, 1, 0)),
-    ((1, 0, 0), (1, 1, 0), (1, 1, 1)),
-    ((1, 0, 0), (1, 1, 1), (1, 0, 1)),
-]
 PLATE = np.array([0.2, 0.16, 0.04])  # a flat box: thin rims, where Lloyd stops with unequal bulges
 
 
 @pytest.fixture(scope="module")
 def plate():
-    atoms = sphere_fit.subdivide(np.array(CUBE, float) * PLATE, 0.03)
+    atoms = sphere_fit.subdivide(np.array(CUBE_TRIANGLES, float) * PLATE, 0.03)
     return atoms, sphere_search.hull_planes([np.vstack(atoms)])
 
 
@@ -36,8 +22,8 @@ def _bound(atoms, planes, centers):
 
 def test_bulge_bound_is_the_exact_bulge_of_a_box():
     # Inside a box the signed distance is minus the distance to the nearest face.
-    atoms = [np.array(CUBE[0], float)]  # the triangle (0,0,0), (1,1,0), (1,0,0) of the bottom face
-    planes = sphere_search.hull_planes([np.array(CUBE, float).reshape(-1, 3)])
+    atoms = [np.array(CUBE_TRIANGLES[0], float)]  # the triangle (0,0,0), (1,1,0), (1,0,0) of the bottom face
+    planes = sphere_search.hull_planes([np.array(CUBE_TRIANGLES, float).reshape(-1, 3)])
     c = np.array([[0.6, 0.4, 0.3]])
     need = max(np.linalg.norm(v - c[0]) for v in atoms[0])
     assert _bound(atoms, planes, c) == pytest.approx(need - 0.3, abs=1e-12)
