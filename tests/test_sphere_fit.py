@@ -4,6 +4,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from meshes import CUBE_TRIANGLES, PLATE
 
 from symmo.model import sphere_fit
 
@@ -79,11 +80,9 @@ def test_finer_atoms_cut_triangles_and_keep_other_atoms():
 
 def test_a_fit_above_the_target_is_balanced_conservatively_and_no_worse(monkeypatch):
     # A 20 x 16 x 4 cm plate mesh: six spheres bulge ~39 mm, above the 30 mm target.
-    from test_sphere_search import CUBE, PLATE
-
     mesh = coal.BVHModelOBBRSS()
-    mesh.beginModel(len(CUBE), 3 * len(CUBE))
-    for tri in CUBE:
+    mesh.beginModel(len(CUBE_TRIANGLES), 3 * len(CUBE_TRIANGLES))
+    for tri in CUBE_TRIANGLES:
         mesh.addTriangle(*(np.array(p, float) * PLATE for p in tri))
     mesh.endModel()
     rot = pin.exp3(np.array([0.2, 0.1, -0.4]))

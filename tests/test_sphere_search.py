@@ -2,11 +2,9 @@
 
 import numpy as np
 import pytest
-from meshes import CUBE_TRIANGLES
+from meshes import CUBE_TRIANGLES, PLATE
 
 from symmo.model import sphere_fit, sphere_search
-
-PLATE = np.array([0.2, 0.16, 0.04])  # a flat box: thin rims, where Lloyd stops with unequal bulges
 
 
 @pytest.fixture(scope="module")
