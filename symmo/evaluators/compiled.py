@@ -21,8 +21,9 @@ keeps it). The cache lives in ``$SYMMO_CACHE_DIR`` or ``~/.cache/symmo``.
 Straight-line code from large SX functions costs gcc time in proportion to its size,
 more at each optimisation level, while large straight-line code runs about equally fast
 at all of them (it is bound by instruction fetch, not by scheduling). Hence the default
-``("-O1",)``; small per-step functions that run every Newton iteration get faster flags
-(:data:`symmo.evaluators.roles.FAST_FLAGS`).
+``("-O1",)``; AL-Newton's hot per-step functions become lane kernels
+(:mod:`symmo.evaluators.lanes`, plain C sources built by :func:`compile_batch`), and
+Ipopt's hot ones get :data:`symmo.evaluators.roles.FAST_FLAGS`.
 
 The reference path is the uncompiled function itself (CasADi's VM); tests compare
 the two to 1e-10.
@@ -148,7 +149,14 @@ def compile_function(
 def compile_functions(
     fns, *, cache_dir=None, flags=DEFAULT_FLAGS, compiler: str = "gcc", jobs: int | None = None
 ) -> list[ca.Function]:
-    """:func:`compile_function` of each of ``fns``, the cache misses compiled in parallel.
+    """:func:`compile_function` of each of ``fns`` in one parallel pool (:func:`compile_batch`)."""
+    return compile_batch(fns, flags=flags, cache_dir=cache_dir, compiler=compiler, jobs=jobs)[0]
+
+
+def compile_batch(
+    fns, sources=(), *, flags=DEFAULT_FLAGS, cache_dir=None, compiler: str = "gcc", jobs: int | None = None
+) -> tuple[list[ca.Function], list[Path]]:
+    """CasADi functions and plain C sources compiled in one pool.
 
     The C sources are generated and the libraries loaded in the calling thread; only the
     compiler processes run concurrently (``jobs`` of them, default the usable CPUs),
@@ -158,37 +166,18 @@ def compile_functions(
     its sidecar but which does not load is rebuilt.
 
     Args:
-        fns: the functions.
-        cache_dir, compiler: as for :func:`compile_function`.
-        flags: one tuple of compiler flags for every function, or a list of such tuples,
-            one per function.
-        jobs: concurrent compiler processes (default: the usable CPUs).
-
-    Raises:
-        CompileError: when code generation, a compiler run or loading fails.
-    """
-    return compile_batch(fns, flags=flags, cache_dir=cache_dir, compiler=compiler, jobs=jobs)[0]
-
-
-def compile_batch(
-    fns,
-    sources=(),
-    *,
-    flags=DEFAULT_FLAGS,
-    cache_dir=None,
-    compiler: str = "gcc",
-    jobs: int | None = None,
-) -> tuple[list[ca.Function], list[Path]]:
-    """CasADi functions and plain C sources compiled in one pool (see :func:`compile_functions`).
-
-    Args:
         fns: CasADi functions, loaded with ``casadi.external`` once built.
         sources: (name, C source, flags) triples, built into libraries of their own
             (:func:`compile_library`'s entries).
         flags: the functions' flags: one tuple for all, or one tuple per function.
+        cache_dir, compiler: as for :func:`compile_function`.
+        jobs: concurrent compiler processes (default: the usable CPUs).
 
     Returns:
         (the loaded functions, the libraries of ``sources``), in the given orders.
+
+    Raises:
+        CompileError: when code generation, a compiler run or loading fails.
     """
     folder, per_function = _folder(cache_dir), _flags_per_function(flags, len(fns))
     entries = []
@@ -275,14 +264,7 @@ def compile_library(
     Raises:
         CompileError: when the compiler fails.
     """
-    folder, flags = _folder(cache_dir), tuple(flags)
-    so = _entry(folder, name, cache_key(source, compiler, flags))
-    if not _verified_bytes(so):
-        folder.mkdir(parents=True, exist_ok=True)
-        _build_locked(source, so, False, compiler, flags)
-    if not _verified_bytes(so):
-        raise CompileError(f"The library compiled for {name!r} at {so} does not verify; delete it.")
-    return so
+    return compile_batch([], [(name, source, flags)], cache_dir=cache_dir, compiler=compiler, jobs=1)[1][0]
 
 
 # --- internals ---------------------------------------------------------------------------
