@@ -24,7 +24,7 @@ EDGE = [0.0, -0.0, 1.0, -1.0, 0.5, -2.5, 3.0, np.nan, np.inf, -np.inf, 1e300, -1
 def _kernel(fn: ca.Function, steps: int, cache) -> lanes.LaneKernel:
     name = f"lanes_test_{next(_COUNTER)}"
     source = lanes.lane_source(fn, name)
-    _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
+    _, _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
     return lanes.LaneKernel(name, path, steps)
 
 
@@ -190,7 +190,7 @@ def test_a_corrupted_library_does_not_load(cache):
     a = ca.SX.sym("a")
     name = "lanes_corrupt"
     source = lanes.lane_source(ca.Function("c", [a], [a + 1]), name)
-    _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
+    _, _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
     assert lanes.load_kernel(name, path, 3) is not None
     path.write_bytes(path.read_bytes() + b"\0")
     assert lanes.load_kernel(name, path, 3) is None

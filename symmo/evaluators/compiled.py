@@ -155,7 +155,7 @@ def compile_functions(
 
 def compile_batch(
     fns, sources=(), *, flags=DEFAULT_FLAGS, cache_dir=None, compiler: str = "gcc", jobs: int | None = None
-) -> tuple[list[ca.Function], list[Path]]:
+) -> tuple[list[ca.Function], list[Path], list[Path]]:
     """CasADi functions and plain C sources compiled in one pool.
 
     The C sources are generated and the libraries loaded in the calling thread; only the
@@ -174,7 +174,8 @@ def compile_batch(
         jobs: concurrent compiler processes (default: the usable CPUs).
 
     Returns:
-        (the loaded functions, the libraries of ``sources``), in the given orders.
+        (the loaded functions, their libraries, the libraries of ``sources``), in the given
+        orders.
 
     Raises:
         CompileError: when code generation, a compiler run or loading fails.
@@ -215,7 +216,7 @@ def compile_batch(
     for _, so, _ in plain:
         if not _verified_bytes(so):
             raise CompileError(f"The library compiled at {so} does not verify; delete it and retry.")
-    return out, [so for _, so, _ in plain]
+    return out, [so for _, _, so, _ in entries], [so for _, so, _ in plain]
 
 
 def library_verified(so: Path) -> bool:
@@ -264,7 +265,7 @@ def compile_library(
     Raises:
         CompileError: when the compiler fails.
     """
-    return compile_batch([], [(name, source, flags)], cache_dir=cache_dir, compiler=compiler, jobs=1)[1][0]
+    return compile_batch([], [(name, source, flags)], cache_dir=cache_dir, compiler=compiler, jobs=1)[2][0]
 
 
 # --- internals ---------------------------------------------------------------------------

@@ -55,11 +55,11 @@ def compile_roles(key: str, sx: dict, groups, cache_dir=None) -> tuple[dict, dic
                     pass  # CasADi's C of the per-step function, mapped, serves this group
             flags[id(fn)] = _roles.compile_flags(fn, role, len(grp.steps))
     plain = [fn for fns in sx.values() for fn in fns if fn is not None and flags.get(id(fn)) is not None]
-    done, paths = _compiled.compile_batch(
+    done, libraries, paths = _compiled.compile_batch(
         plain, list(lane_sources.values()), flags=[flags[id(fn)] for fn in plain], cache_dir=cache_dir
     )
     built = {id(fn): lib for fn, lib in zip(plain, done, strict=True)}
-    where = {id(fn): str(_compiled.entry_path(fn, cache_dir=cache_dir, flags=flags[id(fn)])) for fn in plain}
+    where = {id(fn): str(so) for fn, so in zip(plain, libraries, strict=True)}
     for fn_id, path in zip(lane_sources, paths, strict=True):
         name = lane_sources[fn_id][0]
         kernel = _lanes.load_kernel(name, path, lane_steps[fn_id])
