@@ -204,16 +204,29 @@ class LaneKernel:
     def bind(self, args, results):
         """Bind one contiguous float array per input and output; returns (keep-alive, evaluate).
 
-        ``evaluate()`` runs the kernel on all ``steps`` steps.
+        ``evaluate()`` runs the kernel on all ``steps`` steps (the ctypes call itself, no
+        Python frame between: it is on AL-Newton's hot path).
 
         Raises:
             ValueError: when the arrays do not match the kernel's inputs and outputs.
         """
-        keep, run = self.bind_first(args, results)
-        return keep, partial(run, self.steps)
+        keep = self._pointers(args, results)
+        return keep, partial(self._fn, self.steps, keep[0], keep[1])
 
     def bind_first(self, args, results):
         """As :meth:`bind`, but ``evaluate(n)`` runs the kernel on the first n <= ``steps`` steps."""
+        keep = self._pointers(args, results)
+        fn, arg, res, limit = self._fn, keep[0], keep[1], self.steps
+
+        def evaluate(n: int) -> int:
+            if not 0 <= n <= limit:
+                raise ValueError(f"{self.name}: {n} steps asked of buffers for {limit}")
+            return fn(n, arg, res)
+
+        return keep, evaluate
+
+    def _pointers(self, args, results):
+        # (pointer array of the inputs, of the outputs, the arrays), checked against the signature
         arrays = [*args, *results]
         sizes = [n * self.steps for n in (*self.nnz_in, *self.nnz_out)]
         if len(args) != len(self.nnz_in) or len(results) != len(self.nnz_out):
@@ -224,14 +237,7 @@ class LaneKernel:
         pointers = [a.ctypes.data if a.size else None for a in arrays]
         arg = (ctypes.c_void_p * len(args))(*pointers[: len(args)])
         res = (ctypes.c_void_p * len(results))(*pointers[len(args) :])
-        fn, limit = self._fn, self.steps
-
-        def evaluate(n: int) -> int:
-            if not 0 <= n <= limit:
-                raise ValueError(f"{self.name}: {n} steps asked of buffers for {limit}")
-            return fn(n, arg, res)
-
-        return (arg, res, arrays), evaluate
+        return arg, res, arrays
 
 
 def load_kernel(name: str, path: Path, steps: int) -> LaneKernel | None:
