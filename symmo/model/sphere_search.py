@@ -150,15 +150,11 @@ def cover(atoms: list[np.ndarray], planes: list[np.ndarray], k: int, kmeans_star
             label = np.argmin(((cent[:, None] - c[None]) ** 2).sum(-1), axis=1)
             c = np.array([cent[label == j].mean(axis=0) if np.any(label == j) else c[j] for j in range(k)])
         inits.append(c)
-    flat, starts = _flat(atoms)
     best, best_bound = None, np.inf
     for init in inits:
-        centers = refine_centers(atoms, planes, init)
-        need = radii_needed(flat, starts, centers)
-        depth = signed_distance_bound(centers, planes)
-        owner = np.argmin(need + depth[:, None], axis=0)
-        balls = [(centers[j], float(need[j, owner == j].max())) for j in range(k) if np.any(owner == j)]
-        bound = max(r + float(d) for (_, r), d in zip(balls, depth[np.unique(owner)], strict=True))
+        balls = exact_balls(atoms, planes, refine_centers(atoms, planes, init))
+        depth = signed_distance_bound(np.array([c for c, _ in balls]), planes)
+        bound = max(r + float(d) for (_, r), d in zip(balls, depth, strict=True))
         if bound < best_bound:
             best, best_bound = balls, bound
     return best, best_bound
