@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 from meshes import CUBE_TRIANGLES
 
-from symmo.constraints.collision import Collision, _StartContext
+from symmo.constraints.collision import SWEEP_SMOOTHING, Collision
 from symmo.constraints.self_collision import SelfCollision
 from symmo.errors import CollisionModelError, FrameNameError, SpecError
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
@@ -339,52 +339,121 @@ def test_signed_distance_jacobians_match_central_differences(key):
 
 
 # --- the constraints' rows ------------------------------------------------------------------
+class _Knots:
+    """A numeric build context: configurations by step (numbers only)."""
+
+    def __init__(self, qs, dt=0.1):
+        self._qs, self.dt = {t: ca.DM(np.asarray(q, float)) for t, q in qs.items()}, dt
+
+    def q(self, t):
+        return self._qs[t]
+
+    def z(self, task_map, t):
+        return task_map.function(self._qs[t])
+
+
+def _rows(con, qs, t):
+    return np.asarray(ca.DM(con.rows(_Knots(qs), t))).reshape(-1)
+
+
+def _world_center(robot, data, s):
+    return data.oMf[robot.model.getFrameId(s.link)].act(s.center)
+
+
 @robot_data
-def test_collision_rows_are_margin_plus_radius_minus_distance(panda):
+def test_collision_rows_cover_every_sphere_and_slot(panda):
+    """Knot rows: margin + r - d(c); swept rows: margin + r + |c - c-|/2 (smoothed) - d(midpoint)."""
     box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05], _rotation(5))
-    con = Collision(panda, [box, HalfSpace([0, 0, 1], -0.1)], margin=0.02)
+    slots = [box, HalfSpace([0, 0, 1], -0.1)]
+    knots = Collision(panda, slots, margin=0.02, swept=False)
+    swept = Collision(panda, slots, margin=0.02)
+    assert knots.window == (0, 0) and swept.window == (-1, 0)
+    assert knots.times.resolve(10) == list(range(1, 12))  # every free configuration, q_{T+1} too
+    assert all(s.link != "panda_link0" for s in knots.spheres)  # fixed to the world: left out
     rng = np.random.default_rng(0)
-    data = panda.model.createData()
+    data, before = panda.model.createData(), panda.model.createData()
     for _ in range(5):
-        q = _random_q(panda, rng)
-        rows = np.asarray(ca.DM(con.rows(_StartContext(q, 0.1), 0))).reshape(-1)
+        q, q_prev = _random_q(panda, rng), _random_q(panda, rng)
         pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q))
-        expect = []
-        for shape, kept in zip(con.obstacles, con.pairs, strict=True):
-            for s in (con.spheres[i] for i in kept):
-                c = data.oMf[panda.model.getFrameId(s.link)].act(s.center)
-                expect.append(0.02 + s.radius - shape.distance_numeric(c))
-        np.testing.assert_allclose(rows, expect, atol=1e-12)
-    assert len(con.row_names(3, rows.size)) == rows.size
-    assert all(s.link != "panda_link0" for s in con.spheres)  # fixed to the world: left out
-    # the shoulder (links 1 and 2) cannot reach the box or the floor 10 cm below the base
-    shoulder = {"panda_link1", "panda_link2"}
-    for kept in con.pairs:
-        assert {con.spheres[i].link for i in kept} == {s.link for s in con.spheres} - shoulder
+        pin.framesForwardKinematics(panda.model, before, panda.pinocchio_configuration(q_prev))
+        expect_knot, expect_swept = [], []
+        for shape in slots:
+            for s in knots.spheres:
+                c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
+                expect_knot.append(0.02 + s.radius - shape.distance_numeric(c))
+                half = 0.5 * math.sqrt(np.sum((c - c0) ** 2) + SWEEP_SMOOTHING**2)
+                expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(0.5 * (c + c0)))
+        np.testing.assert_allclose(_rows(knots, {3: q}, 3), expect_knot, atol=1e-12)
+        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-12)
+    assert len(knots.row_names(3, len(expect_knot))) == len(expect_knot) == 2 * len(knots.spheres)
 
 
 @robot_data
-def test_obstacle_pairs_out_of_reach_are_pruned_soundly(panda):
-    """Pairs dropped by the reach rule stay clear at random configurations; moving into reach is refused."""
-    far = Box([0.0, 0.9, 0.3], [0.1, 0.05, 0.3])  # beside the base, beyond the upper arm's reach
-    con = Collision(panda, [far], margin=0.01)
-    dropped = sorted(set(range(len(con.spheres))) - set(con.pairs[0]))
-    links = {con.spheres[i].link for i in dropped}
-    assert {"panda_link1", "panda_link2", "panda_link3"} <= links and "panda_hand" not in links
-    rng = np.random.default_rng(1)
+def test_swept_rows_hold_only_if_the_straight_sweep_is_clear(panda):
+    """Where a swept row holds, the sphere is clear of the slot at every point of its centre's segment."""
+    slots = [Box([0.45, 0.0, 0.35], [0.05, 0.3, 0.02]), Cylinder([0.3, 0.3, 0.4], [0, 0, 1], 0.03, 0.4)]
+    con = Collision(panda, slots, margin=0.005)
+    rng = np.random.default_rng(2)
+    data, before = panda.model.createData(), panda.model.createData()
+    s_grid = np.linspace(0.0, 1.0, 41)
+    held = 0
+    for _ in range(40):
+        q_prev = _random_q(panda, rng)
+        q = np.clip(q_prev + rng.normal(scale=0.15, size=panda.nq), panda.lower_limits, panda.upper_limits)
+        rows = _rows(con, {0: q_prev, 1: q}, 1).reshape(len(slots), -1)
+        pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q))
+        pin.framesForwardKinematics(panda.model, before, panda.pinocchio_configuration(q_prev))
+        for k, shape in enumerate(slots):
+            for i, s in enumerate(con.spheres):
+                if rows[k, i] > 0:
+                    continue
+                held += 1
+                c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
+                clear = min(shape.distance_numeric(c0 + a * (c - c0)) for a in s_grid)
+                assert clear >= 0.005 + s.radius - 1e-9
+    assert held > 100
+
+
+@robot_data
+def test_slots_move_resize_and_switch_off_without_a_new_structure(panda):
+    """Obstacle values never change the rows' structure; active flags are 0/1 parameters."""
+    slots = [Box([0.0, 0.9, 0.3], [0.1, 0.05, 0.3]), Sphere([0.5, 0.0, 0.5], 0.05)]
+    con = Collision(panda, slots, margin=0.01)
+    n_rows = _rows(con, {0: np.zeros(panda.nq), 1: np.zeros(panda.nq)}, 1).size
+    assert n_rows == 2 * len(con.spheres)  # nothing pruned by where the obstacle is
+    moved = con.with_parameter_items(
+        {
+            "obstacle0.center": np.array([0.3, 0.0, 0.3]),
+            "obstacle0.half_extents": np.array([0.2, 0.2, 0.01]),
+            "obstacle1.center": np.array([0.0, 0.0, 2.0]),
+            "active": np.array([1.0, 0.0]),
+            "margin": np.array(0.2),
+        }
+    )
+    assert moved.to_spec()["obstacles"][0]["center"] == [0.3, 0.0, 0.3]
+    assert type(moved).__name__ == "Collision" and len(moved.scene()) == 1
+    rows = _rows(moved, {0: np.zeros(panda.nq), 1: np.zeros(panda.nq)}, 1).reshape(2, -1)
+    assert rows.shape[1] == len(con.spheres) and np.all(rows[1] == -1.0)  # switched off
+    assert con.placeholder().to_spec() == moved.placeholder().to_spec()  # the same structure
+    for bad in ([1.0, 0.5], [1.0], [1.0, np.nan]):
+        with pytest.raises(SpecError, match="active"):
+            con.with_parameter_items({"active": np.array(bad)})
+    with pytest.raises(SpecError, match="each 0 \\(off\\) or 1"):
+        Collision(panda, slots, active=[2, 1])
+
+
+@robot_data
+def test_a_start_in_collision_is_refused_with_the_rows_named(panda):
+    from symmo.problem import Problem
+
+    q0 = np.array([0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398, 0.04])
     data = panda.model.createData()
-    for _ in range(300):
-        pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(_random_q(panda, rng)))
-        for i in dropped:
-            s = con.spheres[i]
-            c = data.oMf[panda.model.getFrameId(s.link)].act(s.center)
-            assert far.distance_numeric(c) > s.radius + con.prune_clearance
-    moved = {"obstacle0.center": np.array([0.0, 0.9, 0.3])}
-    assert con.with_parameter_items(moved).pairs == con.pairs
-    with pytest.raises(SpecError, match="within reach of .* build a new Collision"):
-        con.with_parameter_items({"obstacle0.center": np.array([0.0, 0.3, 0.3])})
-    with pytest.raises(SpecError, match="exceeds the clearance"):
-        con.with_parameter_items({"margin": np.array(0.2)})
+    pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q0))
+    hand = data.oMf[panda.model.getFrameId("panda_hand")].translation
+    slot = Sphere(hand, 0.05)
+    with pytest.raises(SpecError, match="start q0 is in collision .* panda_hand"):
+        Problem(panda, 5, 0.1, q0, constraints=[Collision(panda, [slot])])
+    Problem(panda, 5, 0.1, q0, constraints=[Collision(panda, [slot], active=[0])])  # switched off
 
 
 @robot_data
@@ -410,28 +479,32 @@ def test_coarser_covers_are_conservative_and_fewer(panda, panda_geometry):
 
 
 @robot_data
-def test_rows_take_symbolic_margins_and_shapes(panda):
-    """The lead's parameter convention: margin and shape fields may be SX of the same shape."""
+def test_rows_take_symbolic_margins_flags_and_shapes(panda):
+    """The parameter convention: margin, flags and shape fields may be SX of the same shape."""
     box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05])
     q = _random_q(panda, np.random.default_rng(4))
-    for con in (Collision(panda, [box], margin=0.02), SelfCollision(panda, margin=0.01)):
-        numeric = np.asarray(ca.DM(con.rows(_StartContext(q, 0.1), 0))).reshape(-1)
+    qs = {2: q, 3: q}
+    collision = Collision(panda, [box], margin=0.02)
+    for con in (collision, SelfCollision(panda, margin=0.01)):
+        numeric = _rows(con, qs, 3)
         m = ca.SX.sym("margin")
         con.margin = m
         syms = [m]
         if isinstance(con, Collision):
-            center = ca.SX.sym("center", 3)
+            center, flags = ca.SX.sym("center", 3), ca.SX.sym("active", 1)
             twin = Box.__new__(Box)
             for f in ("half_extents", "rotation"):
                 object.__setattr__(twin, f, getattr(box, f))
             object.__setattr__(twin, "center", center)
-            con.obstacles = [twin]
-            syms.append(center)
-        rows = ca.SX(con.rows(_StartContext(q, 0.1), 0))
-        values = [0.02 if isinstance(con, Collision) else 0.01, box.center][: len(syms)]
+            con.obstacles, con.active = [twin], flags
+            syms += [center, flags]
+        rows = ca.SX(con.rows(_Knots(qs), 3))
+        values = [0.02, box.center, 1.0] if isinstance(con, Collision) else [0.01]
         again = ca.Function("r", syms, [rows])(*values)
         np.testing.assert_allclose(np.asarray(again).reshape(-1), numeric, atol=1e-12)
-    assert Collision.parameter_fields == ("margin",) and SelfCollision.parameter_fields == ("margin",)
+    assert Collision.parameter_fields == ("margin", "active") and SelfCollision.parameter_fields == (
+        "margin",
+    )
 
 
 @robot_data

@@ -1,10 +1,11 @@
 """The whole-arm collision problems (problems/panda_shelf.py, problems/apollo_table.py).
 
-Each is solved with al-gn; along the solution (the knots and 4 interpolated points per
-interval) coal's distance from the URDF's own collision geometry to every obstacle is at
-least -1 mm, and for the Panda no self-collision pair outside the SRDF's disabled list is
-closer than -1 mm (pin.computeDistances on the URDF GeometryModel with every pair added
-and the SRDF pairs removed). Meshes are measured through their convex hulls, whose coal
+Each is solved with al-gn; along the executed motion (the 1 kHz samples of the quintic
+spline through the knots, as ``symmo export`` writes it) coal's distance from the URDF's
+own collision geometry to every obstacle is at least -1 mm, and for the Panda no
+self-collision pair outside the SRDF's disabled list is closer than -1 mm
+(pin.computeDistances on the URDF GeometryModel with every pair added and the SRDF pairs
+removed). Meshes are measured through their convex hulls, whose coal
 distances are signed, so a penetration cannot pass for a small positive distance.
 """
 
@@ -15,6 +16,8 @@ import pytest
 
 import symmo
 from problems import apollo_table, panda_shelf
+from symmo.evaluators import compiled
+from symmo.io.export import knot_spline
 from symmo.io.spec import problem_from_dict
 from symmo.maps.geometry import Box, HalfSpace
 from symmo.model.collision import geometry_model
@@ -22,13 +25,12 @@ from symmo.model.descriptions import example_robot_data_robots
 from symmo.model.robot import ROBOTS, Robot
 
 TOLERANCE = 1e-3  # metres of penetration allowed by the checks
-SUBSTEPS = 5  # knots and 4 interpolated points per interval
 
 
-def _samples(q: np.ndarray) -> np.ndarray:
-    s = np.linspace(0, 1, SUBSTEPS, endpoint=False)
-    inner = [(1 - a) * q[t] + a * q[t + 1] for t in range(len(q) - 1) for a in s]
-    return np.array(inner + [q[-1]])
+def _samples(q: np.ndarray, dt: float = 0.1) -> np.ndarray:
+    """The executed motion: the 1 kHz samples of the quintic spline through the knots."""
+    spline = knot_spline(q, dt)
+    return spline(np.arange(0.0, spline.t[-1] + 1e-12, 1e-3))
 
 
 def _coal_obstacle(shape):
@@ -170,18 +172,23 @@ def test_panda_shelf_record_rebuilds_the_same_rows(panda_solved):
 
 
 @pytest.mark.robot_data
-def test_a_moved_obstacle_record_rebuilds_the_same_structure(panda_solved):
-    """The record keeps the rows pruning kept, so the moved instance rebuilds its own structure."""
-    problem, _ = panda_solved
-    nlp = problem.build(evaluator="reference")
+def test_moved_resized_and_switched_off_obstacles_reuse_the_structure(panda_solved):
+    """Any obstacle values, and fewer active slots, are an instance: no new structure, no compile."""
+    problem, first = panda_solved
+    nlp = problem.build()
     center = np.asarray(nlp.parameters["shelf.obstacle0.center"])
-    moved = problem.with_parameters({"shelf.obstacle0.center": center + [0.0, 0.0, 0.01]})
-    back = problem_from_dict(moved.to_dict(), problem.robot)
-    (a,) = [c for c in moved.constraints if c.family == "collision"]
-    (b,) = [c for c in back.constraints if c.family == "collision"]
-    assert a.pairs == b.pairs and back.build(evaluator="reference").structure.key == nlp.structure.key
-    record = moved.to_dict()
-    (entry,) = [c for c in record["constraints"] if c["constraint"] == "collision"]
-    entry["pairs"] = [[999]] * len(entry["pairs"])
-    with pytest.raises(symmo.SymmoError, match="pairs must be sphere indices"):
-        problem_from_dict(record, problem.robot)
+    before = compiled.compiler_runs()
+    moved = {
+        "shelf.obstacle0.center": center + [0.0, 0.0, -0.02],
+        "shelf.obstacle2.half_extents": [0.01, 0.36, 0.40],
+        "shelf.active": [1.0, 1.0, 1.0, 0.0, 1.0],
+    }
+    result = symmo.solve(nlp, "al-gn", params=moved, x0=first)
+    assert compiled.compiler_runs() == before
+    assert result.converged
+    assert result.parameters["shelf.active"].tolist() == [1.0, 1.0, 1.0, 0.0, 1.0]
+    again = problem.with_parameters(moved)
+    back = problem_from_dict(again.to_dict(), problem.robot)
+    assert back.build().structure.key == nlp.structure.key
+    (con,) = [c for c in again.constraints if c.family == "collision"]
+    assert len(con.scene()) == 4  # the switched-off slot is not drawn

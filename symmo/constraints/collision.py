@@ -4,16 +4,38 @@ Each sphere (link l, centre :math:`o` in the link frame, radius r) moves with th
 :math:`c(q) = p_l(q) + R_l(q)\, o` (:meth:`symmo.model.robot.Robot.point`; all centres are one
 stacked task map, evaluated once per step).
 
-* :class:`Collision`: for each sphere and obstacle shape S that the sphere can reach,
-  :math:`\epsilon + r - d_S(c(q_t)) \le 0`. Every supported shape's ``distance`` is a
-  1-Lipschitz function that is zero on the surface and at most the Euclidean distance
-  outside (exact for spheres, capsules, boxes, half-spaces and infinite cylinders; a
-  lower bound for finite cylinders past their rims and for ellipsoids), so each row is
-  conservative: it holds only if the sphere stays :math:`\epsilon` clear of S. A pair is
-  left out when the kinematic chain cannot bring the sphere within reach of S
-  (:func:`symmo.model.collision.world_reach`); new obstacle values that would are refused.
+* :class:`Collision`: every moving sphere i against every obstacle *slot* k. A slot is a
+  shape (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid) whose pose and size are
+  runtime parameters, and which a runtime flag ``active[k]`` switches on (1) or off (0, its
+  rows the constant -1). The rows never depend on where the obstacles are, so one structure
+  (one compile) serves a whole scene family: any obstacle moved anywhere, resized, or
+  switched off. By default the rows cover the whole executed motion (below).
 * :class:`~symmo.constraints.self_collision.SelfCollision` (its own module): sphere pairs of
-  different links kept apart.
+  different links kept apart at the knots.
+
+Every supported shape's ``distance`` :math:`d_S` is 1-Lipschitz, zero on the surface and at
+most the Euclidean distance outside (exact for spheres, capsules, boxes, half-spaces and
+infinite cylinders; a lower bound for finite cylinders past their rims and for ellipsoids).
+
+**The guarantee between knots** (``swept=True``, the default). The row of sphere i, slot k
+and step t reads, on the clique :math:`(q_{t-1}, q_t)`, with :math:`c = c_i(q_t)`,
+:math:`c^- = c_i(q_{t-1})`:
+
+.. math::
+
+    \epsilon + r_i + \tfrac12 \sqrt{|c - c^-|^2 + \eta^2} - d_S\big(\tfrac12 (c + c^-)\big) \le 0 .
+
+Every point p of the segment from :math:`c^-` to :math:`c` lies within :math:`\frac12|c - c^-|`
+of the midpoint, and :math:`d_S` is 1-Lipschitz, so the row holds only if the whole segment
+stays :math:`\epsilon + r_i` clear of S: the sphere swept along the straight path of its centre
+between the two knots (a capsule) keeps the margin :math:`\epsilon`. On steps 1..T+1 (the
+default ``times``) that covers q_0 to q_{T+1} and every segment between. :math:`\eta`
+(:data:`SWEEP_SMOOTHING`) keeps the row smooth at rest and only adds clearance.
+*Assumption:* the executed motion (the quintic spline of :mod:`symmo.io.export`) moves each
+centre along a path close to those segments; its deviation is second order in the step's
+joint displacement and is what the margin :math:`\epsilon` must absorb. The tests measure it
+with coal on the meshes at the 1 kHz samples. ``swept=False`` checks the knots alone:
+:math:`\epsilon + r_i - d_S(c_i(q_t)) \le 0`.
 
 Since the spheres cover the links' geometry (:mod:`symmo.model.sphere_fit`), rows that hold
 keep the real geometry clear too; the price is each link's reported over-approximation.
@@ -30,13 +52,18 @@ from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
-from symmo.model.collision import CollisionSphere, body_joint, sphere_model, world_reach
+from symmo.model.collision import CollisionSphere, body_joint, sphere_model
 from symmo.model.robot import require_robot
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: Collision and SelfCollision prune sphere pairs that stay at least this much (plus the margin) apart.
+#: SelfCollision prunes sphere pairs that stay at least this much (plus the margin) apart.
 PRUNE_CLEARANCE = 0.05
+#: :math:`\eta` of the swept row (m): the half sweep is at most eta / 2 above the exact one,
+#: and its curvature at rest is bounded by 1 / eta.
+SWEEP_SMOOTHING = 1e-3
+#: The value of an inactive slot's rows (satisfied, constant).
+INACTIVE_ROW = -1.0
 
 
 def check_margin(value, label: str) -> float:
@@ -59,21 +86,6 @@ def as_spheres(items) -> list[CollisionSphere]:
 def sphere_rows(spheres) -> list[list]:
     """``[link, cx, cy, cz, r]`` rows of spheres, as problem records store them."""
     return [[s.link, *map(float, s.center), float(s.radius)] for s in spheres]
-
-
-def _recorded_pairs(pairs, n_obstacles: int, n_spheres: int, label: str) -> list[list[int]]:
-    """Per obstacle, sphere indices in 0..n_spheres-1 (a problem record's ``pairs``), checked."""
-    if not isinstance(pairs, (list, tuple)) or len(pairs) != n_obstacles:
-        raise SpecError(f"{label}: pairs must hold one list of sphere indices per obstacle; got {pairs!r}.")
-    out = []
-    for kept in pairs:
-        ok = isinstance(kept, (list, tuple)) and all(
-            isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n_spheres for i in kept
-        )
-        if not ok:
-            raise SpecError(f"{label}: pairs must be sphere indices in 0..{n_spheres - 1}; got {kept!r}.")
-        out.append(sorted(set(kept)))
-    return out
 
 
 def sphere_centers(robot, spheres) -> tm.TaskMap:
@@ -116,86 +128,62 @@ def moving_spheres(
     return chosen
 
 
-class _StartContext:
-    """The rows' context at the fixed start q_0 (numbers only), for the start check."""
-
-    def __init__(self, q0, dt):
-        self._q0, self.dt = ca.DM(np.asarray(q0, float)), dt
-
-    def q(self, t):
-        return self._q0
-
-    def z(self, task_map, t):
-        return task_map.function(self._q0)
+def start_centers(con, q0) -> np.ndarray:
+    """The world centres of ``con.spheres`` at the start q_0, shape (N, 3)."""
+    return np.asarray(con.centers.function(np.asarray(q0, float))).reshape(-1, 3)
 
 
-def check_start(con, problem) -> None:
-    """Raise SpecError when the start q_0 violates ``con`` at step 0 (no solver can move q_0).
-
-    Raises:
-        SpecError: naming the worst rows and their values (m).
-    """
-    if 0 not in con.times.resolve(problem.T):
-        return
-    values = np.asarray(ca.DM(con.rows(_StartContext(problem.q0, problem.dt), 0))).reshape(-1)
+def refuse_violations(con, values: np.ndarray, names: list[str], what: str, fix: str) -> None:
+    """A SpecError naming the worst of ``values`` (rows, m) above zero, if any."""
     bad = np.flatnonzero(values > 1e-9)
     if bad.size:
-        names = con.row_names(0, values.size)
         worst = [f"{names[i]} by {1000 * values[i]:.1f} mm" for i in bad[np.argsort(-values[bad])][:5]]
-        raise SpecError(
-            f"{con.label}: the start q0 is in collision by the sphere model ({bad.size} rows: "
-            f"{'; '.join(worst)}); start clear of the obstacles, lower the margin, or leave t=0 out."
-        )
+        raise SpecError(f"{con.label}: {what} ({bad.size} rows: {'; '.join(worst)}); {fix}.")
 
 
-def within_clearance(margin: float, clearance: float, label: str, kind: str) -> float:
-    """``margin`` unless it exceeds the pruning ``clearance`` the constraint was built with."""
-    if margin > clearance:
+def check_active(value, n: int, what: str) -> np.ndarray:
+    """Per-slot flags: n numbers, each 0 or 1; a SpecError naming ``what`` otherwise."""
+    flags = checks.vector(value, n, what)
+    if not np.all((flags == 0) | (flags == 1)):
         raise SpecError(
-            f"parameter '{label}.margin' = {margin} exceeds the clearance {clearance} m the sphere pairs "
-            f"were pruned with; build a new {kind} with this margin."
+            f"{what} takes one flag per obstacle slot, each 0 (off) or 1 (on); got {flags.tolist()}."
         )
-    return margin
+    return flags
 
 
 class SphereConstraint(Constraint):
-    """What the constraints on the collision spheres share: a clear start, and a bounded margin.
-
-    The margin parameter may be at most the clearance the pairs were pruned with
-    (``prune_clearance``).
-    """
-
-    def validate(self, problem):
-        """The start must be clear (:func:`check_start`)."""
-        check_start(self, problem)
+    """What the constraints on the collision spheres share: a margin parameter >= 0."""
 
     def check_parameter(self, field, value):
-        """The margin is >= 0 and at most the pruning clearance (size and finiteness: the base class)."""
-        value = check_margin(super().check_parameter(field, value), f"parameter '{self.label}.{field}'")
-        return within_clearance(value, self.prune_clearance, self.label, type(self).__name__)
+        """The margin is >= 0 (size and finiteness: the base class)."""
+        value = super().check_parameter(field, value)
+        if field != "margin":
+            return value
+        return check_margin(value, f"parameter '{self.label}.{field}'")
 
 
 class Collision(SphereConstraint):
-    r"""Rows :math:`\epsilon + r_i - d_{S_k}(c_i(q_t)) \le 0` for every sphere i and obstacle k.
+    r"""Every moving sphere kept :math:`\epsilon` clear of every active obstacle slot (see the module doc).
 
     Args:
         robot: the robot.
-        obstacles: shapes (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid) at any pose.
+        obstacles: the slots: shapes (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid) at
+            any pose; their fields are runtime parameters (``<label>.obstacle<k>.<field>``).
         margin: clearance :math:`\epsilon` (m, >= 0); a runtime parameter.
         links: links whose spheres are kept away (default: every moving link).
-        times: active steps (default all).
+        times: active steps (default every free configuration, 1..T+1).
         label: a name for rows and tables.
         spheres: the spheres themselves (``[link, cx, cy, cz, r]`` rows), overriding
             ``links``; what a problem record stores, so rebuilding it needs no mesh.
         spheres_per_link: a coarser cover: the robot's geometry fitted anew with at most this
             many spheres per link (conservative like the default fit, and cached).
-        pairs: per obstacle, the indices of the spheres whose rows are kept (what a problem
-            record stores, so an instance whose obstacles moved rebuilds the same structure);
-            default: those the kinematic chain can bring within reach of each obstacle.
+        active: per slot, 1 (on) or 0 (off), shape (K,); a runtime parameter (default all on).
+        swept: rows on (q_{t-1}, q_t) that keep each sphere's straight sweep between the
+            knots clear (default), or False for the knots alone.
     """
 
     family = "collision"
-    parameter_fields = ("margin",)
+    parameter_fields = ("margin", "active")
     parameter_children = {"obstacle": "obstacles"}
 
     def __init__(
@@ -204,17 +192,18 @@ class Collision(SphereConstraint):
         obstacles,
         margin=0.0,
         links=None,
-        times=_times.ALL,
+        times=_times.FREE,
         label="collision",
         spheres=None,
         spheres_per_link=None,
-        pairs=None,
+        active=None,
+        swept=True,
     ):
         super().__init__("ineq", times, label)
         require_robot(robot, "Collision")
         self.obstacles = list(obstacles) if isinstance(obstacles, (list, tuple)) else [obstacles]
         if not self.obstacles:
-            raise SpecError(f"{label}: give at least one obstacle shape.")
+            raise SpecError(f"{label}: give at least one obstacle shape (slot).")
         for k, shape in enumerate(self.obstacles):
             if not isinstance(shape, SUPPORTED_SHAPES):
                 kind = getattr(shape, "kind", type(shape).__name__)
@@ -223,81 +212,81 @@ class Collision(SphereConstraint):
                     f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.maps.geometry)."
                 )
         self.margin = check_margin(margin, label)
-        self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
+        n = len(self.obstacles)
+        self.active = np.ones(n) if active is None else check_active(active, n, f"{label}: active")
+        self.swept = checks.flag(swept, f"{label}: swept")
+        self.window = (-1, 0) if self.swept else (0, 0)
         self.links = None if links is None else list(links)
         self.spheres = moving_spheres(robot, self.links, spheres, label, spheres_per_link)
-        self._reach = [world_reach(robot, s) for s in self.spheres]
-        #: per obstacle, the spheres that can reach it (the rows kept)
-        if pairs is None:
-            self.pairs = [
-                [i for i in range(len(self.spheres)) if self._reachable(shape, i, self.prune_clearance)]
-                for shape in self.obstacles
-            ]
-        else:
-            self.pairs = _recorded_pairs(pairs, len(self.obstacles), len(self.spheres), label)
-            self._refuse_left_out_within_reach(label)
-        if not any(self.pairs):
-            raise SpecError(
-                f"{label}: no sphere of the robot can reach any obstacle; leave the constraint out."
-            )
-        used = sorted({i for kept in self.pairs for i in kept})
-        self._index = {i: k for k, i in enumerate(used)}
-        self.centers = sphere_centers(robot, [self.spheres[i] for i in used])
+        self.centers = sphere_centers(robot, self.spheres)
 
-    def _reachable(self, shape, i: int, clearance: float) -> bool:
-        # d_S is 1-Lipschitz: d_S(c) >= d_S(o_1) - |c - o_1| >= d_S(o_1) - rho (the module doc)
-        origin, rho = self._reach[i]
-        return shape.distance_numeric(origin) - rho <= self.spheres[i].radius + clearance
+    def check_parameter(self, field, value):
+        """``active`` holds 0/1 flags; the margin is >= 0."""
+        value = super().check_parameter(field, value)
+        if field != "active":
+            return value
+        return check_active(value, len(self.obstacles), f"parameter '{self.label}.active'")
+
+    def _slot_rows(self, k: int, shape, z, z_before) -> list:
+        """Slot k's rows, one per sphere, from the stacked centres (and those one step before)."""
+        out = []
+        for i, s in enumerate(self.spheres):
+            c = z[3 * i : 3 * i + 3]
+            if z_before is None:
+                row = self.margin + s.radius - shape.distance(c)
+            else:
+                c0 = z_before[3 * i : 3 * i + 3]
+                half_sweep = 0.5 * ca.sqrt(ca.sumsqr(c - c0) + SWEEP_SMOOTHING**2)
+                row = self.margin + s.radius + half_sweep - shape.distance(0.5 * (c + c0))
+            on = self.active[k]
+            out.append(on * row + (1 - on) * INACTIVE_ROW)
+        return out
 
     def rows(self, ctx, t):
-        """One row per (obstacle, sphere within reach), obstacle-major; the margin and shapes may be SX."""
+        """One row per (slot, sphere), slot-major; the margin, flags and shapes may be SX."""
         z = ctx.z(self.centers, t)
+        before = ctx.z(self.centers, t - 1) if self.swept else None
         out = []
-        for shape, kept in zip(self.obstacles, self.pairs, strict=True):
-            for i in kept:
-                k = self._index[i]
-                out.append(self.margin + self.spheres[i].radius - shape.distance(z[3 * k : 3 * k + 3]))
+        for k, shape in enumerate(self.obstacles):
+            out += self._slot_rows(k, shape, z, before)
         return ca.vertcat(*out)
 
     def row_names(self, t, n_rows):
         """'<label> <kind><k> ~ <link>#<i> t=..'."""
         return [
-            f"{self.label} {shape.kind}{k} ~ {self.spheres[i].link}#{i} t={t}"
-            for k, (shape, kept) in enumerate(zip(self.obstacles, self.pairs, strict=True))
-            for i in kept
+            f"{self.label} {shape.kind}{k} ~ {s.link}#{i} t={t}"
+            for k, shape in enumerate(self.obstacles)
+            for i, s in enumerate(self.spheres)
         ]
 
-    def with_parameter_items(self, values):
-        """New obstacle values and margin, refused where they bring a left-out sphere within reach."""
-        new = super().with_parameter_items(values)
-        new._refuse_left_out_within_reach(f"parameter '{self.label}.obstacle")
-        return new
-
-    def _refuse_left_out_within_reach(self, where: str) -> None:
-        for k, (shape, kept) in enumerate(zip(self.obstacles, self.pairs, strict=True)):
-            near = [
-                i
-                for i in range(len(self.spheres))
-                if i not in kept and self._reachable(shape, i, self.margin)
+    def validate(self, problem):
+        """The start q_0 must be clear of every active slot by the margin (no row can move it)."""
+        z = ca.DM(start_centers(self, problem.q0).reshape(-1))
+        values = np.concatenate(
+            [
+                np.asarray(ca.DM(ca.vertcat(*self._slot_rows(k, s, z, None)))).reshape(-1)
+                for k, s in enumerate(self.obstacles)
             ]
-            if near:
-                s = self.spheres[near[0]]
-                raise SpecError(
-                    f"{where}{k}': the {shape.kind} comes within reach of {len(near)} sphere(s) (e.g. "
-                    f"{s.link}) whose rows were left out when the constraint was built for the obstacle "
-                    "where it was; build a new Collision with the obstacle there."
-                )
+        )
+        refuse_violations(
+            self,
+            values,
+            [name.removesuffix(" t=0") for name in self.row_names(0, values.size)],
+            "the start q0 is in collision by the sphere model",
+            "start clear of the obstacles, lower the margin, or switch the slot off (active)",
+        )
 
     def scene(self):
-        """The obstacles."""
-        return [shape.scene("obstacle") for shape in self.obstacles]
+        """The active obstacles."""
+        return [shape.scene("obstacle") for shape, on in zip(self.obstacles, self.active, strict=True) if on]
 
     def params(self):
-        """Obstacles, margin, links, the spheres and, per obstacle, the spheres kept."""
+        """Obstacles, margin, flags, links, the sweep and the spheres."""
         return {
             "obstacles": [shape.to_spec() for shape in self.obstacles],
             "margin": float(self.margin),
+            "active": [float(a) for a in self.active],
             "links": self.links,
+            "swept": self.swept,
             "spheres": sphere_rows(self.spheres),
-            "pairs": [list(kept) for kept in self.pairs],
         }

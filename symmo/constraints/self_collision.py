@@ -57,7 +57,7 @@ class SelfCollision(SphereConstraint):
     Args:
         robot: the robot.
         margin: clearance :math:`\epsilon` (m, >= 0); a runtime parameter up to the pruning clearance.
-        times: active steps (default all).
+        times: active steps (default every free configuration, 1..T+1).
         label: a name for rows and tables.
         disabled: link pairs to leave out instead of the robot's SRDF pairs.
         spheres: the spheres (``[link, cx, cy, cz, r]`` rows); default the robot's.
@@ -73,7 +73,7 @@ class SelfCollision(SphereConstraint):
         self,
         robot,
         margin=0.0,
-        times=_times.ALL,
+        times=_times.FREE,
         label="self_collision",
         disabled=None,
         spheres=None,
@@ -114,6 +114,16 @@ class SelfCollision(SphereConstraint):
                     continue
                 out.append((i, j))
         return out
+
+    def check_parameter(self, field, value):
+        """The margin is >= 0 and at most the clearance the pairs were pruned with."""
+        value = super().check_parameter(field, value)
+        if field == "margin" and value > self.prune_clearance:
+            raise SpecError(
+                f"parameter '{self.label}.margin' = {value} exceeds the clearance {self.prune_clearance} m "
+                "the sphere pairs were pruned with; build a new SelfCollision with this margin."
+            )
+        return value
 
     def rows(self, ctx, t):
         """One row per pair kept; the margin may be SX."""

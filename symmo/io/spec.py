@@ -152,7 +152,8 @@ CONSTRAINTS = {
         s["times"],
         s["label"],
         s["spheres"],
-        pairs=s.get("pairs"),
+        active=s.get("active"),
+        swept=s.get("swept", True),
     ),
     "self_collision": lambda r, s: SelfCollision(
         r, s["margin"], s["times"], s["label"], s["disabled"], s["spheres"]
