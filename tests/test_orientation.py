@@ -2,6 +2,7 @@
 
 import json
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -67,8 +68,9 @@ def test_rows_measure_misalignment(robot):
             assert g[i] == pytest.approx(-d @ e, abs=1e-12)
         assert nlp.h_labels == [f"up[{i}] t={t}" for t in (1, T) for i in (0, 1)]
         assert nlp.g_labels == [f"up side[0] t={t}" for t in (1, T)]
-        np.testing.assert_allclose(con._basis @ con._basis.T, np.eye(2), atol=1e-12)
-        np.testing.assert_allclose(con._basis @ d, 0.0, atol=1e-12)
+        basis = np.asarray(ca.DM(con._basis()))
+        np.testing.assert_allclose(basis @ basis.T, np.eye(2), atol=1e-12)
+        np.testing.assert_allclose(basis @ d, 0.0, atol=1e-12)
 
 
 def test_jacobians_match_finite_differences(robot):
@@ -105,7 +107,25 @@ def test_spec_is_json(robot):
         "frame": "palm",
         "axis": "z",
         "direction": [0.0, 0.0, 1.0],
+        "helper": 0,
     }
+
+
+def test_direction_is_a_parameter_of_one_structure(robot):
+    """A new direction is an instance (same structure key); its rows match a constraint built for it."""
+    first, second = np.array([0.0, 0.0, 1.0]), np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    nlp = _build(robot, AxisAlignment(robot, "palm", "z", first, times="all", label="up"))
+    moved = nlp.with_parameters({"up.direction": second})
+    fresh = _build(robot, AxisAlignment(robot, "palm", "z", second, times="all", label="up", helper=0))
+    assert moved.structure.key == nlp.structure.key == fresh.structure.key
+    x = np.concatenate([_q(robot, 70 + t) for t in range(T + 1)])
+    for a, b in zip(moved.constraints(x), fresh.constraints(x), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    np.testing.assert_allclose(moved.parameters["up.direction"], second)
+    with pytest.raises(SpecError, match="within 10 degrees of the structure's helper axis x"):
+        nlp.with_parameters({"up.direction": [1.0, 0.01, 0.0]})
+    with pytest.raises(SpecError, match="not all zero"):
+        nlp.with_parameters({"up.direction": [0.0, 0.0, 0.0]})
 
 
 @pytest.mark.parametrize("direction", [[0, 0, 0], [1, 0], [np.nan, 0, 1], [np.inf, 0, 0]])

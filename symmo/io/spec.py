@@ -140,7 +140,7 @@ CONSTRAINTS = {
         r, s["frames"], shape_from_spec(s["surface"]), s["times"], s.get("offset", 0.0), s["label"]
     ),
     "axis_alignment": lambda r, s: AxisAlignment(
-        r, s["frame"], s["axis"], s["direction"], s["times"], s["label"]
+        r, s["frame"], s["axis"], s["direction"], s["times"], s["label"], s.get("helper")
     ),
     "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
     "velocity_limits": lambda r, s: VelocityLimits(r, s["scale"], s["times"], s["label"]),
