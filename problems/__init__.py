@@ -23,6 +23,7 @@ PROBLEMS = {
     "lift_cup": "lift_cup",
     "thin_cylinders": "thin_cylinders",
     "panda_shelf": "panda_shelf",
+    "panda_scene": "panda_scene",
     "apollo_table": "apollo_table",
 }
 

@@ -17,7 +17,10 @@ import time
 from pathlib import Path
 
 #: The parameter a row's instance measurement moves, per problem (default: the start q0).
-INSTANCE_MOVES = {"grasp_cylinder": ("can.center", (0.01, 0.0, 0.0))}
+INSTANCE_MOVES = {
+    "grasp_cylinder": ("can.center", (0.01, 0.0, 0.0)),
+    "panda_scene": ("scene.obstacle6.center", (0.0, 0.01, 0.0)),
+}
 
 #: Per-iteration splits, from ``Result.timings``.
 SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
