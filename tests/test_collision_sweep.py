@@ -55,7 +55,7 @@ def wall_problem():
             terms=[SquaredDerivative(robot.identity(), (1, 2), 1.0, order_weights=(1.0, 0.1))],
             constraints=[
                 JointLimits(robot),
-                Collision(robot, [WALL], margin=MARGIN, swept=swept),
+                Collision(robot, [WALL], margin=MARGIN, swept=swept, spheres_per_link=3),
                 PointGoal(tool, GOAL, robot=robot),
             ],
             q_init=line,

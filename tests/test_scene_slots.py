@@ -39,7 +39,7 @@ def panda():
 
 
 def _problem(robot, scene):
-    con = scene_collision(robot, scene, SLOTS, margin=0.01, spheres_per_link=2)
+    con = scene_collision(robot, scene, SLOTS, margin=0.01, spheres_per_link=3)
     return Problem(robot, 4, 0.1, HOME, constraints=[JointLimits(robot), con]), con
 
 

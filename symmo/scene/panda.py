@@ -3,8 +3,9 @@ r"""The Franka Panda of the generated problems: hand pose, inverse kinematics an
 Every quantity comes from the robot model, ``load_robot("panda")`` (example-robot-data)
 with the fingers locked open (:data:`FINGER_OPENING`), so the variables are the 7 arm
 joints: forward kinematics and frame Jacobians are Pinocchio's, the joint limits the
-URDF's, and the clearance uses the robot's own collision spheres
-(:attr:`symmo.model.robot.Robot.collision_spheres`, fitted once and cached on disk).
+URDF's, and the clearance uses a conservative cover of the robot's collision meshes by at
+most :data:`CLEARANCE_SPHERES` spheres per link (:func:`symmo.model.collision.sphere_model`,
+fitted once and cached on disk; coarser than the default fit, so never less cautious).
 The robot is loaded on first use and kept (:func:`panda`).
 """
 
@@ -19,11 +20,14 @@ import numpy as np
 import pinocchio as pin
 
 from symmo import checks
+from symmo.model.collision import sphere_model
 from symmo.scene.scene import Scene, quaternion_from_matrix
 
 HAND_FRAME, WORLD_FRAME, FLANGE_FRAME = "panda_hand", "panda_link0", "panda_link8"
 #: The finger joint's locked value (each finger's opening), m.
 FINGER_OPENING = 0.04
+#: Spheres per link of the clearance check's cover (the cover problems/panda_shelf.py uses too).
+CLEARANCE_SPHERES = 3
 
 
 @functools.lru_cache(maxsize=1)
@@ -57,7 +61,7 @@ def _kinematics() -> _Kinematics:
     robot = panda()
     model = robot.model
     groups: dict[str, list] = {}
-    for s in robot.collision_spheres:
+    for s in sphere_model(robot, CLEARANCE_SPHERES).spheres:
         if s.link != WORLD_FRAME:  # panda_link0 is fixed to the world (and sits on the stand)
             groups.setdefault(s.link, []).append(s)
     spheres = tuple(
