@@ -28,7 +28,7 @@ from symmo.evaluators.structure import EVALUATORS, Structure
 from symmo.evaluators.trajectory import TrajectoryEvaluator
 
 HessianKind = Literal["exact", "gauss_newton"]
-Evaluator = Literal["compiled", "reference"]
+Evaluator = Literal["compiled", "reference", "auto"]
 
 
 @dataclass(eq=False)
@@ -40,7 +40,9 @@ class TrajectoryNLP:
         problem: the :class:`~symmo.problem.Problem` of this instance (its record is the
             result's problem record).
         evaluator: "compiled" (gcc-compiled per-step functions, the default; the VM with
-            one warning when there is no C compiler) or "reference" (CasADi's VM).
+            one warning when there is no C compiler), "reference" (CasADi's VM) or "auto"
+            (never waits for gcc: compiled where the code is, else the VM while gcc builds it
+            in the background; each solver's setup resolves it to one of the other two).
     """
 
     structure: Structure
@@ -175,7 +177,7 @@ class TrajectoryNLP:
 
     # --- numeric evaluation (results, tests, diagnostics; not the solvers' hot loops) -------
     def _trajectory_evaluator(self) -> TrajectoryEvaluator:
-        key = ("trajectory", self.structure.effective(self.evaluator))
+        key = ("trajectory", self.structure.cache_tag(self.evaluator))
         ev = self.structure.cache.get(key)
         if ev is None:
             ev = self.structure.cache[key] = TrajectoryEvaluator(self.structure, self.evaluator)

@@ -136,3 +136,44 @@ def test_an_oracle_is_compiled_only_while_compilation_is_on(compiled, monkeypatc
     assert CliqueOracle(nlp.structure, evaluator="compiled").compiled
     monkeypatch.setenv("SYMMO_COMPILE", "0")
     assert not CliqueOracle(nlp.structure, evaluator="compiled").compiled
+
+
+def test_auto_solves_in_the_vm_at_once_and_compiled_after_the_background_compile(compiled, tmp_path):
+    """evaluator="auto": the first solve does not wait for gcc; the solve after it runs compiled, equal."""
+    problem = build_problem("reach", T=7)  # a structure no other test builds
+    nlp = problem.build(evaluator="auto", cache_dir=str(tmp_path))
+    before = compiled_module.compiler_runs()
+    first = symmo.solve(nlp, "al-gn")
+    assert first.converged and first.evaluator == "reference"
+    assert nlp.structure.wait_for_background(timeout=300)
+    assert compiled_module.compiler_runs() > before  # gcc ran, in the background
+    second = symmo.solve(nlp, "al-gn")
+    assert second.evaluator == "compiled" and second.iterations == first.iterations
+    np.testing.assert_allclose(second.x, first.x, atol=1e-9)
+    ipopt = symmo.solve(nlp, "ipopt-gn")  # its roles compile in the background too
+    assert ipopt.converged and ipopt.evaluator == "reference"
+    nlp.structure.wait_for_background(timeout=300)
+    assert symmo.solve(nlp, "ipopt-gn").evaluator == "compiled"
+    # another NLP of this structure runs compiled from its first solve
+    again = problem.with_parameters({"q0": nlp.q0 + 0.01}).build(evaluator="auto", cache_dir=str(tmp_path))
+    assert symmo.solve(again, "al-gn").evaluator == "compiled"
+
+
+def test_a_background_compile_is_not_cut_by_a_foreground_time_limit(compiled, monkeypatch):
+    """The compile deadline is per thread: a solve's time limit never reaches the background's gcc."""
+    seen = []
+    real = compiled_module._run_compiler
+
+    def spy(command):
+        seen.append(getattr(compiled_module._DEADLINE, "at", None))
+        return real(command)
+
+    monkeypatch.setattr(compiled_module, "_run_compiler", spy)
+    with compiled_module.compile_deadline(30.0):
+        import threading
+
+        thread = threading.Thread(target=lambda: seen.append(getattr(compiled_module._DEADLINE, "at", None)))
+        thread.start()
+        thread.join()
+        assert getattr(compiled_module._DEADLINE, "at", None) is not None
+    assert seen == [None]

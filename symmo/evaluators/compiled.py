@@ -38,6 +38,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -202,8 +203,14 @@ def compile_batch(
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
+        deadline = getattr(_DEADLINE, "at", None)  # the caller's: its workers keep to it
+
+        def build(item):
+            _DEADLINE.at = deadline
+            _build_locked(*item[:3], compiler, item[3])
+
         with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
-            list(pool.map(lambda item: _build_locked(*item[:3], compiler, item[3]), missing))
+            list(pool.map(build, missing))
     out = []
     for (fn, _, so, _), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
@@ -320,7 +327,9 @@ def _same_signature(a: ca.Function, b: ca.Function) -> bool:
 
 
 _COMPILER_RUNS = [0]
-_DEADLINE = [None]  # time.monotonic() by which compiler runs must end (None: no limit)
+#: Per thread, ``.at``: time.monotonic() by which compiler runs must end (None: no limit), so a
+#: background compile (the "auto" evaluator) is never cut by a foreground solve's time limit.
+_DEADLINE = threading.local()
 
 
 def compiler_runs() -> int:
@@ -340,17 +349,17 @@ def compile_deadline(seconds: float | None):
     :class:`CompileError`, so the structure being prepared falls back to CasADi's VM (the
     time limit of :func:`symmo.solve` covers the setup this way).
     """
-    previous = _DEADLINE[0]
-    _DEADLINE[0] = None if seconds is None else time.monotonic() + float(seconds)
+    previous = getattr(_DEADLINE, "at", None)
+    _DEADLINE.at = None if seconds is None else time.monotonic() + float(seconds)
     try:
         yield
     finally:
-        _DEADLINE[0] = previous
+        _DEADLINE.at = previous
 
 
 def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
     """Run the C compiler (one place, so tests can count or forbid calls), until the deadline."""
-    deadline = _DEADLINE[0]
+    deadline = getattr(_DEADLINE, "at", None)
     timeout = None if deadline is None else deadline - time.monotonic()
     if timeout is not None and timeout <= 0:
         raise CompileTimeout("the time limit was reached before the C compiler could run")

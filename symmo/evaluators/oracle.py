@@ -36,6 +36,15 @@ from symmo.linalg import native as native_kernels
 from symmo.linalg.banded import BandedMatrix
 
 
+def oracle_roles(structure, hessian: str, constraint_curvature: bool) -> list[str]:
+    """The roles an oracle evaluates (its Newton role first), and the Result's first-order one."""
+    curvature = constraint_curvature or hessian == "exact"
+    roles = [f"newton:{hessian}:{int(curvature)}", "merit"]
+    if any(active_curvature_needed(grp, curvature) for grp in structure.groups):
+        roles.append("active_curvature")
+    return [*roles, "first_order"]
+
+
 class CliqueOracle:
     r"""L, grad L and the band of H_L of the augmented Lagrangian from per-step clique functions.
 
@@ -75,18 +84,17 @@ class CliqueOracle:
         if hessian not in ("gauss_newton", "exact"):
             raise SpecError(f"hessian must be 'gauss_newton' or 'exact'; got {hessian!r}")
         constraint_curvature = constraint_curvature or hessian == "exact"
-        evaluator = structure.effective(evaluator)  # "reference" where SYMMO_COMPILE=0
         self.structure = structure
         self.d, self.T, self.n = structure.d, structure.T, structure.n
         self.groups = structure.groups
         self.m_g, self.m_h, self.bandwidth = structure.m_g, structure.m_h, structure.bandwidth
-        roles = [f"newton:{hessian}:{int(constraint_curvature)}", "merit"]
+        roles = oracle_roles(structure, hessian, constraint_curvature)
         curvature_groups = [active_curvature_needed(grp, constraint_curvature) for grp in self.groups]
-        if any(curvature_groups):
-            roles.append("active_curvature")
         # everything a solve needs compiled at once, gcc on every core: this oracle's roles
-        # and the first-order functions of the Result's self-check
-        structure.prepare([*roles, "first_order"], evaluator)
+        # and the first-order functions of the Result's self-check ("reference" where
+        # SYMMO_COMPILE=0; "auto": compiled if they are, else the VM while gcc builds them)
+        evaluator = structure.effective(evaluator, roles)
+        structure.prepare(roles, evaluator)
         newton = structure.mapped(roles[0], evaluator)
         merit = structure.mapped("merit", evaluator)
         curvature = structure.functions("active_curvature", evaluator) if any(curvature_groups) else None

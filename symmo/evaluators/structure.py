@@ -8,7 +8,10 @@ replaced by zeros) and of symmo's own code. A :class:`Structure` holds, per grou
 *role* (:mod:`symmo.evaluators.roles`).
 
 Each role is evaluated by CasADi's VM (``evaluator="reference"``) or gcc-compiled
-(``"compiled"``, :mod:`symmo.evaluators.compiled`). Structures are cached in this process and on disk
+(``"compiled"``, :mod:`symmo.evaluators.compiled`). ``"auto"`` never waits for the compiler:
+a role whose code is compiled (in this process or in the cache) runs compiled, and any other
+runs in the VM while gcc builds it in a background thread; the setups after it has finished
+run compiled. Structures are cached in this process and on disk
 (``<cache>/structures/<key>.json``: the index arrays, row labels, parameter layout and the
 compiled libraries of each role), so a new process with a warm cache builds a known
 structure without emitting any SX, and a new parameter value never reaches gcc.
@@ -20,6 +23,7 @@ import hashlib
 import json
 import os
 import tempfile
+import threading
 import warnings
 from functools import lru_cache
 from pathlib import Path
@@ -36,7 +40,7 @@ from symmo.evaluators import libraries as _libraries
 from symmo.evaluators import roles as _roles
 from symmo.parameters import ParameterLayout
 
-EVALUATORS = ("compiled", "reference")
+EVALUATORS = ("compiled", "reference", "auto")
 
 
 _IN_PROCESS: dict[str, Structure] = {}
@@ -138,6 +142,8 @@ class Structure:
         self.cache: dict = {}  # evaluator objects built on this structure (oracles, nlpsol)
         self.compiles = 0
         self.fell_back = False  # a compile failed or was cut: the 'compiled' roles run in the VM
+        self._background: dict[str, threading.Thread] = {}  # role -> the thread compiling it
+        self.generation = 0  # background compiles finished (see cache_tag)
 
     # --- creation ------------------------------------------------------------------------------
     @classmethod
@@ -215,18 +221,88 @@ class Structure:
         return self._expressions
 
     # --- functions ---------------------------------------------------------------------------
-    @staticmethod
-    def effective(evaluator: str) -> str:
-        """The evaluator that runs: "compiled" is "reference" where ``SYMMO_COMPILE=0``."""
+    def effective(self, evaluator: str, roles=()) -> str:
+        """The evaluator that runs ``roles`` now: "compiled" is "reference" where ``SYMMO_COMPILE=0``.
+
+        "auto" is "compiled" when every role of ``roles`` is compiled already (or loads from
+        the cache), and otherwise "reference", with the missing roles compiling in the
+        background (:meth:`compile_in_background`); with no roles, "auto" stays "auto" and
+        each role decides for itself in :meth:`functions`.
+        """
         if evaluator not in EVALUATORS:
             raise SpecError(f"evaluator must be one of {EVALUATORS}; got {evaluator!r}")
-        if evaluator == "compiled" and not _compiled.compilation_enabled():
+        if evaluator != "reference" and not _compiled.compilation_enabled():
             return "reference"
-        return evaluator
+        if evaluator != "auto" or not roles:
+            return evaluator
+        if all(self.compiled_ready(role) for role in roles):
+            return "compiled"
+        self.compile_in_background(roles)
+        return "reference"
 
-    def evaluated_by(self, evaluator: str) -> str:
-        """What really evaluates ``evaluator``'s functions: "reference" after a VM fallback too."""
+    def cache_tag(self, evaluator: str):
+        """What an evaluator object built on this structure for ``evaluator`` may be cached under.
+
+        "auto" objects are tagged with :attr:`generation`, so a setup after a background
+        compile has finished builds them anew, on the compiled functions.
+        """
         evaluator = self.effective(evaluator)
+        return ("auto", self.generation) if evaluator == "auto" else evaluator
+
+    def compiled_ready(self, role: str) -> bool:
+        """Whether ``role``'s compiled functions are there (built, or loaded from the cache now)."""
+        if (role, "compiled") in self._functions:
+            return True
+        if role in self._background:
+            return False
+        loaded = self._load_libraries(role)
+        if loaded is not None:
+            self._functions[(role, "compiled")] = loaded
+        return loaded is not None
+
+    def compile_in_background(self, roles) -> None:
+        """Start gcc on the roles not compiled or compiling yet, in a daemon thread; return at once.
+
+        The roles' SX functions are built here, on the caller's thread (the VM evaluates them
+        meanwhile); the thread only generates their C, runs the compiler and loads the
+        libraries, and a later setup that finds them there runs compiled. A failed compile
+        leaves the VM in place, with one warning (as :meth:`prepare` does).
+        """
+        missing = [
+            r for r in dict.fromkeys(roles) if r not in self._background and not self.compiled_ready(r)
+        ]
+        if not missing:
+            return
+        for role in missing:
+            self._sx_functions(role)
+        thread = threading.Thread(
+            target=self._compile_quietly, args=(missing,), name=f"symmo-compile-{self.key[:8]}", daemon=True
+        )
+        for role in missing:
+            self._background[role] = thread
+        thread.start()
+
+    def _compile_quietly(self, roles) -> None:
+        try:
+            self.prepare(roles, "compiled")  # a failed compile leaves the VM, with one warning
+        except Exception as exc:  # noqa: BLE001 - a daemon thread's error must not vanish
+            _warn_once(f"the background compile of {roles} failed ({exc}); they stay in the VM")
+            for role in roles:
+                self._functions.setdefault((role, "compiled"), self._sx_functions(role))
+        finally:
+            self.generation += 1
+
+    def wait_for_background(self, timeout: float | None = None) -> bool:
+        """Wait for the background compiles to end; whether they all have."""
+        for thread in set(self._background.values()):
+            thread.join(timeout)
+        return not any(t.is_alive() for t in self._background.values())
+
+    def evaluated_by(self, evaluator: str, roles=()) -> str:
+        """What really evaluates ``evaluator``'s ``roles``: "reference" after a VM fallback too."""
+        evaluator = self.effective(evaluator, roles)
+        if evaluator == "auto":  # no roles named: compiled once nothing is left to compile
+            evaluator = "reference" if any(t.is_alive() for t in self._background.values()) else "compiled"
         return "reference" if self.fell_back else evaluator
 
     def functions(self, role: str, evaluator: str) -> list:
@@ -235,7 +311,7 @@ class Structure:
         Compiled, a group of a hot role (:data:`~symmo.evaluators.roles.LANE_ROLES`) holds its
         :class:`~symmo.evaluators.lanes.LaneKernel`, which evaluates all its steps at once.
         """
-        evaluator = self.effective(evaluator)
+        evaluator = self.effective(evaluator, (role,))
         key = (role, evaluator)
         if key not in self._functions:
             if evaluator == "reference":
@@ -246,7 +322,8 @@ class Structure:
 
     def mapped(self, role: str, evaluator: str) -> list:
         """:meth:`functions` mapped over each group's steps (a plain serial map)."""
-        key = (role, self.effective(evaluator))
+        evaluator = self.effective(evaluator, (role,))
+        key = (role, evaluator)
         if key not in self._mapped:
             fns = self.functions(role, evaluator)
             self._mapped[key] = [

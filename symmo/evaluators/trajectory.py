@@ -224,6 +224,11 @@ class TrajectoryEvaluator:
         return np.concatenate(values), jr
 
 
+def ipopt_roles(kind: str) -> list[str]:
+    """The roles :func:`ipopt_functions` assembles, for the Hessian ``kind``."""
+    return ["first_order", f"hessian:{kind}", "curvature"]
+
+
 def ipopt_functions(structure, evaluator: str, kind: str) -> dict:
     """Ipopt's problem and derivative functions of (x, p), p = [q_0; P], over the mapped pieces.
 
@@ -242,7 +247,9 @@ def ipopt_functions(structure, evaluator: str, kind: str) -> dict:
     lam_f, lam_c = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", s.m_g + s.m_h)
     Q = ca.vertcat(p[:d], x)
     P = p[d:]
-    s.prepare(["first_order", f"hessian:{kind}", "curvature"], evaluator)  # gcc on every core at once
+    roles = ipopt_roles(kind)
+    evaluator = s.effective(evaluator, roles)  # "auto": compiled if they are, else the VM meanwhile
+    s.prepare(roles, evaluator)  # gcc on every core at once
     first = s.mapped("first_order", evaluator)
     hess = s.mapped(f"hessian:{kind}", evaluator)
     curv = s.mapped("curvature", evaluator)

@@ -63,7 +63,7 @@ import numpy as np
 
 from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
-from symmo.evaluators.oracle import CliqueOracle
+from symmo.evaluators.oracle import CliqueOracle, oracle_roles
 from symmo.linalg.banded import NotPositiveDefiniteError
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
@@ -102,6 +102,9 @@ class ALNewtonSolver:
         curvature = opt.constraint_curvature or opt.hessian == "exact"
         if opt.hessian == "exact":
             nlp.require_exact_hessian("a Gauss-Newton solver (al-gn, ipopt-gn)")
+        # "auto": this solve runs compiled if its roles are, else in the VM while gcc builds them
+        roles = oracle_roles(nlp.structure, opt.hessian, curvature)
+        nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective(nlp.evaluator, roles))
         key = ("oracle", opt.hessian, curvature, nlp.structure.effective(nlp.evaluator))
         oracle = nlp.structure.cache.get(key)
         if oracle is None:

@@ -36,7 +36,7 @@ import numpy as np
 
 from symmo import checks
 from symmo.errors import SolverError
-from symmo.evaluators.trajectory import ipopt_functions
+from symmo.evaluators.trajectory import ipopt_functions, ipopt_roles
 from symmo.nlp import TrajectoryNLP, require_nlp
 from symmo.result import Result
 from symmo.warm_start import start_of
@@ -185,9 +185,12 @@ class IpoptSolver:
         """Fetch (or build once per structure, evaluator and options) the nlpsol instance."""
         start = time.perf_counter()
         nlp = require_nlp(nlp).with_evaluator(self.options.evaluator)
-        self.nlp = nlp
         if self.options.hessian == "exact":
             nlp.require_exact_hessian("ipopt-gn, ipopt-lbfgs or al-gn")
+        kind = "gauss_newton" if self.options.hessian == "gauss_newton" else "exact"
+        # "auto": this solve runs compiled if its roles are, else in the VM while gcc builds them
+        nlp = nlp.with_evaluator(nlp.structure.effective(nlp.evaluator, ipopt_roles(kind)))
+        self.nlp = nlp
         # the nlpsol instances of this structure, the most recent MAX_CACHED (a time limit
         # makes Ipopt's max_wall_time, and so the options, differ from solve to solve)
         cache = nlp.structure.cache.setdefault("ipopt", OrderedDict())
@@ -195,7 +198,6 @@ class IpoptSolver:
         if key in cache:
             cache.move_to_end(key)
         else:
-            kind = "gauss_newton" if self.options.hessian == "gauss_newton" else "exact"
             fns = ipopt_functions(nlp.structure, nlp.evaluator, kind)
             opts = self.options.nlpsol_options()
             # Ipopt reads only these, so the per-step functions need no CasADi derivatives; f
