@@ -26,7 +26,10 @@ A replan row (``"kind": "replan"``) replans the cylinder grasp while its can mov
 export of a solved ``reach`` (:func:`symmo.bench_measure.measure_export`). The scaling rows
 solve ``reach`` with al-gn at each T. With ``--sweep``, a sweep row times the kinetic-energy
 experiment serially and on 2 local dask workers, and a sweep's overhead per run
-(:func:`symmo.bench_measure.measure_sweep`). ``self_check_s`` is the median time of the
+(:func:`symmo.bench_measure.measure_sweep`). With ``--cold-start``, a cold-start row
+(:func:`measure_cold_start`) builds and solves ``panda_scene`` with ``evaluator="auto"`` in
+new processes on empty caches (the sphere fits and nothing compiled), and with the fits
+cached (a new scene family). ``self_check_s`` is the median time of the
 Result's self-check alone (a Result built from the solution) and ``self_check_fraction`` its
 share of the median solve.
 Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON object per row.
@@ -35,9 +38,12 @@ Progress goes to stderr; stdout gets the table or, with ``--json``, one JSON obj
 from __future__ import annotations
 
 import json
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
 from symmo.bench_report import command_line, format_table, measurement_report
 from symmo.errors import SpecError
@@ -61,6 +67,10 @@ EXPORT_PROBLEM, EXPORT_SOLVER, EXPORT_RATE = "reach", "al-gn", 1000.0
 
 #: The sweep row (``--sweep``): local workers, and the runs of its overhead sweep.
 SWEEP_WORKERS, SWEEP_RUNS = 2, 36
+
+#: The cold-start row (``--cold-start``): a problem of whole-arm collision in a scene, its
+#: solver, and the children per case (robot fit cold; robot fit cached, code not compiled).
+COLD_START = ("panda_scene", "al-gn", 3)
 
 #: Evaluators measured when none are named.
 DEFAULT_EVALUATORS = ("compiled",)
@@ -133,6 +143,7 @@ def rows_for(
     export=True,
     time_limit: float | None = None,
     sweep=False,
+    cold_start=False,
 ):
     """Every row of a bench run: problem x solver (with ipopt-exact) x evaluator, replan, export, scaling.
 
@@ -169,6 +180,8 @@ def rows_for(
         with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
             spec = {"what": "export", "problem": EXPORT_PROBLEM, "solver": EXPORT_SOLVER, "repeat": repeat}
             rows.append(run_child({**spec, "rate": EXPORT_RATE, "cache": cache}))
+    if cold_start:
+        rows.append(measure_cold_start(progress))
     if sweep:
         _say(progress, f"sweep: the kinetic-energy experiment serially and on {SWEEP_WORKERS} workers ...")
         with tempfile.TemporaryDirectory(prefix="symmo-bench-cache-") as cache:
@@ -180,6 +193,46 @@ def rows_for(
         row = run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, time_limit=time_limit)
         rows.append({**row, "ratio_to_ipopt_exact": None})
     return rows
+
+
+def measure_cold_start(progress=None) -> dict:
+    """The cold-start row: new processes that each build and solve :data:`COLD_START` once.
+
+    Case "cold": an empty cache, so the robot's sphere fits run (``fit_s``: the problem's
+    build) and nothing is compiled; case "new family": the fits cached, the code not
+    compiled, what a new scene family costs. Each case runs in its own children, and the row
+    holds the min and median of each figure over them.
+    """
+    problem, solver, children = COLD_START
+    runs: dict[str, list[dict]] = {"cold": [], "family": []}
+    with tempfile.TemporaryDirectory(prefix="symmo-bench-cold-") as root:
+        for k in range(children):
+            _say(progress, f"cold start {problem} / {solver}: child {k + 1} of {children} ...")
+            cache = Path(root) / f"cold{k}"
+            runs["cold"].append(
+                run_child({"what": "cold_start", "problem": problem, "solver": solver, "cache": str(cache)})
+            )
+            shutil.rmtree(cache / "compiled", ignore_errors=True)  # keep the fits, drop the code
+            runs["family"].append(
+                run_child({"what": "cold_start", "problem": problem, "solver": solver, "cache": str(cache)})
+            )
+    row = {"kind": "cold_start", "problem": problem, "solver": solver, "children": children}
+    for case, key in (
+        ("cold", "problem_s"),
+        ("cold", "first_solve_s"),
+        ("family", "problem_s"),
+        ("family", "first_solve_s"),
+        ("family", "background_s"),
+        ("family", "compiled_solve_s"),
+    ):
+        values = [r[key] for r in runs[case]]
+        row[f"{case}_{key}"] = {"min": min(values), "median": statistics.median(values)}
+    every = runs["cold"] + runs["family"]
+    row["first_evaluators"] = sorted({r["first_evaluator"] for r in every})
+    row["compiled_evaluators"] = sorted({r["compiled_evaluator"] for r in every})
+    row["converged"] = all(r["first_converged"] for r in every)
+    row["same_iterations"] = all(r["same_iterations"] for r in every)
+    return row
 
 
 def set_ratios(block: list[dict]) -> None:
@@ -217,6 +270,7 @@ def main(args) -> int:
         export=not getattr(args, "no_export", False),
         time_limit=getattr(args, "time_limit", None),
         sweep=getattr(args, "sweep", False),
+        cold_start=getattr(args, "cold_start", False),
     )
     if args.json:
         for row in rows:

@@ -252,6 +252,42 @@ def measure_sweep(workers: int, runs: int, cache: str) -> dict:
     return row
 
 
+def measure_cold_start(problem: str, solver: str, cache: str) -> dict:
+    """The cold-start row's child: ``problem`` built and solved once on ``evaluator="auto"``.
+
+    With ``cache`` as ``$SYMMO_CACHE_DIR`` (its sphere fits) and its ``compiled`` folder for
+    the code: ``problem_s`` builds the problem (the robot's sphere fits, on a cold cache),
+    ``first_solve_s`` is the NLP's build and the first solve (never waiting for gcc),
+    ``background_s`` how much longer the background compile ran, and ``compiled_solve_s``
+    the solve after it.
+    """
+    from symmo.solvers import solve
+
+    os.environ["SYMMO_CACHE_DIR"] = cache
+    start = time.perf_counter()
+    prob = _problem(problem, None)
+    built = time.perf_counter()
+    nlp = prob.build(evaluator="auto", cache_dir=str(Path(cache) / "compiled"))
+    first = solve(nlp, solver)
+    solved = time.perf_counter()
+    nlp.structure.wait_for_background()
+    compiled = time.perf_counter()
+    again = solve(nlp, solver)
+    return {
+        "kind": "cold_start",
+        "problem": problem,
+        "solver": solver,
+        "problem_s": built - start,
+        "first_solve_s": solved - built,
+        "first_evaluator": first.evaluator,
+        "first_converged": bool(first.converged),
+        "background_s": compiled - solved,
+        "compiled_solve_s": again.solve_s,
+        "compiled_evaluator": again.evaluator,
+        "same_iterations": int(first.iterations) == int(again.iterations),
+    }
+
+
 def _child(argv) -> int:
     parser = argparse.ArgumentParser(prog="python -m symmo.bench_measure")
     parser.add_argument("--row", required=True, help="JSON {what, problem, solver, ...}")
@@ -265,6 +301,8 @@ def _child(argv) -> int:
         row = measure_row(*args, spec.get("time_limit"))
     elif what == "sweep":
         row = measure_sweep(spec["workers"], spec["runs"], spec["cache"])
+    elif what == "cold_start":
+        row = measure_cold_start(spec["problem"], spec["solver"], spec["cache"])
     elif what == "export":
         row = measure_export(spec["problem"], spec["solver"], spec["repeat"], spec["rate"], spec["cache"])
     else:

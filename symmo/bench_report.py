@@ -70,6 +70,23 @@ def format_table(rows: list[dict]) -> str:
                 f"same numbers {'yes' if r['same_numbers'] else 'no'}; a {r['sweep_runs']}-run sweep's "
                 f"overhead {1e3 * r['overhead_per_run_s']:.1f} ms per run"
             )
+        if r.get("kind") == "cold_start":
+
+            def span(key, unit=1.0, fmt=".2f", r=r):
+                v = r[key]
+                return f"{unit * v['median']:{fmt}} (min {unit * v['min']:{fmt}})"
+
+            lines.append(
+                f"cold start {r['problem']} / {r['solver']}, {r['children']} new processes per case, "
+                f"median (min): empty cache: problem with its sphere fits {span('cold_problem_s')} s, "
+                f"first solve {span('cold_first_solve_s')} s; fits cached, code not compiled (a new "
+                f"scene family): problem {span('family_problem_s')} s, first solve "
+                f"{span('family_first_solve_s')} s on {'/'.join(r['first_evaluators'])}, gcc in the "
+                f"background {span('family_background_s', fmt='.1f')} s more, then "
+                f"{span('family_compiled_solve_s', 1e3, '.1f')} ms on {'/'.join(r['compiled_evaluators'])}; "
+                f"converged {'yes' if r['converged'] else 'no'}, same iterations "
+                f"{'yes' if r['same_iterations'] else 'no'}"
+            )
         if r.get("kind") == "replan":
             lines.append(
                 f"replan {r['problem']} / {r['solver']}: {r['replans']} replans, median setup "

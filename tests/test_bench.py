@@ -166,3 +166,16 @@ def test_the_export_row_times_the_1khz_export_of_a_solved_reach(tmp_path):
         assert 0 < row[f"min_{key}_s"] <= row[f"median_{key}_s"]
     assert row["median_cli_wall_s"] > row["median_export_s"]  # the command also imports everything
     json.dumps(row)
+
+
+@pytest.mark.gcc
+def test_the_cold_start_row_solves_in_the_vm_first_and_compiled_after(monkeypatch, compiled):
+    """--cold-start: new processes on empty caches; the first solve is the VM's, then gcc's code, equal."""
+    monkeypatch.setattr(bench, "COLD_START", ("reach", "al-gn", 1))
+    row = bench.measure_cold_start()
+    assert row["kind"] == "cold_start" and row["children"] == 1
+    assert row["first_evaluators"] == ["reference"] and row["compiled_evaluators"] == ["compiled"]
+    assert row["converged"] and row["same_iterations"]
+    for key in ("cold_problem_s", "cold_first_solve_s", "family_first_solve_s", "family_background_s"):
+        assert 0 < row[key]["min"] <= row[key]["median"] < 300
+    assert "cold start reach / al-gn, 1 new processes per case" in bench.format_table([row])

@@ -341,6 +341,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--sweep", action="store_true", help="add the sweep row (the kinetic-energy experiment on 2 workers)"
     )
     p.add_argument(
+        "--cold-start",
+        action="store_true",
+        help="add the cold-start row (panda_scene: sphere fits and first solve from empty caches)",
+    )
+    p.add_argument(
         "--time-limit", type=float, help="seconds for each row's setup (compiling included) and each solve"
     )
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
