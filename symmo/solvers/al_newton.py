@@ -103,8 +103,9 @@ class ALNewtonSolver:
         if opt.hessian == "exact":
             nlp.require_exact_hessian("a Gauss-Newton solver (al-gn, ipopt-gn)")
         # "auto": this solve runs compiled if its roles are, else in the VM while gcc builds them
-        roles = oracle_roles(nlp.structure, opt.hessian, curvature)
-        nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective(nlp.evaluator, roles))
+        if nlp.evaluator == "auto":
+            roles = oracle_roles(nlp.structure, opt.hessian, curvature)
+            nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective("auto", roles))
         key = ("oracle", opt.hessian, curvature, nlp.structure.effective(nlp.evaluator))
         oracle = nlp.structure.cache.get(key)
         if oracle is None:

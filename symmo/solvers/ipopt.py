@@ -189,7 +189,8 @@ class IpoptSolver:
             nlp.require_exact_hessian("ipopt-gn, ipopt-lbfgs or al-gn")
         kind = "gauss_newton" if self.options.hessian == "gauss_newton" else "exact"
         # "auto": this solve runs compiled if its roles are, else in the VM while gcc builds them
-        nlp = nlp.with_evaluator(nlp.structure.effective(nlp.evaluator, ipopt_roles(kind)))
+        if nlp.evaluator == "auto":
+            nlp = nlp.with_evaluator(nlp.structure.effective("auto", ipopt_roles(kind)))
         self.nlp = nlp
         # the nlpsol instances of this structure, the most recent MAX_CACHED (a time limit
         # makes Ipopt's max_wall_time, and so the options, differ from solve to solve)
