@@ -8,9 +8,10 @@ geometry its placement :math:`{}^{j}M_g` in its parent joint; the link frame f s
 :math:`{}^{j}M_f`, so a point x of the geometry is :math:`({}^{j}M_f)^{-1}\,{}^{j}M_g\,x`
 in the link frame.
 
-Each link's geometry is covered by at most ``max_spheres_per_link`` spheres
+Each link's geometry is covered by at most ``max_spheres_per_link`` spheres, or by as few
+as the fit finds within a target over-approximation ``bulge``
 (:func:`symmo.model.sphere_fit.fit_link`: conservative, every mesh triangle and primitive
-inside some sphere of its link) and the fit reports its over-approximation h: the
+surface inside some sphere of its link) and the fit reports its over-approximation h: the
 sphere model's distance to any obstacle is within h below the geometry's own. A fit is
 stored in ``$SYMMO_CACHE_DIR/spheres`` (default ``~/.cache/symmo``) under the sha256 of
 the URDF text and the fit parameters, so the second load reads a small JSON file.
@@ -32,14 +33,15 @@ import numpy as np
 import pinocchio as pin
 
 from symmo.errors import CollisionModelError, FrameNameError
-from symmo.model import sphere_fit
+from symmo.model import sphere_cover, sphere_fit
 
 #: Bumped whenever the fit changes what it returns (old cache entries are then ignored).
-FIT_VERSION = 3  # 3: more starts and balancing on finer triangles for links above the target
+FIT_VERSION = 4  # 4: greedy covers of medial centres for a bulge; grown, balanced counts
 DEFAULT_MAX_SPHERES = 8
-#: Fewer spheres are kept when their bulge bound is within this of the full fit's (metres):
-#: a smaller tolerance buys little over-approximation for many more spheres (rows).
-DEFAULT_TOLERANCE = 0.006
+#: Fewer spheres are kept while each one left out costs at most this much bulge bound (metres,
+#: :func:`symmo.model.sphere_fit.fit_link`): a smaller tolerance buys little over-approximation
+#: for many more spheres (rows).
+DEFAULT_TOLERANCE = 0.0015
 
 
 class CollisionSphere(NamedTuple):
@@ -235,17 +237,24 @@ def link_pieces(robot, gmodel: pin.GeometryModel) -> dict[str, list[sphere_fit.P
 
 
 # --- the sphere model, cached ----------------------------------------------------------
-def cache_key(urdf_text: str, max_spheres_per_link: int, tolerance: float) -> str:
+def cache_key(urdf_text: str, max_spheres_per_link: int, tolerance: float, bulge: float | None = None) -> str:
     """sha256 of the URDF text and every parameter the fit depends on."""
+    f = sphere_fit
     params = {
         "version": FIT_VERSION,
-        "max_spheres_per_link": int(max_spheres_per_link),
-        "tolerance": float(tolerance),
-        "atom_size": sphere_fit.ATOM_SIZE,
-        "samples": sphere_fit.SAMPLES_PER_SPHERE,
-        "kmeans_starts": sphere_fit.KMEANS_STARTS,
-        "search": [sphere_fit.SEARCH_ROUNDS, sphere_fit.SEARCH_PATIENCE],
+        "bulge": None if bulge is None else float(bulge),
+        "samples": f.SAMPLES_PER_SPHERE,
+        "polytopes": [sphere_cover.PRISM_SIDES, sphere_cover.ROUND_DIRECTIONS],
+        "push": sphere_cover.PUSH_CAP,
     }
+    if bulge is None:
+        params["max_spheres_per_link"] = int(max_spheres_per_link)
+        params["tolerance"] = float(tolerance)
+        params["atoms"] = [f.ATOM_SIZE, f.FINE_ATOM_SIZE]
+        params["search"] = [f.GROW_ROUNDS, f.SEARCH_ROUNDS, f.FINE_ROUNDS, f.KMEANS_STARTS]
+        params["steps"] = [f.SEARCH_MOVES, f.SEARCH_STEP, f.SEARCH_MIN_STEP]
+    else:
+        params["cover"] = [f.CANDIDATE_SPACING, f.BULGE_ATOM_SIZE, sphere_cover.THIN_DEPTH]
     return hashlib.sha256((urdf_text + json.dumps(params, sort_keys=True)).encode()).hexdigest()
 
 
@@ -280,6 +289,8 @@ def sphere_model(
     tolerance: float = DEFAULT_TOLERANCE,
     cache_dir: str | os.PathLike | None = None,
     use_cache: bool = True,
+    *,
+    bulge: float | None = None,
 ) -> SphereModel:
     """Fit (or read from the cache) the spheres of every link with collision geometry.
 
@@ -287,30 +298,35 @@ def sphere_model(
         robot: a :class:`symmo.model.robot.Robot`.
         max_spheres_per_link: the most spheres per link (>= 1; a link's sphere primitives
             count, and are kept as they are).
-        tolerance: fewer spheres are used when their bulge bound is within this (m) of the
-            full fit's (see :func:`symmo.model.sphere_fit.fit_link`).
+        tolerance: fewer spheres are used while each one left out costs at most this much
+            bulge bound (m, >= 0; see :func:`symmo.model.sphere_fit.fit_link`).
         cache_dir: folder of the cache entries (default ``default_cache_dir()/spheres``).
         use_cache: False fits anew and writes nothing.
+        bulge: a target over-approximation (m, > 0) instead of a count: every link gets as few
+            spheres as the greedy cover finds with its over-approximation, resolution included,
+            at most ``bulge`` (``max_spheres_per_link`` and ``tolerance`` then do not apply;
+            the model's ``max_spheres_per_link`` is the most any link got).
 
     Raises:
-        CollisionModelError: a mesh that cannot be found or read, or an unsupported shape.
+        CollisionModelError: a mesh that cannot be found or read, an unsupported shape, or a
+            bad fit parameter.
     """
-    if isinstance(max_spheres_per_link, bool) or int(max_spheres_per_link) < 1:
-        raise CollisionModelError(
-            f"max_spheres_per_link must be an integer >= 1; got {max_spheres_per_link!r}."
-        )
-    key = cache_key(robot.urdf_text, max_spheres_per_link, tolerance)
+    sphere_fit.check_parameters(max_spheres_per_link, tolerance, bulge)
+    key = cache_key(robot.urdf_text, max_spheres_per_link, tolerance, bulge)
     path = _cache_folder(cache_dir) / f"{key}.json"
     if use_cache and (cached := _read_cache(path)) is not None:
         return cached
     pieces = link_pieces(robot, geometry_model(robot))
-    spacing = sphere_fit.lattice_spacing()
+    names = [n for n in robot.link_names if n in pieces]
+    fits = sphere_fit.fit_links(
+        [pieces[n] for n in names], int(max_spheres_per_link), float(tolerance), bulge
+    )
     links = {}
-    for name in [n for n in robot.link_names if n in pieces]:
-        balls, h = sphere_fit.fit_link(pieces[name], int(max_spheres_per_link), float(tolerance))
+    for name, (balls, h, resolution) in zip(names, fits, strict=True):
         spheres = tuple(CollisionSphere(name, np.asarray(c, float), float(r)) for c, r in balls)
-        links[name] = LinkSpheres(name, spheres, len(pieces[name]), h, spacing * max(r for _, r in balls))
-    model = SphereModel(links, int(max_spheres_per_link), float(tolerance))
+        links[name] = LinkSpheres(name, spheres, len(pieces[name]), h, resolution)
+    most = max((len(f.spheres) for f in links.values()), default=1) if bulge else int(max_spheres_per_link)
+    model = SphereModel(links, most, float(tolerance))
     if use_cache:
         _write_cache(path, model)
     return model

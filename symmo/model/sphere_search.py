@@ -1,242 +1,328 @@
-r"""The search for sphere centres that cover a link's atoms with the least bulge.
+r"""The searches for sphere centres: a greedy set cover for a bulge target, a balanced search for a count.
 
-Given the atoms (point sets, each of which must lie wholly in one ball) and the facet
-equations of the pieces' hulls, a ball about c holding the atom a needs the radius
-:math:`\rho(a, c) = \max_{v \in a} |v - c|` and bulges out of a convex geometry by
-:math:`\rho(a, c) + s(c)`, s the signed distance (negative inside). With each atom in its
-cheapest ball, the bulge of k centres C is
+Atoms are triangles, (A, 3, 3). A ball about c holds atom a when its radius is at least
+:math:`\rho(a, c) = \max_{v \in a} |v - c|`, and (:mod:`symmo.model.sphere_fit`) a ball whose
+centre lies at depth u inside the geometry bulges out of it by at most :math:`r - u`.
+
+Bulge target h (:func:`coverage`, :func:`greedy_cover`, :func:`owners`). A candidate centre
+:math:`c_i` of exact depth :math:`u_i` (:func:`symmo.model.sphere_cover.candidates`) may hold
+the atoms with :math:`\rho(a, c_i) - u_i \le h`. The greedy set cover takes the candidate that
+holds the most atoms not yet held until every atom some candidate holds is held (within a
+factor :math:`1 + \ln A` of the fewest), then drops every ball, last chosen first, whose atoms
+all lie in other chosen balls. Each atom then goes to the chosen ball where :math:`\rho - u` is
+least, and each radius shrinks to the farthest vertex of its atoms: every bulge stays at most h.
+
+Sphere count k (:func:`grow`, :func:`balance`). With :math:`\tilde u` the hull depth of
+:func:`symmo.model.sphere_cover.hull_depth`, the search lowers
 
 .. math::
 
-    h(C) = \max_a \min_j \,[\rho(a, c_j) + s(c_j)],
+    h(C) = \max_a \min_j \,[\rho(a, c_j) - \tilde u(c_j)]
 
-which every stage here lowers: :func:`refine_centers` (Lloyd: assign, then move each centre
-to its own convex optimum), :func:`cover` (several starts, each refined),
-:func:`local_search` (perturb and refine) and :func:`balance` (Lloyd with a weight per ball,
-which moves atoms off the balls that bulge most). Each returns centres; :func:`exact_balls`
-turns centres into balls whose radii hold their atoms exactly.
+over k centres. :func:`balance` is Lloyd's iteration with a weight per ball: each round gives
+atom a to :math:`\arg\min_j [\rho(a, c_j) - \tilde u(c_j) + w_j]`, moves every centre down the
+bulge :math:`f_j` of its own atoms (:func:`compass_search`) and raises each weight by ``step``
+times how far :math:`f_j` lies above the mean, :math:`w_j \mathrel{+}= \text{step}\,(f_j - \bar f)`,
+so the balls that bulge most hand atoms to neighbours with room to spare; the best h(C) of
+every round is kept, and several starts run at once. A centre that moves at most D in a round
+has its farthest point among the vertices within :math:`2D` of its farthest one, so only those
+enter the compass search. :func:`grow` adds one ball at a time, at the atom that bulges most,
+and balances each count briefly, which gives a bound for every count up to k.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.spatial import ConvexHull, QhullError
+from scipy.sparse import coo_matrix
+from scipy.spatial import cKDTree
 
-_REFINE_ROUNDS = 12
-_REFINE_GAIN = 1e-4  # metres: stop refining when a round gains less
-_NELDER_MEAD = {"xatol": 1e-4, "fatol": 1e-5, "maxiter": 300}
+from symmo.model.sphere_cover import hull_depth
+
+#: The most depth bins of the candidates when pairing them with atoms (each bin's search
+#: radius is its deepest candidate's, so more bins pair fewer atoms in vain).
+_DEPTH_BINS = 32
+#: The 27 moves of the compass search (the centre included).
+_MOVES = np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1])).reshape(3, -1).T.astype(float)
+_STAY = 13  # the index of the move (0, 0, 0)
 
 
-def hull_planes(pieces_points: list[np.ndarray]) -> list[np.ndarray]:
-    """Facet equations of each point set's hull, rows (n, b) with n.x + b <= 0 inside; flat sets left out."""
-    planes = []
-    for pts in pieces_points:
-        try:
-            planes.append(ConvexHull(pts).equations)
-        except QhullError:  # flat or degenerate: no interior, no plane set
+# --- bulge target: greedy set cover ---------------------------------------------------------
+def coverage(centers: np.ndarray, depth: np.ndarray, atoms: np.ndarray, h: float):
+    r"""The (candidate, atom) pairs with :math:`\rho(a, c_i) - u_i \le h`, grouped by candidate.
+
+    Args:
+        centers: candidate centres (n, 3); depth: their depths (n,).
+        atoms: triangles (A, 3, 3).
+        h: the bulge target (m).
+
+    Returns:
+        (cand, atom, cost): index arrays and :math:`\rho - u` of each pair, sorted by candidate.
+    """
+    centroid = atoms.mean(axis=1)
+    tree = cKDTree(centroid)
+    # Bins of depth about h/2 wide (at most _DEPTH_BINS), each searched to its deepest u + h.
+    width = max(0.5 * h, float(depth.max()) / _DEPTH_BINS)
+    bins = np.minimum((depth / width).astype(int), _DEPTH_BINS - 1)
+    order = stable_order(bins, _DEPTH_BINS)
+    found_c, found_a = [], []
+    for idx in np.split(order, np.cumsum(np.bincount(bins, minlength=_DEPTH_BINS))[:-1]):
+        if not len(idx):
             continue
-    return planes
+        # |c - centroid| <= rho(a, c): a pair further apart than u + h cannot hold.
+        near = cKDTree(centers[idx]).sparse_distance_matrix(tree, depth[idx].max() + h, output_type="ndarray")
+        ci = idx[near["i"]]
+        ok = near["v"] <= depth[ci] + h
+        found_c.append(ci[ok])
+        found_a.append(near["j"][ok])
+    cand, atom = np.concatenate(found_c), np.concatenate(found_a)
+    cost = np.sqrt(_farthest_sq(centers, cand, atoms, atom)) - depth[cand]
+    keep = np.flatnonzero(cost <= h)
+    keep = keep[stable_order(cand[keep], len(centers))]
+    return cand[keep], atom[keep], cost[keep]
 
 
-def signed_distance_bound(points: np.ndarray, planes: list[np.ndarray]) -> np.ndarray:
-    """Signed distance of points (n, 3) to the union of hulls, (n,): exact inside, a lower bound outside."""
-    out = np.full(len(points), np.inf)
-    for eq in planes:
-        out = np.minimum(out, (points @ eq[:, :3].T + eq[:, 3]).max(axis=1))
+def stable_order(keys: np.ndarray, n: int) -> np.ndarray:
+    """The stable permutation sorting integer keys in [0, n): a counting sort (scipy's COO to CSR)."""
+    return (
+        coo_matrix((np.ones(len(keys), np.int8), (keys, np.arange(len(keys)))), shape=(n, len(keys)))
+        .tocsr()
+        .indices
+    )
+
+
+def _farthest_sq(centers, cand, atoms, atom) -> np.ndarray:
+    # rho(a, c)^2 for each pair, one coordinate column at a time (no (pairs, 3, 3) temporary).
+    out = np.zeros(len(cand))
+    c = [np.ascontiguousarray(centers[:, k])[cand] for k in range(3)]
+    for v in range(3):
+        d2 = sum((np.ascontiguousarray(atoms[:, v, k])[atom] - c[k]) ** 2 for k in range(3))
+        np.maximum(out, d2, out=out)
     return out
 
 
-def radii_needed(atoms_flat: np.ndarray, starts: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """need[j, a]: the radius a ball about centre j, (k, 3), needs to hold every point of atom a."""
-    dist = np.sqrt(((centers[:, None, :] - atoms_flat[None]) ** 2).sum(-1))
-    return np.maximum.reduceat(dist, starts, axis=1)
+def _ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    # The concatenated aranges start..end of each pair.
+    lens = ends - starts
+    return np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
 
 
-def _flat(atoms: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    # Every atom's points in one (n, 3) array, and where each atom starts in it.
-    return np.vstack(atoms), np.cumsum([0] + [len(a) for a in atoms[:-1]])
-
-
-def bulge_bound(flat, starts, planes, centers) -> tuple[float, np.ndarray]:
-    r"""(h(C), cost): the bulge of the module doc and cost[j, a] = :math:`\rho(a, c_j) + s(c_j)`."""
-    cost = radii_needed(flat, starts, centers) + signed_distance_bound(centers, planes)[:, None]
-    return float(cost.min(axis=0).max()), cost
-
-
-def best_center(points: np.ndarray, planes: list[np.ndarray], start: np.ndarray) -> tuple[np.ndarray, float]:
-    r"""The centre c minimising the convex :math:`\max_v |v - c| + s(c)` over points (n, 3), by Nelder-Mead.
-
-    Returns:
-        (centre (3,), its bulge); the start itself when Nelder-Mead does not improve on it.
-    """
-    if len(points) > 8:
-        try:  # only the hull's vertices can be farthest from a centre
-            points = points[ConvexHull(points).vertices]
-        except QhullError:
-            pass
-
-    def bulge(c):
-        c = c.reshape(1, 3)
-        return np.sqrt(((points - c) ** 2).sum(-1)).max() + signed_distance_bound(c, planes)[0]
-
-    res = minimize(bulge, start, method="Nelder-Mead", options=_NELDER_MEAD)
-    at_start = bulge(start)
-    return (res.x, float(res.fun)) if res.fun < at_start else (np.array(start, float), float(at_start))
-
-
-def refine_centers(atoms: list[np.ndarray], planes: list[np.ndarray], centers: np.ndarray) -> np.ndarray:
-    r"""Lloyd-style descent of :math:`h(C)`.
-
-    Each round assigns every atom to its cheapest ball, then moves each centre to minimise
-    its own (convex) :math:`\max_v |v - c| + s(c)` over its points (:func:`best_center`).
+def greedy_cover(n_cand: int, n_atoms: int, cand: np.ndarray, atom: np.ndarray) -> list[int]:
+    """The greedy set cover of the atoms some pair holds, redundant balls dropped (see the module doc).
 
     Args:
-        atoms: point sets, each (n_i, 3).
-        planes: facet equations of the hulls (rows (n, b) with n.x + b <= 0 inside).
-        centers: the starting centres, (k, 3).
+        n_cand, n_atoms: the numbers of candidates and atoms.
+        cand, atom: the pairs of :func:`coverage` (sorted by candidate).
 
     Returns:
-        The best centres seen, (k, 3).
+        The chosen candidates, in the order chosen.
     """
-    flat, starts = _flat(atoms)
-    atom_of_point = np.repeat(np.arange(len(atoms)), [len(a) for a in atoms])
-    centers = np.array(centers, float)
-    best, best_h = centers.copy(), np.inf
-    for _ in range(_REFINE_ROUNDS):
-        h, cost = bulge_bound(flat, starts, planes, centers)
-        owner = np.argmin(cost, axis=0)
-        if h >= best_h - _REFINE_GAIN:
-            if h < best_h:
-                best, best_h = centers.copy(), h
-            break
-        best, best_h = centers.copy(), h
-        point_owner = owner[atom_of_point]
-        for j in range(len(centers)):
-            pts = flat[point_owner == j]
-            if len(pts):
-                centers[j] = best_center(pts, planes, centers[j])[0]
-    return best
+    c_start = np.searchsorted(cand, np.arange(n_cand + 1))
+    by_atom = stable_order(atom, n_atoms)
+    a_start = np.searchsorted(atom[by_atom], np.arange(n_atoms + 1))
+    holders = cand[by_atom]
+    count = np.bincount(cand, minlength=n_cand)
+    open_ = a_start[1:] > a_start[:-1]  # atoms some candidate holds
+    left = int(open_.sum())
+    chosen = []
+    while left:
+        j = int(np.argmax(count))
+        mine = atom[c_start[j] : c_start[j + 1]]
+        new = mine[open_[mine]]
+        open_[new] = False
+        left -= len(new)
+        chosen.append(j)
+        count -= np.bincount(holders[_ranges(a_start[new], a_start[new + 1])], minlength=n_cand)
+    # Drop balls, last chosen first, whose atoms other chosen balls all hold.
+    held = np.zeros(n_atoms, int)
+    for j in chosen:
+        held[atom[c_start[j] : c_start[j + 1]]] += 1
+    kept = []
+    for j in reversed(chosen):
+        mine = atom[c_start[j] : c_start[j + 1]]
+        if held[mine].min() >= 2:
+            held[mine] -= 1
+        else:
+            kept.append(j)
+    return kept[::-1]
 
 
-def exact_balls(atoms, planes, centers) -> list[tuple[np.ndarray, float]]:
-    """Each atom in its cheapest ball, each radius its atoms' farthest point (exact); empty balls dropped."""
-    flat, starts = _flat(atoms)
-    need = radii_needed(flat, starts, centers)
-    owner = np.argmin(need + signed_distance_bound(centers, planes)[:, None], axis=0)
-    return [(centers[j], float(need[j, owner == j].max())) for j in range(len(centers)) if np.any(owner == j)]
+def owners(cand, atom, cost, chosen, n_atoms: int) -> np.ndarray:
+    """Index into ``chosen`` of the chosen ball where each atom's cost is least, or -1 if none holds it."""
+    slot = np.full(int(cand.max()) + 1 if len(cand) else 1, -1)
+    slot[np.asarray(chosen, int)] = np.arange(len(chosen))
+    sel = slot[cand] >= 0
+    c, a = slot[cand[sel]], atom[sel]
+    order = np.lexsort((cost[sel], a))
+    c, a = c[order], a[order]
+    first = np.r_[True, a[1:] != a[:-1]] if len(a) else np.zeros(0, bool)
+    out = np.full(n_atoms, -1)
+    out[a[first]] = c[first]
+    return out
 
 
-def cover(atoms: list[np.ndarray], planes: list[np.ndarray], k: int, kmeans_starts: int, seed: int = 0):
-    r"""At most k balls holding every atom, from several starts; the one with the smallest bound.
-
-    Starts: k bins of the atom centroids along their principal axis, and ``kmeans_starts``
-    seeded k-means runs on the centroids; each refined by :func:`refine_centers`.
-
-    Returns:
-        (balls, bound): balls as (centre (3,), radius), each radius the largest distance
-        to a point of its atoms (so the cover is exact); ``bound`` the bulge
-        :math:`\max_j r_j + s(c_j)`.
-    """
-    cent = np.array([a.mean(axis=0) for a in atoms])
-    k = min(k, len(atoms))
-    rng = np.random.default_rng(seed)
-    u = np.linalg.svd(cent - cent.mean(axis=0), full_matrices=False)[2][0]
-    order = np.argsort((cent - cent.mean(axis=0)) @ u)
-    inits = [np.array([cent[c].mean(axis=0) for c in np.array_split(order, k)])]
-    for _ in range(kmeans_starts if k > 1 else 0):
-        c = cent[rng.choice(len(cent), k, replace=False)]
-        for _ in range(10):
-            label = np.argmin(((cent[:, None] - c[None]) ** 2).sum(-1), axis=1)
-            c = np.array([cent[label == j].mean(axis=0) if np.any(label == j) else c[j] for j in range(k)])
-        inits.append(c)
-    best, best_bound = None, np.inf
-    for init in inits:
-        balls = exact_balls(atoms, planes, refine_centers(atoms, planes, init))
-        depth = signed_distance_bound(np.array([c for c, _ in balls]), planes)
-        bound = max(r + float(d) for (_, r), d in zip(balls, depth, strict=True))
-        if bound < best_bound:
-            best, best_bound = balls, bound
-    return best, best_bound
+# --- sphere count: balanced search ----------------------------------------------------------
+def costs(centers: np.ndarray, vertices: np.ndarray, tri: np.ndarray, planes) -> np.ndarray:
+    r"""cost[j, a] = :math:`\rho(a, c_j) - \tilde u(c_j)`, shape (k, A), atoms as vertex triples ``tri``."""
+    d2 = (vertices**2).sum(axis=1)[None] - 2 * centers @ vertices.T
+    need = np.maximum(np.maximum(d2[:, tri[:, 0]], d2[:, tri[:, 1]]), d2[:, tri[:, 2]])
+    need = np.sqrt(np.maximum(need + (centers**2).sum(axis=1)[:, None], 0.0))
+    return need - hull_depth(planes, centers)[:, None]
 
 
-def local_search(
-    atoms: list[np.ndarray], planes, centers: np.ndarray, rounds: int, patience: int, seed: int = 0
-):
-    r"""Iterated local search on the centres: perturb, :func:`refine_centers`, keep the better bound.
-
-    Each round moves one ball (the least used, or a random one) to the atom that bulges
-    most, jitters every centre by 1 cm (seeded) and refines; :func:`refine_centers` alone
-    stops in the first local minimum of :math:`h(C)`. At most ``rounds`` rounds, and none
-    after ``patience`` rounds without a gain.
-
-    Returns:
-        (centres (k, 3), bound).
-    """
-    flat, starts = _flat(atoms)
-    best = np.array(centers, float)
-    best_h, _ = bulge_bound(flat, starts, planes, best)
-    rng = np.random.default_rng(seed)
-    idle = 0
-    for _ in range(rounds if len(best) > 1 else 0):
-        trial = best.copy()
-        _, cost = bulge_bound(flat, starts, planes, trial)
-        use = np.bincount(cost.argmin(axis=0), minlength=len(trial))
-        j = int(use.argmin()) if rng.random() < 0.5 else int(rng.integers(len(trial)))
-        trial[j] = atoms[int(cost.min(axis=0).argmax())].mean(axis=0)
-        trial = refine_centers(atoms, planes, trial + rng.normal(scale=0.01, size=trial.shape))
-        h, _ = bulge_bound(flat, starts, planes, trial)
-        idle = 0 if h < best_h - _REFINE_GAIN else idle + 1
-        if h < best_h:
-            best, best_h = trial, h
-        if idle >= patience:
-            break
-    return best, best_h
+def _size_groups(sizes: np.ndarray) -> list[np.ndarray]:
+    # Indices grouped by size, each group's largest at most 1.5 times its smallest.
+    order = np.argsort(sizes, kind="stable")
+    groups, first = [], 0
+    for i in range(1, len(order) + 1):
+        if i == len(order) or sizes[order[i]] > 1.5 * sizes[order[first]]:
+            groups.append(order[first:i])
+            first = i
+    return groups
 
 
-def balance(atoms: list[np.ndarray], planes: list[np.ndarray], centers: np.ndarray, schedule) -> tuple:
-    r"""Lloyd with a weight per ball, which hands the atoms of the balls that bulge most to their neighbours.
+def compass_search(centers, clusters, planes, steps, min_step: float, max_step: float, moves: int):
+    r"""``moves`` compass moves of each centre down :math:`f_j(c) = \max_{v \in V_j} |v - c| - \tilde u(c)`.
 
-    :func:`refine_centers` puts each atom in its cheapest ball, so a ball that bulges most
-    keeps the atoms that a neighbour with room to spare could hold a little more dearly, and
-    the descent stops with unequal bulges. Here each round assigns atom a to
-    :math:`\arg\min_j [\rho(a, c_j) + s(c_j) + w_j]`, moves each centre to its own optimum
-    (:func:`best_center`, again only for a ball whose atoms changed), then raises the weight
-    of each ball by ``step`` times how far its bulge :math:`b_j` lies above the mean,
-    :math:`w_j \mathrel{+}= \text{step}\,(b_j - \bar b)`. The weights only choose the
-    assignment; each centre's true bulge h(C) (every atom in its cheapest ball, which is
-    no dearer) is what is kept, the best of every round.
+    Every ball tries the 26 moves of its own step and takes the best one (then doubles its
+    step, up to ``max_step``), or halves its step (down to ``min_step``) when none is better.
+    Balls whose point sets are of similar size move together (their sets padded to one size,
+    in float32 about their first centre: the search only compares values).
 
     Args:
-        atoms: point sets, each (n_i, 3).
-        planes: facet equations of the hulls.
-        centers: the starting centres, (k, 3).
-        schedule: phases ``(step, rounds)``; each restarts from the best centres with zero weights.
+        centers: (k, 3); clusters: each ball's points :math:`V_j`, (n_j, 3).
+        planes: the hull facets of :func:`~symmo.model.sphere_cover.hull_depth`.
+        steps: each ball's step (k,) (m); min_step, max_step: its range.
+        moves: compass iterations.
 
     Returns:
-        (centres (k, 3), h), never worse than the start's.
+        (centres (k, 3), each one's :math:`f_j`, steps).
     """
-    flat, starts = _flat(atoms)
-    atom_of_point = np.repeat(np.arange(len(atoms)), [len(a) for a in atoms])
-    best = np.array(centers, float)
-    best_h, _ = bulge_bound(flat, starts, planes, best)
-    k = len(best)
-    for step, rounds in schedule:
-        centers, weight = best.copy(), np.zeros(k)
-        held, bulge = [None] * k, np.full(k, np.nan)  # the atoms each ball was last moved for
-        for _ in range(rounds):
-            _, cost = bulge_bound(flat, starts, planes, centers)
-            owner = np.argmin(cost + weight[:, None], axis=0)
-            for j in range(k):
-                mine = owner == j
-                if not mine.any():
-                    bulge[j], held[j] = np.nan, None
-                elif held[j] is None or not np.array_equal(held[j], mine):
-                    centers[j], bulge[j] = best_center(flat[mine[atom_of_point]], planes, centers[j])
-                    held[j] = mine
-            h, _ = bulge_bound(flat, starts, planes, centers)
-            if h < best_h:
-                best, best_h = centers.copy(), h
-            used = ~np.isnan(bulge)
-            weight[used] += step * (bulge[used] - bulge[used].mean())
-    return best, best_h
+    c, steps = np.array(centers, float), np.array(steps, float)
+    value = np.empty(len(c))
+    sizes = np.array([len(p) for p in clusters])
+    for group in _size_groups(sizes):
+        m = sizes[group].max()
+        padded = [
+            np.vstack([clusters[j], np.repeat(clusters[j][:1], m - sizes[j], axis=0)]) - c[j] for j in group
+        ]
+        rel = np.stack(padded).astype(np.float32)
+        rel_t, sq = rel.transpose(0, 2, 1).copy(), (rel**2).sum(axis=2)[:, None, :]
+        base, offset, step, rows = c[group], np.zeros((len(group), 3)), steps[group], np.arange(len(group))
+        for _ in range(moves):
+            trial = offset[:, None] + step[:, None, None] * _MOVES[None]
+            t32 = trial.astype(np.float32)
+            far = (sq - 2 * np.matmul(t32, rel_t)).max(axis=2) + (t32**2).sum(axis=2)
+            depth = hull_depth(planes, (base[:, None] + trial).reshape(-1, 3)).reshape(far.shape)
+            val = np.sqrt(np.maximum(far, 0.0)) - depth
+            best = val.argmin(axis=1)
+            offset = trial[rows, best]
+            step = np.clip(np.where(best != _STAY, 2 * step, 0.5 * step), min_step, max_step)
+        c[group], steps[group], value[group] = base + offset, step, val[rows, best]
+    return c, value, steps
+
+
+def _reach(steps: np.ndarray, max_step: float, moves: int) -> np.ndarray:
+    # How far :func:`compass_search` can move each centre: moves of step sqrt(3) s, s doubling.
+    return np.sqrt(3) * sum(np.minimum(max_step, steps * 2.0**i) for i in range(moves))
+
+
+def _clusters(vertices, tri, cost, depth, owner, steps, max_step: float, moves: int):
+    # Each used ball's points that can be farthest from a centre it can reach this round: a
+    # vertex nearer than (farthest - 2 reach) to the centre is nearer than the farthest to
+    # every point within reach. Returns (ball indices, point sets).
+    used, clusters = [], []
+    reach = _reach(steps, max_step, moves)
+    for j in np.unique(owner):
+        mine = np.flatnonzero(owner == j)
+        need = cost[j, mine] + depth[j]
+        mine = mine[need >= need.max() - 2 * reach[j]]
+        used.append(j)
+        clusters.append(vertices[_marked(len(vertices), tri[mine])])
+    return np.array(used), clusters
+
+
+def balance(vertices, tri, planes, starts, schedule, step: float, min_step: float, moves: int):
+    """Weighted Lloyd (module doc) from every start at once; phases ``(weight step, rounds)``.
+
+    Each round moves every centre by ``moves`` compass iterations (:func:`compass_search`, the
+    balls of all starts together), keeping each ball's step from round to round; each phase
+    restarts every start from its best centres.
+
+    Args:
+        vertices, tri: the atoms as distinct vertices (n, 3) and vertex triples (A, 3).
+        planes: the hull facets of :func:`~symmo.model.sphere_cover.hull_depth`.
+        starts: (S, k, 3) starting centres.
+        schedule: phases (weight step, rounds).
+        step, min_step: the largest and smallest compass step (m).
+        moves: compass iterations per round.
+
+    Returns:
+        (centres (k, 3), h): the best centres seen over all starts and their :math:`h(C)`,
+        never worse than the best start's.
+    """
+    best = np.array(starts, float)
+    n_starts, k = best.shape[:2]
+    best_h = np.full(n_starts, np.inf)
+    for weight_step, rounds in schedule:
+        c, weight, steps = best.copy(), np.zeros((n_starts, k)), np.full((n_starts, k), step)
+        for i in range(rounds + 1):
+            flat = c.reshape(-1, 3)
+            cost = costs(flat, vertices, tri, planes).reshape(n_starts, k, -1)
+            h = cost.min(axis=1).max(axis=1)
+            gain = h < best_h
+            best[gain], best_h[gain] = c[gain], h[gain]
+            if i == rounds:
+                break
+            depth = hull_depth(planes, flat).reshape(n_starts, k)
+            owner = np.argmin(cost + weight[..., None], axis=1)
+            picked, clusters = [], []
+            for s in range(n_starts):
+                used, found = _clusters(vertices, tri, cost[s], depth[s], owner[s], steps[s], step, moves)
+                picked.append(used)
+                clusters += found
+            ball = np.concatenate([s * k + used for s, used in enumerate(picked)])
+            moved, bulge, new_steps = compass_search(
+                flat[ball], clusters, planes, steps.reshape(-1)[ball], min_step, step, moves
+            )
+            flat[ball], steps.reshape(-1)[ball] = moved, new_steps
+            start = 0
+            for s, used in enumerate(picked):
+                b = bulge[start : start + len(used)]
+                weight[s, used] += weight_step * (b - b.mean())
+                start += len(used)
+    top = int(best_h.argmin())
+    return best[top], float(best_h[top])
+
+
+def _marked(n: int, idx: np.ndarray) -> np.ndarray:
+    # A mask of the n vertices that ``idx`` names (each once).
+    out = np.zeros(n, bool)
+    out[idx] = True
+    return out
+
+
+def grow(vertices, tri, planes, k: int, schedule, step: float, min_step: float, moves: int) -> list:
+    """Balanced centres for every count 1..k, each grown from the last by a ball at the atom that bulges most.
+
+    Returns:
+        [(centres (j, 3), h)] for j = 1..k (fewer if the atoms run out).
+    """
+    centroid = vertices[tri].mean(axis=1)
+    c = centroid.mean(axis=0)[None]
+    out = []
+    for count in range(1, min(k, len(tri)) + 1):
+        if count > 1:
+            worst = int(costs(c, vertices, tri, planes).min(axis=0).argmax())
+            c = np.vstack([c, centroid[worst]])
+        c, h = balance(vertices, tri, planes, c[None], schedule, step, min_step, moves)
+        out.append((c, h))
+    return out
+
+
+def kmeans(points: np.ndarray, k: int, seed: int, rounds: int = 10) -> np.ndarray:
+    """Seeded k-means centres of the points (n, 3), shape (k, 3): another start for :func:`balance`."""
+    c = points[np.random.default_rng(seed).choice(len(points), k, replace=False)]
+    for _ in range(rounds):
+        label = np.argmin(((points[:, None] - c[None]) ** 2).sum(axis=2), axis=1)
+        c = np.array([points[label == j].mean(axis=0) if np.any(label == j) else c[j] for j in range(k)])
+    return c
