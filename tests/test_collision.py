@@ -396,6 +396,8 @@ def test_swept_rows_hold_only_if_the_straight_sweep_is_clear(panda):
     rng = np.random.default_rng(2)
     data, before = panda.model.createData(), panda.model.createData()
     s_grid = np.linspace(0.0, 1.0, 41)
+    point = ca.SX.sym("p", 3)
+    distances = [ca.Function("d", [point], [shape.distance(point)]).map(len(s_grid)) for shape in slots]
     held = 0
     for _ in range(40):
         q_prev = _random_q(panda, rng)
@@ -403,13 +405,14 @@ def test_swept_rows_hold_only_if_the_straight_sweep_is_clear(panda):
         rows = _rows(con, {0: q_prev, 1: q}, 1).reshape(len(slots), -1)
         pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q))
         pin.framesForwardKinematics(panda.model, before, panda.pinocchio_configuration(q_prev))
-        for k, shape in enumerate(slots):
+        for k in range(len(slots)):
             for i, s in enumerate(con.spheres):
                 if rows[k, i] > 0:
                     continue
                 held += 1
                 c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
-                clear = min(shape.distance_numeric(c0 + a * (c - c0)) for a in s_grid)
+                segment = c0[:, None] + s_grid[None, :] * (c - c0)[:, None]  # (3, 41)
+                clear = float(np.min(np.asarray(distances[k](segment))))
                 assert clear >= 0.005 + s.radius - 1e-9
     assert held > 100
 
