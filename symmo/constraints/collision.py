@@ -57,8 +57,6 @@ from symmo.model.robot import require_robot
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: SelfCollision prunes sphere pairs that stay at least this much (plus the margin) apart.
-PRUNE_CLEARANCE = 0.05
 #: :math:`\eta` of the swept row (m): the half sweep is at most eta / 2 above the exact one,
 #: and its curvature at rest is bounded by 1 / eta.
 SWEEP_SMOOTHING = 1e-3

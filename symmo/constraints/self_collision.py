@@ -12,7 +12,6 @@ import casadi as ca
 from symmo import checks
 from symmo import times as _times
 from symmo.constraints.collision import (
-    PRUNE_CLEARANCE,
     SphereConstraint,
     as_spheres,
     check_margin,
@@ -23,6 +22,9 @@ from symmo.errors import SpecError
 from symmo.maps.geometry import _smooth_norm
 from symmo.model.collision import body_joint, lower_distance, sphere_model
 from symmo.model.robot import require_robot
+
+#: Sphere pairs that stay at least this much (plus the margin) apart are pruned.
+PRUNE_CLEARANCE = 0.05
 
 
 def _disabled_pairs(value, label: str) -> list[tuple[str, str]]:
