@@ -1,7 +1,8 @@
 """Sets of time steps on which a term or constraint is active.
 
 Spec forms (what problem dicts store): ``"all"`` (t = 1..T), ``"free"`` (1..T+1,
-every free configuration), ``"last"`` (T), ``{"at": t}``, ``{"range": [a, b]}``
+every free configuration), ``"last"`` (T), ``"end"`` (T and T+1: the motion comes to rest
+there, as a goal the exported spline ends on), ``{"at": t}``, ``{"range": [a, b]}``
 (inclusive), ``{"fraction": f}`` (floor(f T)), ``{"steps": [t, ...]}``.
 """
 
@@ -18,7 +19,7 @@ class TimeSet:
     """A set of time indices, resolved against the horizon T.
 
     Args:
-        kind: one of "all", "free", "last", "at", "range", "fraction", "steps".
+        kind: one of "all", "free", "last", "end", "at", "range", "fraction", "steps".
         value: the kind's argument (None, int, (a, b), float, tuple of ints).
     """
 
@@ -33,6 +34,8 @@ class TimeSet:
             steps = list(range(1, T + 2))
         elif self.kind == "last":
             steps = [T]
+        elif self.kind == "end":
+            steps = [T, T + 1]
         elif self.kind == "at":
             steps = [int(self.value)]
         elif self.kind == "range":
@@ -54,7 +57,7 @@ class TimeSet:
 
     def to_spec(self):
         """The JSON-able form (see the module docstring)."""
-        if self.kind in ("all", "free", "last"):
+        if self.kind in ("all", "free", "last", "end"):
             return self.kind
         if self.kind == "range":
             return {"range": list(self.value)}
@@ -66,6 +69,7 @@ class TimeSet:
 ALL = TimeSet("all")
 FREE = TimeSet("free")
 LAST = TimeSet("last")
+END = TimeSet("end")
 
 
 def _step(value, what: str) -> int:
@@ -116,7 +120,7 @@ def parse(spec) -> TimeSet:
         pass
     elif isinstance(spec, int):
         return at(spec)
-    elif isinstance(spec, str) and spec in ("all", "free", "last"):
+    elif isinstance(spec, str) and spec in ("all", "free", "last", "end"):
         return TimeSet(spec)
     elif isinstance(spec, dict) and len(spec) == 1:
         ((key, val),) = spec.items()
@@ -133,6 +137,6 @@ def parse(spec) -> TimeSet:
     elif isinstance(spec, (list, tuple)) and all(isinstance(s, int) for s in spec):
         return steps(spec)
     raise SpecError(
-        f"cannot read time set {spec!r}; allowed: 'all', 'free', 'last', an int step, "
+        f"cannot read time set {spec!r}; allowed: 'all', 'free', 'last', 'end', an int step, "
         "{'at': t}, {'range': [a, b]}, {'fraction': f}, {'steps': [...]}"
     )

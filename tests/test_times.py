@@ -14,6 +14,7 @@ RESOLVE_CASES = [
     ("all", list(range(1, T + 1))),
     ("free", list(range(1, T + 2))),
     ("last", [T]),
+    ("end", [T, T + 1]),
     (3, [3]),
     ({"at": 5}, [5]),
     ({"range": [2, 4]}, [2, 3, 4]),

@@ -6,6 +6,7 @@ from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.pose import JointGoal, PoseGoal
 from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
@@ -14,9 +15,11 @@ __all__ = [
     "AxisAlignment",
     "Collision",
     "Constraint",
+    "JointGoal",
     "JointLimits",
     "ObstacleAvoidance",
     "PointGoal",
+    "PoseGoal",
     "SelfCollision",
     "SetGoal",
     "SurfaceContact",

@@ -17,6 +17,7 @@ from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
+from symmo.constraints.pose import JointGoal, PoseGoal
 from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
@@ -142,6 +143,10 @@ CONSTRAINTS = {
     "axis_alignment": lambda r, s: AxisAlignment(
         r, s["frame"], s["axis"], s["direction"], s["times"], s["label"], s.get("helper")
     ),
+    "pose_goal": lambda r, s: PoseGoal(
+        r, s["frame"], s["position"], s["rotation"], s.get("tolerance"), s["times"], s["label"]
+    ),
+    "joint_goal": lambda r, s: JointGoal(r, s["target"], s["times"], s["label"]),
     "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
     "velocity_limits": lambda r, s: VelocityLimits(r, s["scale"], s["times"], s["label"]),
     "collision": lambda r, s: Collision(
