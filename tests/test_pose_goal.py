@@ -124,7 +124,10 @@ def test_reaches_the_pose_and_a_new_pose_is_an_instance(panda):
     assert np.linalg.norm(end.translation - goals[0].translation) < 1e-3
     assert np.linalg.norm(pin.log3(end.rotation.T @ goals[0].rotation)) < 0.01
     before = compiled.compiler_runs()
-    params = {"pose.position": goals[1].translation, "pose.rotation": quaternion_from_matrix(goals[1].rotation)}
+    params = {
+        "pose.position": goals[1].translation,
+        "pose.rotation": quaternion_from_matrix(goals[1].rotation),
+    }
     second = symmo.solve(nlp, "al-gn", params=params)
     assert compiled.compiler_runs() == before
     assert second.converged
