@@ -16,7 +16,11 @@ pose at :data:`HOME`. Those starts are found by damped least-squares inverse kin
 on the robot model (:mod:`symmo.scene.panda`: example-robot-data's Panda in Pinocchio). A
 sample whose start is out of reach, or whose start has one of the robot's collision
 spheres (but the base link's) in an obstacle, is drawn again, as MotionBenchMaker redraws
-scenes whose start fails; the goal is not checked (no IK), so ``goal_ik`` stays empty.
+scenes whose start fails; so is a sample whose goal pose has no such inverse-kinematics
+solution from :data:`GOAL_SEEDS` seeds (MotionBenchMaker keeps only goals with a valid IK
+solution). ``goal_ik`` holds the solution found. The clearance is by the conservative
+sphere cover of :func:`symmo.scene.panda.clearance`, not the meshes, so a goal clear of
+the meshes but not of that cover is drawn again: the problems lean to the clearer goals.
 
 Problem ``i`` of a call draws from a generator seeded with (seed, family, i) only, so
 ``generate(f, 10)[:5] == generate(f, 5)``.
@@ -55,6 +59,8 @@ from symmo.scene.scene import (
 HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 #: Attempts (scene draws) per problem before giving up.
 MAX_ATTEMPTS = 200
+#: Inverse-kinematics seeds tried on a goal pose before the sample is drawn again.
+GOAL_SEEDS = 12
 
 
 # ---- The families, in MotionBenchMaker's scene frame (m, rad).
@@ -260,10 +266,10 @@ def _family_key(family: str) -> str:
     return key
 
 
-def _reach(position, rotation, rng, scene) -> np.ndarray | None:
-    """A start configuration reaching the hand pose and clear of ``scene``, or None."""
+def _reach(position, rotation, rng, scene, tries: int = 3) -> np.ndarray | None:
+    """A configuration reaching the hand pose and clear of ``scene`` (``tries`` IK seeds), or None."""
     seeds = [np.array([math.atan2(position[1], position[0]), *HOME[1:]])]
-    seeds += [rng.uniform(*joint_limits()) for _ in range(2)]
+    seeds += [rng.uniform(*joint_limits()) for _ in range(tries - 1)]
     for seed in seeds:
         q, e_pos, e_rot = solve_ik(position, rotation, seed)
         if e_pos < 1e-4 and e_rot < 1e-3 and clearance(q, scene) > 0:
@@ -279,11 +285,14 @@ def _problem(family: str, index: int, rng: np.random.Generator, stand: bool) -> 
         if spec.flipped:
             home = hand_placement(HOME)
             start, goal = _reach(*goal, rng, scene), (home.translation.copy(), home.rotation.copy())
-        elif spec.start is not None:
-            start = _reach(*_grasp_pose(scene.get(spec.start[0]), spec.start[1], spec.ee), rng, scene)
+            goal_q = np.array(HOME) if clearance(HOME, scene) > 0 else None
         else:
-            start = np.array(HOME) if clearance(HOME, scene) > 0 else None
-        if start is not None:
+            if spec.start is not None:
+                start = _reach(*_grasp_pose(scene.get(spec.start[0]), spec.start[1], spec.ee), rng, scene)
+            else:
+                start = np.array(HOME) if clearance(HOME, scene) > 0 else None
+            goal_q = None if start is None else _reach(*goal, rng, scene, GOAL_SEEDS)
+        if start is not None and goal_q is not None:
             return BenchmarkProblem(
                 family=family,
                 index=index,
@@ -291,7 +300,7 @@ def _problem(family: str, index: int, rng: np.random.Generator, stand: bool) -> 
                 goal_frame=HAND_FRAME,
                 goal_position=tuple(goal[0].tolist()),
                 goal_quaternion_wxyz=tuple(quaternion_from_matrix(goal[1]).tolist()),
-                goal_ik=(),
+                goal_ik=(tuple(goal_q.tolist()),),
                 scene=scene,
                 world_frame=WORLD_FRAME,
             )
@@ -311,7 +320,7 @@ def generate(family: str, n: int, seed: int = 0, *, stand: bool = True) -> list[
 
     Returns:
         Problems ``0..n-1``: start (7,) rad, a ``panda_hand`` goal pose in ``panda_link0``,
-        no ``goal_ik``, and the scene.
+        one clear ``goal_ik`` solution, and the scene.
 
     Raises:
         UnknownNameError: an unknown family (a SpecError).

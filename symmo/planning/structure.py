@@ -1,0 +1,191 @@
+r"""One planning structure per scene family: the motion NLP and the inverse-kinematics NLP.
+
+A family is a robot, a number of obstacle slots per kind, a goal kind (pose or joint), and
+the :class:`PlanSettings`. Its two problems are built once and kept
+(:func:`family_structure`); a new problem of the family (another scene with the same or
+fewer obstacles per kind, another start, another goal) is a parameter instance of both, so
+it needs no emission and no compile.
+
+* The **motion** :math:`q_0 .. q_{T+1}`: squared joint velocities and accelerations,
+  joint-limit proximity, joint and velocity limits, swept collision of the arm's spheres
+  with every slot on every free step, self-collision, and the goal on steps T and T+1
+  (the motion comes to rest there).
+* The **inverse kinematics**: the same goal, limits, collision (knot rows, with the margin
+  raised by what the swept rows add on a step at rest, so a solution is a feasible end of
+  the motion) and self-collision on :math:`q_1 = q_2` (T = 1), pulled towards a seed
+  (the ``seed.target`` parameter) from the fixed, clear start.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from symmo import checks
+from symmo import times as _times
+from symmo.constraints.collision import SWEEP_SMOOTHING
+from symmo.constraints.joint_limits import JointLimits
+from symmo.constraints.pose import JointGoal, PoseGoal
+from symmo.constraints.self_collision import SelfCollision
+from symmo.constraints.velocity_limits import VelocityLimits
+from symmo.planning.goal import JointTarget, PoseTarget
+from symmo.problem import Problem
+from symmo.scene.scene import Scene
+from symmo.scene.slots import scene_collision, slot_parameters
+from symmo.terms.derivatives import SquaredDerivative
+from symmo.terms.potentials import JointLimitProximity, QuadraticPotential
+
+MOTION_LABEL = "scene"
+#: What the IK's knot rows add to the margin: the swept rows' term on a step at rest
+#: (half the sweep smoothing), and a little more, so an IK solution is a feasible end of the motion.
+IK_EXTRA = 0.6 * SWEEP_SMOOTHING
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """How a family's motions are modelled.
+
+    Attributes:
+        T: knots after the start (the motion is q_0 .. q_{T+1}).
+        dt: the knot step, s.
+        margin: clearance kept from every obstacle by the sphere model, m.
+        spheres_per_link: the cover of each link for the scene's rows (None: the robot's fit).
+        self_spheres: the cover per link for self-collision.
+        slack: extra slots per kind present, so scenes with a few more obstacles fit too.
+    """
+
+    T: int = 40
+    dt: float = 0.1
+    margin: float = 0.0005
+    spheres_per_link: int | None = None
+    self_spheres: int = 2
+    slack: int = 0
+
+    def __post_init__(self):
+        checks.integer(self.T, "PlanSettings.T", low=2)
+        checks.number(self.dt, "PlanSettings.dt", low=0, low_open=True, fix="(s)")
+        checks.number(self.margin, "PlanSettings.margin", low=0, fix="(m)")
+        checks.integer(self.slack, "PlanSettings.slack", low=0)
+
+
+class FamilyStructure:
+    """The built motion and IK NLPs of one family, and how to make an instance of them.
+
+    Args:
+        robot: the robot.
+        scene: a scene of the family (fills the slots the structure is built with).
+        start: a clear start configuration (nq,).
+        goal: a goal of the family's kind.
+        slots: obstacle slots per kind (default: the scene's counts plus ``settings.slack``).
+        settings: the model.
+    """
+
+    def __init__(self, robot, scene: Scene, start, goal, slots=None, settings=PlanSettings()):
+        self.robot, self.settings = robot, settings
+        self.slots = dict(slots or {k: n + settings.slack for k, n in scene.counts().items()})
+        self.goal_kind = goal.kind
+        self.frame = goal.frame if isinstance(goal, PoseTarget) else None
+        start = np.asarray(start, dtype=float)
+        first = goal.configurations[0] if isinstance(goal, JointTarget) else None
+        self.motion_problem = self._motion(scene, start, goal, first)
+        self.ik_problem = self._ik(scene, start, goal, first)
+        self.motion = self.motion_problem.build(evaluator="auto")
+        self.ik = self.ik_problem.build(evaluator="auto")
+
+    # --- building ---------------------------------------------------------------------------
+    def _collision(self, scene, margin, swept, times) -> list:
+        if not any(self.slots.values()):
+            return []
+        return [
+            scene_collision(
+                self.robot,
+                scene,
+                self.slots,
+                margin=margin,
+                label=MOTION_LABEL,
+                spheres_per_link=self.settings.spheres_per_link,
+                swept=swept,
+                times=times,
+            )
+        ]
+
+    def _goal(self, goal, joints):
+        if isinstance(goal, PoseTarget):
+            return PoseGoal(self.robot, goal.frame, goal.position, goal.rotation, label="goal")
+        return JointGoal(self.robot, joints, label="goal")
+
+    def _motion(self, scene, start, goal, joints) -> Problem:
+        rb, s = self.robot, self.settings
+        terms = [
+            SquaredDerivative(rb.identity(), (1, 2), 1.0, order_weights=(1.0, 0.1), label="smooth"),
+            JointLimitProximity(rb, margin=0.1, weight=10.0),
+        ]
+        constraints = [
+            JointLimits(rb),
+            VelocityLimits(rb),
+            *self._collision(scene, s.margin, True, _times.FREE),
+            SelfCollision(rb, spheres_per_link=s.self_spheres),
+            self._goal(goal, joints),
+        ]
+        return Problem(rb, s.T, s.dt, start, terms=terms, constraints=constraints, name="plan_motion")
+
+    def _ik(self, scene, start, goal, joints) -> Problem:
+        rb, s = self.robot, self.settings
+        terms = [QuadraticPotential(rb.identity(), start, 1.0, times=_times.FREE, label="seed")]
+        constraints = [
+            JointLimits(rb),
+            *self._collision(scene, s.margin + IK_EXTRA, False, _times.FREE),
+            SelfCollision(rb, spheres_per_link=s.self_spheres),
+            self._goal(goal, joints),
+        ]
+        return Problem(rb, 1, s.dt, start, terms=terms, constraints=constraints, name="plan_ik")
+
+    # --- instances ----------------------------------------------------------------------------
+    def key(self) -> tuple:
+        """What tells two families apart."""
+        return family_key(self.robot, self.slots, self.goal_kind, self.frame, self.settings)
+
+    def parameters(self, scene: Scene, start, goal) -> dict:
+        """The parameter values (``solve(params=)``) of a problem of this family, for both NLPs."""
+        values = {"q0": np.asarray(start, dtype=float)}
+        for con in self.motion_problem.constraints:
+            if con.family == "collision":
+                values.update(slot_parameters(con, scene))
+        if isinstance(goal, PoseTarget):
+            values["goal.position"] = goal.position
+            values["goal.rotation"] = goal.rotation
+        return values
+
+
+def family_key(robot, slots: dict, goal_kind: str, frame, settings: PlanSettings) -> tuple:
+    """The cache key of a family: robot, slots per kind, goal kind and frame, settings."""
+    return (id(robot), tuple(sorted(slots.items())), goal_kind, frame, settings)
+
+
+_FAMILIES: dict[tuple, FamilyStructure] = {}
+_LOCK = threading.Lock()
+
+
+def family_structure(
+    robot, scene: Scene, start, goal, slots=None, settings=PlanSettings()
+) -> FamilyStructure:
+    """The family's structure, built on first use and kept for the process.
+
+    Args:
+        robot, scene, start, goal, slots, settings: see :class:`FamilyStructure`; ``scene``,
+            ``start`` and ``goal`` only fill the structure's first instance.
+    """
+    wanted = dict(slots or {k: n + settings.slack for k, n in scene.counts().items()})
+    key = family_key(robot, wanted, goal.kind, getattr(goal, "frame", None), settings)
+    with _LOCK:
+        if key not in _FAMILIES:
+            _FAMILIES[key] = FamilyStructure(robot, scene, start, goal, wanted, settings)
+        return _FAMILIES[key]
+
+
+def forget_families() -> None:
+    """Drop every kept family structure (tests, or to free memory)."""
+    with _LOCK:
+        _FAMILIES.clear()
