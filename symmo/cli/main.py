@@ -353,11 +353,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from symmo.cli.diagnose import add_diagnose_parser
     from symmo.cli.export import add_export_parser
+    from symmo.cli.plan import add_plan_parser
     from symmo.cli.sweep import add_sweep_parser
 
     add_export_parser(sub)
     add_diagnose_parser(sub)
     add_sweep_parser(sub)
+    add_plan_parser(sub)
     return parser
 
 

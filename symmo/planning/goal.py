@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from symmo import checks
+from symmo.constraints.goals import check_reachable
 from symmo.constraints.pose import rotation_value
 from symmo.errors import FrameNameError, SpecError
 
@@ -74,8 +75,8 @@ def as_goal(robot, goal, frame: str | None = None) -> PoseTarget | JointTarget:
         frame: the frame of a pose pair.
 
     Raises:
-        SpecError: a goal of another form, a configuration outside the joint limits, or a
-            pose pair without a frame the robot has.
+        SpecError: a goal of another form, a configuration outside the joint limits, a
+            pose pair without a frame the robot has, or a pose beyond the arm's longest reach.
     """
     if isinstance(goal, PoseTarget | JointTarget):
         target = goal
@@ -94,8 +95,10 @@ def as_goal(robot, goal, frame: str | None = None) -> PoseTarget | JointTarget:
                 f"or a list of configurations; got {goal!r:.120}."
             )
         target = JointTarget(np.array([_within_limits(robot, q, i) for i, q in enumerate(arr)]))
-    if isinstance(target, PoseTarget) and target.frame not in robot.frame_names:
-        raise FrameNameError(target.frame, robot.frame_names)
+    if isinstance(target, PoseTarget):
+        if target.frame not in robot.frame_names:
+            raise FrameNameError(target.frame, robot.frame_names)
+        check_reachable(robot, robot.position(target.frame), target.position, "goal")
     return target
 
 

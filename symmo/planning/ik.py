@@ -10,6 +10,7 @@ closer than ``distinct`` (rad, max over joints) to an earlier one are dropped.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -101,7 +102,8 @@ def ik(
     scene = Scene([]) if scene is None else scene
     if start is None:
         start = 0.5 * (np.asarray(robot.lower_limits) + np.asarray(robot.upper_limits))
-    structure = structure or family_structure(robot, scene, start, target, settings=settings or PlanSettings())
+    settings = settings or PlanSettings()
+    structure = structure or family_structure(robot, scene, start, target, settings=settings)
     params = structure.parameters(scene, start, target)
     return solve_ik(structure, params, seeds, wanted, seed, first_seeds, time_limit, distinct)
 
@@ -113,15 +115,14 @@ def solve_ik(structure, params: dict, seeds: int, wanted: int, seed: int, first_
     robot = structure.robot
     candidates = seed_configurations(robot, seeds, rng, first_seeds)
     nlp = structure.ik.with_parameters(params)
-    solver = make_solver("al-gn", IK_OPTIONS)
+    engine = make_solver("al-gn", IK_OPTIONS)
     found, statuses = [], []
     for q_seed in candidates:
         left = time_limit - (time.perf_counter() - began)
         if left <= 0 or len(found) >= wanted:
             break
-        instance = nlp.with_parameters({"seed.target": q_seed})
-        solver.options = _limited(solver.options, left)
-        result = solver.setup(instance).run(np.tile(q_seed, (2, 1)))
+        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, left))
+        result = engine.setup(nlp.with_parameters({"seed.target": q_seed})).run(np.tile(q_seed, (2, 1)))
         statuses.append(result.status)
         if result.feasible:
             q = result.q[-1]
@@ -129,9 +130,3 @@ def solve_ik(structure, params: dict, seeds: int, wanted: int, seed: int, first_
                 found.append(q)
     configurations = np.array(found) if found else np.zeros((0, robot.nq))
     return IKSolutions(configurations, len(statuses), time.perf_counter() - began, statuses)
-
-
-def _limited(options, seconds: float):
-    import dataclasses
-
-    return dataclasses.replace(options, time_limit_s=max(1e-3, float(seconds)))

@@ -54,6 +54,9 @@ class PlanSettings:
         spheres_per_link: the cover of each link for the scene's rows (None: the robot's fit).
         self_spheres: the cover per link for self-collision.
         slack: extra slots per kind present, so scenes with a few more obstacles fit too.
+        velocity_scale: the knots' finite-difference velocities stay within this fraction of
+            the URDF's limits; the quintic spline through the knots, which the robot executes,
+            overshoots them near sharp starts and stops, and the judge checks the spline.
     """
 
     T: int = 40
@@ -62,12 +65,14 @@ class PlanSettings:
     spheres_per_link: int | None = None
     self_spheres: int = 2
     slack: int = 0
+    velocity_scale: float = 0.7
 
     def __post_init__(self):
         checks.integer(self.T, "PlanSettings.T", low=2)
         checks.number(self.dt, "PlanSettings.dt", low=0, low_open=True, fix="(s)")
         checks.number(self.margin, "PlanSettings.margin", low=0, fix="(m)")
         checks.integer(self.slack, "PlanSettings.slack", low=0)
+        checks.number(self.velocity_scale, "PlanSettings.velocity_scale", low=0, low_open=True, high=1)
 
 
 class FamilyStructure:
@@ -124,7 +129,7 @@ class FamilyStructure:
         ]
         constraints = [
             JointLimits(rb),
-            VelocityLimits(rb),
+            VelocityLimits(rb, scale=s.velocity_scale),
             *self._collision(scene, s.margin, True, _times.FREE),
             SelfCollision(rb, spheres_per_link=s.self_spheres),
             self._goal(goal, joints),

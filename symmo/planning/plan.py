@@ -1,0 +1,261 @@
+r"""Multi-start motion generation: :func:`plan` from a scene, a start and a goal to a :class:`Plan`.
+
+One family structure (:mod:`symmo.planning.structure`) serves every problem of a scene
+family: the scene, start and goal are parameters of its motion and IK NLPs, so a new
+problem of a known family runs with no compile. A plan
+
+1. turns a pose goal into goal configurations by collision-free IK over seeds
+   (:func:`symmo.planning.ik.solve_ik`), or takes the joint goal (set) as given;
+2. optimizes from seeds in turn, cheapest first (:mod:`symmo.planning.seeds`): straight
+   lines to each goal configuration, nearest first, then lines through via points, then
+   OMPL RRT-Connect paths, until one converges;
+3. returns the converged :class:`~symmo.result.Result` (judged by its own recomputed
+   residuals) and every attempt with its seed kind, status and time.
+
+It is deterministic for a given ``seed`` (the IK seeds, via points and the RRT's random
+numbers all derive from it) unless the time limit cuts it short.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from symmo import checks
+from symmo.planning import seeds as _seeds
+from symmo.planning.goal import JointTarget, PoseTarget, as_goal
+from symmo.planning.ik import solve_ik
+from symmo.planning.structure import PlanSettings, family_structure
+from symmo.planning.validity import Validity
+from symmo.scene.scene import Scene
+from symmo.solvers import make_solver
+
+#: The seed kinds, in the order they are tried.
+SEED_KINDS = ("straight", "via", "rrt")
+#: AL-Newton options of a motion attempt (the time limit is set per attempt).
+MOTION_OPTIONS = {"max_total_iterations": 300}
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One optimization of the plan: its seed kind, the outcome and the time it took."""
+
+    kind: str
+    status: str
+    solve_s: float
+    max_violation: float
+    objective: float
+
+    def to_dict(self) -> dict:
+        """JSON-able fields."""
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Plan:
+    """What :func:`plan` returns.
+
+    Attributes:
+        result: the converged motion (:class:`~symmo.result.Result`), or None.
+        attempts: every optimization, in order.
+        goal: the goal (:class:`~symmo.planning.goal.PoseTarget` or ``JointTarget``).
+        goal_configurations: (k, nq) the goal configurations the seeds headed for.
+        plan_s: wall time of the whole plan, s (IK and every attempt).
+        ik_s: of which the IK, s.
+        status: "success" (a converged motion), "no_goal_configuration" (no collision-free
+            IK solution was found), "infeasible" (every attempt ended without converging) or
+            "time_limit" (the time ran out first).
+    """
+
+    result: object
+    attempts: list[Attempt]
+    goal: PoseTarget | JointTarget
+    goal_configurations: np.ndarray
+    plan_s: float
+    ik_s: float
+    status: str
+    dt: float = 0.1
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self) -> bool:
+        """Whether a motion converged (by its residuals)."""
+        return self.result is not None
+
+    @property
+    def winner(self) -> str | None:
+        """The seed kind of the motion returned."""
+        return next((a.kind for a in reversed(self.attempts) if a.status == "converged"), None)
+
+    @property
+    def q(self) -> np.ndarray | None:
+        """The motion's knots q_0 .. q_{T+1}, or None."""
+        return None if self.result is None else self.result.q
+
+    def summary(self) -> dict:
+        """JSON-able: status, times, attempts and the winner."""
+        return {
+            "status": self.status,
+            "success": self.success,
+            "plan_s": self.plan_s,
+            "ik_s": self.ik_s,
+            "attempts": len(self.attempts),
+            "winner": self.winner,
+            "goal_configurations": int(len(self.goal_configurations)),
+            "tried": [a.to_dict() for a in self.attempts],
+        }
+
+
+def plan(
+    robot,
+    scene: Scene | None,
+    start,
+    goal,
+    *,
+    frame: str | None = None,
+    time_limit: float = 5.0,
+    seed: int = 0,
+    settings: PlanSettings | None = None,
+    slots: dict | None = None,
+    ik_seeds: int = 12,
+    goal_configurations: int = 4,
+    vias: int = 3,
+    known_goals=(),
+    kinds=SEED_KINDS,
+) -> Plan:
+    """A collision-free motion from ``start`` to ``goal`` among ``scene``'s obstacles.
+
+    Args:
+        robot: the robot.
+        scene: the obstacles (None: none).
+        start: (nq,) the start configuration, clear of the scene and inside the limits.
+        goal: a pose ``(position, rotation)`` of ``frame`` or a :class:`PoseTarget`, a
+            configuration (nq,), or a goal set (k, nq) (see :func:`~symmo.planning.goal.as_goal`).
+        frame: the frame a pose goal places.
+        time_limit: wall-time budget of the whole plan, s.
+        seed: the random seed (IK seeds, via points, RRT).
+        settings: the motion model (:class:`~symmo.planning.structure.PlanSettings`).
+        slots: obstacle slots per kind of the family structure (default: the scene's counts).
+        ik_seeds: IK seeds tried at most, for a pose goal.
+        goal_configurations: distinct IK solutions wanted.
+        vias: via points per goal configuration.
+        known_goals: configurations known to reach the goal (tried first as IK seeds).
+        kinds: the seed kinds to try, a subset of :data:`SEED_KINDS` (tried in that order).
+
+    Raises:
+        SpecError: a malformed goal or scene, a start in collision or outside the limits.
+    """
+    began = time.perf_counter()
+    kinds = _check_kinds(kinds)
+    time_limit = checks.number(time_limit, "plan time_limit", low=0, low_open=True, fix="(s)")
+    settings = settings or PlanSettings()
+    scene = Scene(()) if scene is None else scene
+    target = as_goal(robot, goal, frame)
+    start = robot.check_configuration(start, "plan start")
+    structure = family_structure(robot, scene, start, target, slots, settings)
+    params = structure.parameters(scene, start, target)
+    motion = structure.motion.with_parameters(params)
+    for con in motion.problem.constraints:  # a start in collision, and the like: SpecError
+        con.validate(motion.problem)
+    rng = np.random.default_rng(seed)
+
+    def left() -> float:
+        return time_limit - (time.perf_counter() - began)
+
+    out = Plan(None, [], target, np.zeros((0, robot.nq)), 0.0, 0.0, "no_goal_configuration", settings.dt)
+    if isinstance(target, PoseTarget):
+        # One IK solution first, and its straight line: most problems end there. Then more.
+        first = solve_ik(structure, params, ik_seeds, 1, seed, [*known_goals, start], 0.3 * left(), 0.05)
+        out.ik_s, out.goal_configurations = first.solve_s, first.configurations
+        if len(first) and "straight" in kinds:
+            out.status = _optimize(
+                out, structure, motion, start, first.configurations, rng, seed, 0, left, ("straight",)
+            )
+        if out.success or left() <= 0:
+            out.plan_s = time.perf_counter() - began
+            return out
+        more = solve_ik(
+            structure, params, ik_seeds, goal_configurations, seed + 1, known_goals, 0.3 * left(), 0.05
+        )
+        out.ik_s += more.solve_s
+        goals = _distinct(np.vstack([first.configurations, more.configurations]), 0.05)
+        skip = len(first) if "straight" in kinds else 0
+    else:
+        goals, skip = target.configurations, 0
+    if len(goals):
+        goals = np.vstack([goals[:skip], _nearest_first(goals[skip:], start)])
+        out.goal_configurations = goals
+        out.status = _optimize(out, structure, motion, start, goals, rng, seed, vias, left, kinds, skip)
+    out.plan_s = time.perf_counter() - began
+    return out
+
+
+def _distinct(configurations: np.ndarray, tolerance: float) -> np.ndarray:
+    """The rows of ``configurations`` farther than ``tolerance`` (max over joints) from every earlier row."""
+    keep: list[np.ndarray] = []
+    for q in configurations:
+        if all(np.abs(q - other).max() > tolerance for other in keep):
+            keep.append(q)
+    return np.array(keep) if keep else configurations[:0]
+
+
+def _nearest_first(goals: np.ndarray, start) -> np.ndarray:
+    return goals[np.argsort(np.abs(goals - start).max(axis=1))] if len(goals) else goals
+
+
+def _check_kinds(kinds) -> tuple[str, ...]:
+    from symmo.errors import SpecError
+
+    kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
+    unknown = [k for k in kinds if k not in SEED_KINDS]
+    if unknown or not kinds:
+        raise SpecError(f"seed kinds {list(kinds)}: give a nonempty subset of {list(SEED_KINDS)}.")
+    return kinds
+
+
+def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip):
+    """Yield (kind, knots (T+2, nq)) in the order of :data:`SEED_KINDS`, built lazily.
+
+    The straight lines to the first ``skip`` goals were tried already.
+    """
+    knots = structure.settings.T + 2
+    if "straight" in kinds:
+        for g in goals[skip:]:
+            yield "straight", _seeds.straight(start, g, knots)
+    validity = Validity(motion.problem)
+    lower = np.asarray(structure.robot.lower_limits, float)
+    upper = np.asarray(structure.robot.upper_limits, float)
+    if "via" in kinds:
+        for g in goals:
+            for via in _seeds.via_points(start, g, validity, rng, vias, lower, upper):
+                yield "via", _seeds.through(start, via, g, knots)
+    if "rrt" not in kinds:
+        return
+    for k in range(3):
+        budget = min(1.0, 0.5 * left())
+        if budget <= 0.01:
+            return
+        path = _seeds.sampled(start, goals, validity, lower, upper, knots, budget, seed + k)
+        if path is not None:
+            yield "rrt", path
+
+
+def _optimize(out: Plan, structure, motion, start, goals, rng, seed, vias, left, kinds, skip=0) -> str:
+    engine = make_solver("al-gn", MOTION_OPTIONS).setup(motion)
+    trajectories = _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip)
+    for kind, knots in trajectories:
+        if left() <= 0:
+            return "time_limit"
+        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, left()))
+        began = time.perf_counter()
+        result = engine.run(knots[1:])
+        out.attempts.append(
+            Attempt(kind, result.status, time.perf_counter() - began, result.max_violation, result.objective)
+        )
+        if result.converged:
+            out.result = result
+            return "success"
+    return "time_limit" if left() <= 0 else "infeasible"

@@ -1,0 +1,54 @@
+r"""Initial trajectories for the optimizer: straight lines, via points, and sampling-planner paths.
+
+Every seed is a knot trajectory :math:`q_0 .. q_{T+1}` (``knots = T + 2`` rows) from the
+start to a goal configuration, spaced evenly by joint-space arc length
+(:func:`symmo.planning.sampling.resample`):
+
+* ``straight``: the line from the start to a goal configuration;
+* ``via``: two lines through a via configuration, valid by the model: the retract
+  configuration :data:`RETRACT_OFFSET` away from the segment's midpoint (the elbow and the
+  shoulder pulled back), or random valid configurations around the midpoint;
+* ``rrt``: OMPL's RRT-Connect path to the goal set, with the model's validity at rest
+  (:class:`~symmo.planning.validity.Validity`) as its checker, shortcut by OMPL.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from symmo.planning.sampling import resample, rrt_connect
+
+#: Added to the midpoint for the retract via point (shoulder and elbow back, the wrist up), rad.
+RETRACT_OFFSET = np.array([0.0, -0.6, 0.0, 0.6, 0.0, 0.4, 0.0])
+#: Spread of the random via points around the midpoint, rad.
+VIA_SPREAD = 0.6
+
+
+def straight(start, goal, knots: int) -> np.ndarray:
+    """The straight joint-space line from ``start`` to ``goal``, ``knots`` configurations."""
+    return resample(np.vstack([start, goal]), knots)
+
+
+def through(start, via, goal, knots: int) -> np.ndarray:
+    """Two straight lines, start to ``via`` to goal, ``knots`` configurations by arc length."""
+    return resample(np.vstack([start, via, goal]), knots)
+
+
+def via_points(start, goal, validity, rng: np.random.Generator, count: int, lower, upper) -> list[np.ndarray]:
+    """Up to ``count`` valid via configurations for the segment start -> goal (see the module doc)."""
+    mid = 0.5 * (np.asarray(start) + np.asarray(goal))
+    retract = np.zeros_like(mid)
+    retract[: min(len(mid), len(RETRACT_OFFSET))] = RETRACT_OFFSET[: len(mid)]
+    candidates = [mid + retract]
+    candidates += list(mid + rng.normal(0.0, VIA_SPREAD, size=(4 * count, len(mid))))
+    candidates = np.clip(np.array(candidates), lower, upper)
+    ok = validity.margins(candidates) <= 0
+    return [c for c, good in zip(candidates, ok, strict=True) if good][:count]
+
+
+def sampled(
+    start, goals, validity, lower, upper, knots: int, time_limit: float, seed: int
+) -> np.ndarray | None:
+    """An RRT-Connect path to any of ``goals``, resampled to ``knots`` configurations; None if none found."""
+    path = rrt_connect(lower, upper, start, list(goals), validity, time_limit=time_limit, seed=seed)
+    return None if path is None else resample(path, knots)

@@ -1,0 +1,114 @@
+"""symmo.plan: IK over seeds, each seed kind, the judge on the result, determinism, 0 compiles, bad input.
+
+A Panda reaches over a box from its home configuration to a hand pose; a small model
+(T = 20, 3 spheres per link) keeps the structures quick to build. Every success is checked
+by the independent judge (coal on the URDF meshes at the 1 kHz samples).
+"""
+
+import numpy as np
+import pytest
+
+from symmo.errors import SpecError
+from symmo.evaluators import compiled
+from symmo.planning.goal import JointTarget, PoseTarget
+from symmo.planning.ik import ik
+from symmo.planning.judge import judge
+from symmo.planning.plan import SEED_KINDS, plan
+from symmo.planning.structure import PlanSettings
+from symmo.scene.scene import Obstacle, Scene
+
+pytestmark = pytest.mark.robot_data
+
+HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+GOAL_Q = np.array([1.2, 0.3, 0.0, -1.9, 0.0, 2.2, 0.785])
+SETTINGS = PlanSettings(T=20, spheres_per_link=3)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    from symmo.scene.panda import panda
+
+    return panda()
+
+
+@pytest.fixture(scope="module")
+def goal(panda):
+    from symmo.scene.panda import hand_placement
+
+    hand = hand_placement(GOAL_Q)
+    return PoseTarget("panda_hand", hand.translation, hand.rotation)
+
+
+def _scene(x=0.45, y=0.45):
+    return Scene((Obstacle("block", "box", (x, y, 0.15), size=(0.12, 0.12, 0.3)),))
+
+
+def _judged(panda, scene, result, goal):
+    verdict = judge(panda, scene, result.q, result.nlp.problem.dt, goal=goal.judge_goal())
+    assert verdict.success, verdict.failures
+    return verdict
+
+
+def test_ik_returns_distinct_collision_free_solutions(panda, goal):
+    scene = _scene()
+    found = ik(panda, "panda_hand", goal, scene=scene, start=HOME, seeds=8, wanted=3, settings=SETTINGS)
+    assert len(found) >= 2
+    for q in found.configurations:
+        verdict = judge(panda, scene, np.vstack([q, q]), 0.1, goal=goal.judge_goal())
+        assert verdict.success, verdict.failures
+    gaps = [np.abs(a - b).max() for i, a in enumerate(found.configurations) for b in found.configurations[:i]]
+    assert min(gaps) > 0.05
+
+
+@pytest.mark.parametrize("kind", SEED_KINDS)
+def test_each_seed_kind_alone_plans_a_judged_motion(panda, goal, kind):
+    scene = _scene()
+    result = plan(panda, scene, HOME, goal, time_limit=60, settings=SETTINGS, kinds=(kind,))
+    assert result.success, result.summary()
+    assert result.winner == kind
+    assert {a.kind for a in result.attempts} == {kind}
+    _judged(panda, scene, result.result, goal)
+
+
+def test_plan_is_deterministic_and_a_new_problem_of_the_family_compiles_nothing(panda, goal):
+    first = plan(panda, _scene(), HOME, goal, time_limit=60, settings=SETTINGS)
+    again = plan(panda, _scene(), HOME, goal, time_limit=60, settings=SETTINGS)
+    assert first.success and again.success
+    np.testing.assert_array_equal(first.q, again.q)
+    assert first.summary()["winner"] == again.summary()["winner"]
+    before = compiled.compiler_runs()
+    moved = plan(panda, _scene(0.5, 0.4), HOME, goal, time_limit=60, settings=SETTINGS)
+    assert compiled.compiler_runs() == before
+    assert moved.success
+    _judged(panda, _scene(0.5, 0.4), moved.result, goal)
+
+
+def test_a_joint_goal_set_reaches_one_of_its_members(panda):
+    members = np.array([GOAL_Q, GOAL_Q + [0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0]])
+    result = plan(panda, _scene(), HOME, members, time_limit=60, settings=SETTINGS)
+    assert result.success
+    assert min(np.abs(result.q[-1] - m).max() for m in members) < 1e-4
+    verdict = judge(panda, _scene(), result.q, result.dt, goal=JointTarget(members).judge_goal(result.q[-1]))
+    assert verdict.success, verdict.failures
+
+
+def test_a_goal_inside_an_obstacle_is_never_a_success(panda, goal):
+    wall = Scene((Obstacle("wall", "box", tuple(goal.position), size=(0.3, 0.3, 0.3)),))
+    result = plan(panda, wall, HOME, goal, time_limit=3, settings=SETTINGS, ik_seeds=4)
+    assert not result.success
+    assert result.status in ("no_goal_configuration", "infeasible", "time_limit")
+    assert result.plan_s < 3 + 1.0
+
+
+def test_bad_plans_are_refused(panda, goal):
+    inside = Scene((Obstacle("inside", "box", (0.3, 0.0, 0.6), size=(0.4, 0.4, 0.4)),))
+    with pytest.raises(SpecError, match="start q0 is in collision"):
+        plan(panda, inside, HOME, goal, settings=SETTINGS)
+    with pytest.raises(SpecError, match="beyond the longest possible reach"):
+        plan(panda, None, HOME, PoseTarget("panda_hand", [3.0, 0, 0.5], [1, 0, 0, 0]), settings=SETTINGS)
+    with pytest.raises(SpecError, match="seed kinds"):
+        plan(panda, None, HOME, goal, kinds=("spline",))
+    with pytest.raises(SpecError, match="outside its limits"):
+        plan(panda, None, HOME, np.full(7, 3.0))
+    with pytest.raises(SpecError, match="a goal is a pose"):
+        plan(panda, None, HOME, "somewhere")
