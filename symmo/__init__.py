@@ -24,6 +24,8 @@ from symmo.errors import SymmoError
 from symmo.maps.task_map import TaskMap
 from symmo.model.robot import Robot, load_robot
 from symmo.nlp import TrajectoryNLP
+from symmo.planning.ik import ik
+from symmo.planning.plan import plan
 from symmo.problem import Problem
 from symmo.result import Result
 from symmo.solvers import solve, solver_names
@@ -35,7 +37,9 @@ __all__ = [
     "SymmoError",
     "TaskMap",
     "TrajectoryNLP",
+    "ik",
     "load_robot",
+    "plan",
     "solve",
     "solver_names",
 ]
