@@ -96,3 +96,19 @@ def test_a_missing_or_malformed_file_is_exit_2(tmp_path, capsys):
     bad.write_text("block_panda:\n- start: [0, 1]\n")
     assert main(["plan", str(bad)]) == 2
     assert capsys.readouterr().err.count("symmo: error:") == 2
+
+
+def test_bench_scenes_rows_per_problem_and_family(scenes, tmp_path, capsys, monkeypatch):
+    import symmo.bench_scenes as bench_scenes
+
+    monkeypatch.setattr(bench_scenes, "_wait_for_compiles", lambda: None)  # the VM will do here
+    report = tmp_path / "scenes.md"
+    code = main(["bench", "--scenes", str(scenes), "--json", "--time-limit", "60", "--markdown", str(report)])
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert code == 0
+    (family,) = [r for r in rows if r["kind"] == "scene_family"]
+    problems = [r for r in rows if r["kind"] == "scene_problem"]
+    assert family["family"] == "block_panda" and family["problems"] == 2 == len(problems)
+    assert family["successes"] == sum(r["success"] for r in problems) == 2
+    assert family["warm_min_s"] <= family["warm_median_s"] <= family["warm_p98_s"]
+    assert "block_panda" in report.read_text() and "2/2 (100 %)" in report.read_text()

@@ -231,6 +231,10 @@ def cmd_experiment(args) -> int:
 
 def cmd_bench(args) -> int:
     """Benchmark the solvers (see symmo.bench)."""
+    if getattr(args, "scenes", None):
+        from symmo.bench_scenes import main as scenes_main
+
+        return scenes_main(args)
     from symmo.bench import main as bench_main
 
     return bench_main(args)
@@ -349,6 +353,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-limit", type=float, help="seconds for each row's setup (compiling included) and each solve"
     )
     p.add_argument("--markdown", help="also write the measurement file (command, date, machine, rows)")
+    p.add_argument(
+        "--scenes",
+        help="instead: plan every problem of this robometrics file (success per family, warm and cold times)",
+    )
+    p.add_argument("--families", help="with --scenes: comma-separated families (default: all)")
+    p.add_argument("--per-family", type=int, help="with --scenes: the first N problems of each family")
     p.set_defaults(func=cmd_bench)
 
     from symmo.cli.diagnose import add_diagnose_parser

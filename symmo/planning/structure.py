@@ -59,10 +59,10 @@ class PlanSettings:
             overshoots them near sharp starts and stops, and the judge checks the spline.
     """
 
-    T: int = 40
+    T: int = 30
     dt: float = 0.1
     margin: float = 0.0005
-    spheres_per_link: int | None = None
+    spheres_per_link: int | None = 3
     self_spheres: int = 2
     slack: int = 0
     velocity_scale: float = 0.7
@@ -188,6 +188,12 @@ def family_structure(
         if key not in _FAMILIES:
             _FAMILIES[key] = FamilyStructure(robot, scene, start, goal, wanted, settings)
         return _FAMILIES[key]
+
+
+def kept_families() -> list[FamilyStructure]:
+    """Every family structure built so far in this process."""
+    with _LOCK:
+        return list(_FAMILIES.values())
 
 
 def forget_families() -> None:
