@@ -136,20 +136,26 @@ def _proc_meminfo_gb() -> str:
     return "?"
 
 
-def measurement_report(rows: list[dict], command: str) -> str:
-    """The measurement file: command, date, machine, the table and every row as JSON."""
+def measurement_report(
+    rows: list[dict],
+    command: str,
+    title: str = "symmo bench",
+    table: str | None = None,
+    note: str = "Written by the command above; times are wall-clock on a shared host (min and median given).",
+) -> str:
+    """The measurement file: command, date, machine, the table (default :func:`format_table`) and the rows."""
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     lines = [
-        "# symmo bench",
+        f"# {title}",
         "",
         f"- command: `{command}`",
         f"- date: {stamp}",
         f"- machine: {machine()}",
         "",
-        "Written by the command above; times are wall-clock on a shared host (min and median given).",
+        note,
         "",
         "```",
-        format_table(rows).rstrip(),
+        (format_table(rows) if table is None else table).rstrip(),
         "```",
         "",
         "Rows (JSON):",

@@ -23,7 +23,7 @@ from collections import Counter
 
 import numpy as np
 
-from symmo.bench_report import command_line, machine
+from symmo.bench_report import command_line, measurement_report
 
 
 def _percentile(values, q: float) -> float:
@@ -120,30 +120,11 @@ def format_scene_table(rows: list[dict]) -> str:
 
 def scene_report(rows: list[dict], command: str) -> str:
     """The measurement file of a scene bench: command, date, machine, the table and every row."""
-    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    return "\n".join(
-        [
-            "# symmo bench --scenes",
-            "",
-            f"- command: `{command}`",
-            f"- date: {stamp}",
-            f"- machine: {machine()}",
-            "",
-            "Written by the command above. Success: the judge passed (coal on the URDF meshes at 1 kHz,",
-            "SRDF self pairs, limits, goal within 1 mm and 0.01 rad). Times are wall clock on a shared host.",
-            "",
-            "```",
-            format_scene_table(rows).rstrip(),
-            "```",
-            "",
-            "Rows (JSON):",
-            "",
-            "```json",
-            *[json.dumps(r) for r in rows],
-            "```",
-            "",
-        ]
+    note = (
+        "Written by the command above. Success: the judge passed (coal on the URDF meshes at 1 kHz,\n"
+        "SRDF self pairs, limits, goal within 1 mm and 0.01 rad). Times are wall clock on a shared host."
     )
+    return measurement_report(rows, command, "symmo bench --scenes", format_scene_table(rows), note)
 
 
 def main(args) -> int:

@@ -23,9 +23,13 @@ N = 3
 robot_data = pytest.mark.robot_data  # the generator's Panda comes from example-robot-data
 
 
+#: The families the generator makes problems of: no cage draw has a goal with a clear IK solution.
+MADE = tuple(f for f in FAMILIES if f != "cage")
+
+
 @pytest.fixture(scope="module")
 def problems():
-    return {f: generate(f, N, seed=1) for f in FAMILIES}
+    return {f: generate(f, N, seed=0) for f in MADE}
 
 
 def test_eight_families():
@@ -42,13 +46,23 @@ def test_eight_families():
 
 
 @robot_data
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", MADE)
 def test_every_family_generates_valid_problems(problems, family):
     assert [(p.family, p.index) for p in problems[family]] == [(family, i) for i in range(N)]
     for p in problems[family]:
         start = np.array(p.start)
         assert start.shape == (7,) and np.all(start >= LOWER) and np.all(start <= UPPER)
-        assert p.goal_frame == "panda_hand" and p.world_frame == "panda_link0" and p.goal_ik == ()
+        assert p.goal_frame == "panda_hand" and p.world_frame == "panda_link0" and len(p.goal_ik) == 1
+        position, quaternion = panda_hand_pose(np.array(p.goal_ik[0]))  # the goal's IK solution
+        assert np.linalg.norm(position - p.goal_position) < 1e-4
+        assert (
+            min(
+                np.linalg.norm(quaternion - p.goal_quaternion_wxyz),
+                np.linalg.norm(quaternion + p.goal_quaternion_wxyz),
+            )
+            < 1e-3
+        )
+        assert clearance(p.goal_ik[0], p.scene) > 0
         assert np.all(np.isfinite(p.goal_position))
         assert np.linalg.norm(p.goal_quaternion_wxyz) == pytest.approx(1.0, abs=1e-12)
         assert len(p.scene) >= 8 and "robot_stand" in p.scene.names
@@ -107,10 +121,9 @@ def test_box_goal_above_the_can_and_flipped_start_there(problems):
 
 
 @robot_data
-def test_cage_goal_inside_and_table_goals(problems):
-    for p in problems["cage"]:
-        inside = _local(p.scene.get("base"), p.goal_position)
-        assert abs(inside[0]) < 0.33 and abs(inside[1]) < 0.33 and 0.02 < inside[2] < 0.69
+def test_cage_is_refused_and_table_goals(problems):
+    with pytest.raises(SpecError, match="No valid cage problem 0"):
+        generate("cage", 1, seed=1)
     for family in ("table_pick", "table_under_pick"):
         for p in problems[family]:
             can = p.scene.get("Can1")
@@ -152,16 +165,16 @@ def test_same_seed_same_problems_and_prefixes():
 
 @robot_data
 def test_generated_problems_round_trip_through_yaml(problems, tmp_path):
-    every = [p for family in FAMILIES for p in problems[family]]
+    every = [p for family in MADE for p in problems[family]]
     path = save_problems(tmp_path / "generated.yaml", every)
     assert load_problems(path) == every
-    assert load_problems(path, family="cage", index=2) == [problems["cage"][2]]
+    assert load_problems(path, family="box", index=2) == [problems["box"][2]]
 
 
 @robot_data
 def test_family_names_and_bad_arguments():
-    (p,) = generate("cage_panda", 1)  # robometrics' names carry a _panda suffix
-    assert p.family == "cage_panda" and p.scene == generate("cage", 1)[0].scene
+    (p,) = generate("box_panda", 1)  # robometrics' names carry a _panda suffix
+    assert p.family == "box_panda" and p.scene == generate("box", 1)[0].scene
     with pytest.raises(SpecError, match="bookshelf_small, bookshelf_tall"):
         generate("kitchen", 1)
     with pytest.raises(SpecError, match="n must be an integer >= 0"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.model.robot import require_robot
@@ -16,13 +17,20 @@ class JointLimits(Constraint):
     Args:
         robot: the robot (its limits and joint names).
         times: active steps (default "free": 1..T+1).
+        label: a name for rows and tables.
+        margin: keep this far inside each limit (rad or m, >= 0; structural), e.g. so that
+            the spline through the knots, which may overshoot a knot that sits on a limit,
+            stays inside.
     """
 
     family = "joint_limits"
 
-    def __init__(self, robot, times=_times.FREE, label: str = "joint_limits"):
+    def __init__(self, robot, times=_times.FREE, label: str = "joint_limits", margin: float = 0.0):
         require_robot(robot, "JointLimits")
         super().__init__("ineq", times, label)
+        self.margin = checks.number(
+            margin, f"{self.label}: margin", low=0, fix="(rad or m inside each limit)"
+        )
         self.lower = np.asarray(robot.lower_limits, float)
         self.upper = np.asarray(robot.upper_limits, float)
         self.joint_names = list(robot.joint_names)
@@ -32,8 +40,8 @@ class JointLimits(Constraint):
         """Upper then lower rows for every bounded joint."""
         q = ctx.q(t)
         idx = self._bounded.tolist()
-        upper = ca.vertcat(*[q[i] - self.upper[i] for i in idx])
-        lower = ca.vertcat(*[self.lower[i] - q[i] for i in idx])
+        upper = ca.vertcat(*[q[i] - (self.upper[i] - self.margin) for i in idx])
+        lower = ca.vertcat(*[self.lower[i] + self.margin - q[i] for i in idx])
         return ca.vertcat(upper, lower)
 
     def row_names(self, t, n_rows):
@@ -44,5 +52,6 @@ class JointLimits(Constraint):
         ]
 
     def params(self):
-        """The limits."""
-        return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+        """The limits (and the margin, when there is one)."""
+        out = {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+        return {**out, "margin": self.margin} if self.margin else out

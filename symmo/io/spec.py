@@ -131,7 +131,9 @@ TERMS = {
 
 #: constraint family -> builder(robot, spec).
 CONSTRAINTS = {
-    "joint_limits": lambda r, s: JointLimits(r, s["times"], s.get("label", "joint_limits")),
+    "joint_limits": lambda r, s: JointLimits(
+        r, s["times"], s.get("label", "joint_limits"), s.get("margin", 0.0)
+    ),
     "obstacle": lambda r, s: ObstacleAvoidance(
         r, shape_from_spec(s["shape"]), s["margins"], s["times"], s["label"]
     ),

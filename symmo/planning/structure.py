@@ -54,6 +54,8 @@ class PlanSettings:
         spheres_per_link: the cover of each link for the scene's rows (None: the robot's fit).
         self_spheres: the cover per link for self-collision.
         slack: extra slots per kind present, so scenes with a few more obstacles fit too.
+        limit_margin: how far inside the joint limits the knots stay, rad (the spline
+            overshoots a knot on a limit).
         velocity_scale: the knots' finite-difference velocities stay within this fraction of
             the URDF's limits; the quintic spline through the knots, which the robot executes,
             overshoots them near sharp starts and stops, and the judge checks the spline.
@@ -66,6 +68,7 @@ class PlanSettings:
     self_spheres: int = 2
     slack: int = 0
     velocity_scale: float = 0.7
+    limit_margin: float = 0.01
 
     def __post_init__(self):
         checks.integer(self.T, "PlanSettings.T", low=2)
@@ -128,7 +131,7 @@ class FamilyStructure:
             JointLimitProximity(rb, margin=0.1, weight=10.0),
         ]
         constraints = [
-            JointLimits(rb),
+            JointLimits(rb, margin=s.limit_margin),
             VelocityLimits(rb, scale=s.velocity_scale),
             *self._collision(scene, s.margin, True, _times.FREE),
             SelfCollision(rb, spheres_per_link=s.self_spheres),
@@ -140,7 +143,7 @@ class FamilyStructure:
         rb, s = self.robot, self.settings
         terms = [QuadraticPotential(rb.identity(), start, 1.0, times=_times.FREE, label="seed")]
         constraints = [
-            JointLimits(rb),
+            JointLimits(rb, margin=s.limit_margin),
             *self._collision(scene, s.margin + IK_EXTRA, False, _times.FREE),
             SelfCollision(rb, spheres_per_link=s.self_spheres),
             self._goal(goal, joints),
