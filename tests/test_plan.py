@@ -62,6 +62,8 @@ def test_ik_returns_distinct_collision_free_solutions(panda, goal):
 
 @pytest.mark.parametrize("kind", SEED_KINDS)
 def test_each_seed_kind_alone_plans_a_judged_motion(panda, goal, kind):
+    if kind == "rrt":
+        pytest.importorskip("ompl", reason="OMPL's wheels are cp311+ Linux (pip install ompl)")
     scene = _scene()
     result = plan(panda, scene, HOME, goal, time_limit=60, settings=SETTINGS, kinds=(kind,))
     assert result.success, result.summary()
