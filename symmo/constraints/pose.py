@@ -20,11 +20,9 @@ from symmo import checks
 from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
+from symmo.maps.geometry import rotation_matrix_value
 from symmo.model.robot import require_robot
 from symmo.parameters import as_casadi
-
-#: How far from orthonormal (max |R^T R - I|) a target rotation matrix may be before it is refused.
-ROTATION_TOLERANCE = 1e-6
 
 
 def rotation_value(value, what: str) -> np.ndarray:
@@ -50,16 +48,7 @@ def rotation_value(value, what: str) -> np.ndarray:
         raise SpecError(
             f"{what} takes a quaternion (w, x, y, z) or a 3x3 rotation matrix; got shape {arr.shape}."
         )
-    r = arr.reshape(3, 3)
-    if not np.all(np.isfinite(r)):
-        raise SpecError(f"{what} must be finite; got {r.tolist()}.")
-    off = float(np.abs(r.T @ r - np.eye(3)).max())
-    if off > ROTATION_TOLERANCE or np.linalg.det(r) < 0:
-        raise SpecError(
-            f"{what} is not a rotation (max |R^T R - I| = {off:.2e}, det = {np.linalg.det(r):.3f}); "
-            "give an orthonormal matrix with determinant 1, or a unit quaternion (w, x, y, z)."
-        )
-    return r.copy()
+    return rotation_matrix_value(arr.reshape(3, 3), what).copy()
 
 
 def _vee_skew(m: ca.SX) -> ca.SX:

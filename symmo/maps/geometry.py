@@ -26,19 +26,25 @@ def _positive_vec(value, what: str) -> np.ndarray:
     return v
 
 
-def _rotation(value, what: str) -> np.ndarray:
+def rotation_matrix_value(value, what: str) -> np.ndarray:
+    """``value`` as a (3, 3) rotation matrix (orthonormal within 1e-8, determinant +1), or a SpecError.
+
+    The one check of a rotation matrix: the shapes here, the pose goals and the judge use it.
+    """
     try:
         r = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         r = np.zeros(0)
-    if (
-        r.shape != (3, 3)
-        or not np.all(np.isfinite(r))
-        or not np.allclose(r.T @ r, np.eye(3), atol=1e-8)
-        or np.linalg.det(r) < 0
-    ):
+    wanted = "a 3x3 rotation matrix (orthonormal, determinant +1)"
+    if r.shape != (3, 3):
+        raise SpecError(f"{what} must be {wanted}; got {checks.shown(value)}.")
+    if not np.all(np.isfinite(r)):
+        raise SpecError(f"{what} must be finite, {wanted}; got {checks.shown(value)}.")
+    if not np.allclose(r.T @ r, np.eye(3), atol=1e-8) or np.linalg.det(r) < 0:
+        off = float(np.abs(r.T @ r - np.eye(3)).max())
         raise SpecError(
-            f"{what} must be a 3x3 rotation matrix (orthonormal, determinant +1); got {checks.shown(value)}."
+            f"{what} is not a rotation (max |R^T R - I| = {off:.2e}, det = {np.linalg.det(r):.3f}); "
+            f"it must be {wanted}."
         )
     return r
 
@@ -188,7 +194,7 @@ class Box(Shape):
     def __post_init__(self):
         object.__setattr__(self, "center", checks.vector(self.center, 3, "box center"))
         object.__setattr__(self, "half_extents", _positive_vec(self.half_extents, "box half_extents"))
-        object.__setattr__(self, "rotation", _rotation(self.rotation, "box rotation"))
+        object.__setattr__(self, "rotation", rotation_matrix_value(self.rotation, "box rotation"))
 
     def distance(self, p):
         """Exact box signed distance (outside: norm of the excess; inside: the largest excess)."""
@@ -249,7 +255,7 @@ class Ellipsoid(Shape):
     def __post_init__(self):
         object.__setattr__(self, "center", checks.vector(self.center, 3, "ellipsoid center"))
         object.__setattr__(self, "radii", _positive_vec(self.radii, "ellipsoid radii"))
-        object.__setattr__(self, "rotation", _rotation(self.rotation, "ellipsoid rotation"))
+        object.__setattr__(self, "rotation", rotation_matrix_value(self.rotation, "ellipsoid rotation"))
 
     def distance(self, p):
         """Scaled level-set distance."""

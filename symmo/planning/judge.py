@@ -38,7 +38,7 @@ import pinocchio as pin
 from symmo import checks
 from symmo.errors import ExportError, SpecError, UnknownNameError
 from symmo.io.export import Motion, MotionLimits, knot_spline, limit_ratios, sample
-from symmo.maps.geometry import _rotation  # the one check of a rotation matrix
+from symmo.maps.geometry import rotation_matrix_value
 from symmo.model.collision import geometry_model
 from symmo.model.robot import require_robot
 from symmo.scene.scene import Obstacle, Scene
@@ -218,7 +218,7 @@ def _goal(robot, goal) -> dict | None:
         raise UnknownNameError("frame", frame, robot.frame_names, fix="Name the goal frame by one of them.")
     out = {"frame": frame, "position": checks.vector(goal["position"], 3, "judge: goal position")}
     if goal.get("rotation") is not None:
-        out["rotation"] = _rotation(goal["rotation"], "judge: goal rotation (or None)")
+        out["rotation"] = rotation_matrix_value(goal["rotation"], "judge: goal rotation (or None)")
     return out
 
 
