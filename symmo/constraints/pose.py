@@ -153,14 +153,7 @@ class JointGoal(Constraint):
         self.target = self._checked(robot.check_configuration(target, f"{self.label}: target"), "target")
 
     def _checked(self, value: np.ndarray, what: str) -> np.ndarray:
-        outside = np.flatnonzero((value < self.lower - 1e-9) | (value > self.upper + 1e-9))
-        if outside.size:
-            k = int(outside[0])
-            raise SpecError(
-                f"{self.label}: {what} joint {self.names[k]} = {value[k]:.4f} is outside its limits "
-                f"[{self.lower[k]:.4f}, {self.upper[k]:.4f}]; give a goal within the joint limits."
-            )
-        return value
+        return check_within_limits(value, self.lower, self.upper, self.names, f"{self.label}: {what}")
 
     def check_parameter(self, field, value):
         """The target: nq finite numbers within the joint limits."""
@@ -173,6 +166,18 @@ class JointGoal(Constraint):
     def params(self):
         """The target."""
         return {"target": np.asarray(self.target).tolist()}
+
+
+def check_within_limits(value: np.ndarray, lower, upper, names, what: str) -> np.ndarray:
+    """``value`` if every joint is within [lower, upper] (1e-9 slack), else a SpecError naming the joint."""
+    outside = np.flatnonzero((value < np.asarray(lower) - 1e-9) | (value > np.asarray(upper) + 1e-9))
+    if outside.size:
+        k = int(outside[0])
+        raise SpecError(
+            f"{what} joint {names[k]} = {value[k]:.4f} is outside its limits "
+            f"[{lower[k]:.4f}, {upper[k]:.4f}]; give a goal within the joint limits."
+        )
+    return value
 
 
 def _tolerance(value, label: str):

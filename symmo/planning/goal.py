@@ -14,7 +14,7 @@ import numpy as np
 
 from symmo import checks
 from symmo.constraints.goals import check_reachable
-from symmo.constraints.pose import rotation_value
+from symmo.constraints.pose import check_within_limits, rotation_value
 from symmo.errors import FrameNameError, SpecError
 
 
@@ -104,12 +104,6 @@ def as_goal(robot, goal, frame: str | None = None) -> PoseTarget | JointTarget:
 
 def _within_limits(robot, q: np.ndarray, i: int) -> np.ndarray:
     q = robot.check_configuration(q, f"goal configuration {i}")
-    lo, hi = np.asarray(robot.lower_limits), np.asarray(robot.upper_limits)
-    out = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
-    if out.size:
-        k = int(out[0])
-        raise SpecError(
-            f"goal configuration {i}: joint {robot.joint_names[k]} = {q[k]:.4f} is outside its limits "
-            f"[{lo[k]:.4f}, {hi[k]:.4f}]; give a goal within the joint limits."
-        )
-    return q
+    return check_within_limits(
+        q, robot.lower_limits, robot.upper_limits, robot.joint_names, f"goal configuration {i}:"
+    )

@@ -46,6 +46,20 @@ class IKSolutions:
         return len(self.configurations)
 
 
+def is_new(q: np.ndarray, found, tolerance: float) -> bool:
+    """Whether ``q`` is farther than ``tolerance`` (rad, max over joints) from each of ``found``."""
+    return all(np.abs(q - other).max() > tolerance for other in found)
+
+
+def distinct_rows(configurations: np.ndarray, tolerance: float) -> np.ndarray:
+    """The rows of ``configurations`` that are new (:func:`is_new`) against every earlier row."""
+    keep: list[np.ndarray] = []
+    for q in configurations:
+        if is_new(q, keep, tolerance):
+            keep.append(q)
+    return np.array(keep) if keep else configurations[:0]
+
+
 def seed_configurations(robot, k: int, rng: np.random.Generator, first=()) -> np.ndarray:
     """``first`` (given seeds), then uniform samples inside the joint limits, k in all."""
     lo, hi = np.asarray(robot.lower_limits, float), np.asarray(robot.upper_limits, float)
@@ -96,7 +110,7 @@ def ik(
     seeds = checks.integer(seeds, "ik seeds", low=1)
     wanted = seeds if wanted is None else checks.integer(wanted, "ik wanted", low=1)
     time_limit = checks.number(time_limit, "ik time_limit", low=0, low_open=True, fix="(s)")
-    target = pose if isinstance(pose, PoseTarget) else as_goal(robot, tuple(pose), frame)
+    target = as_goal(robot, pose if isinstance(pose, PoseTarget) else tuple(pose), frame)
     if not isinstance(target, PoseTarget):
         raise SpecError(f"ik takes a pose (position, rotation); got {pose!r:.80}.")
     scene = Scene([]) if scene is None else scene
@@ -124,9 +138,7 @@ def solve_ik(structure, params: dict, seeds: int, wanted: int, seed: int, first_
         engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, left))
         result = engine.setup(nlp.with_parameters({"seed.target": q_seed})).run(np.tile(q_seed, (2, 1)))
         statuses.append(result.status)
-        if result.feasible:
-            q = result.q[-1]
-            if all(np.abs(q - other).max() > distinct for other in found):
-                found.append(q)
+        if result.feasible and is_new(result.q[-1], found, distinct):
+            found.append(result.q[-1])
     configurations = np.array(found) if found else np.zeros((0, robot.nq))
     return IKSolutions(configurations, len(statuses), time.perf_counter() - began, statuses)

@@ -27,7 +27,7 @@ import numpy as np
 from symmo import checks
 from symmo.planning import seeds as _seeds
 from symmo.planning.goal import JointTarget, PoseTarget, as_goal
-from symmo.planning.ik import solve_ik
+from symmo.planning.ik import distinct_rows, solve_ik
 from symmo.planning.structure import PlanSettings, family_structure
 from symmo.planning.validity import Validity
 from symmo.scene.scene import Scene
@@ -181,7 +181,7 @@ def plan(
             structure, params, ik_seeds, goal_configurations, seed + 1, known_goals, 0.3 * left(), 0.05
         )
         out.ik_s += more.solve_s
-        goals = _distinct(np.vstack([first.configurations, more.configurations]), 0.05)
+        goals = distinct_rows(np.vstack([first.configurations, more.configurations]), 0.05)
         skip = len(first) if "straight" in kinds else 0
     else:
         goals, skip = target.configurations, 0
@@ -191,15 +191,6 @@ def plan(
         out.status = _optimize(out, structure, motion, start, goals, rng, seed, vias, left, kinds, skip)
     out.plan_s = time.perf_counter() - began
     return out
-
-
-def _distinct(configurations: np.ndarray, tolerance: float) -> np.ndarray:
-    """The rows of ``configurations`` farther than ``tolerance`` (max over joints) from every earlier row."""
-    keep: list[np.ndarray] = []
-    for q in configurations:
-        if all(np.abs(q - other).max() > tolerance for other in keep):
-            keep.append(q)
-    return np.array(keep) if keep else configurations[:0]
 
 
 def _nearest_first(goals: np.ndarray, start) -> np.ndarray:
