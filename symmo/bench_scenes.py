@@ -86,7 +86,8 @@ def _wait_for_compiles() -> None:
 
     for family in kept_families():
         for nlp in (family.motion, family.ik):
-            nlp.structure.wait_for_background()
+            if nlp is not None:
+                nlp.structure.wait_for_background()
 
 
 def format_scene_table(rows: list[dict]) -> str:

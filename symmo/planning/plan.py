@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -78,7 +78,6 @@ class Plan:
     ik_s: float
     status: str
     dt: float = 0.1
-    extra: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -216,6 +215,8 @@ def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, k
     if "straight" in kinds:
         for g in goals[skip:]:
             yield "straight", _seeds.straight(start, g, knots)
+    if "via" not in kinds and "rrt" not in kinds:
+        return
     validity = Validity(motion.problem)
     lower = np.asarray(structure.robot.lower_limits, float)
     upper = np.asarray(structure.robot.upper_limits, float)

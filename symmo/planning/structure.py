@@ -86,21 +86,24 @@ class FamilyStructure:
         scene: a scene of the family (fills the slots the structure is built with).
         start: a clear start configuration (nq,).
         goal: a goal of the family's kind.
-        slots: obstacle slots per kind (default: the scene's counts plus ``settings.slack``).
+        slots: obstacle slots per kind (:func:`family_slots`).
         settings: the model.
+
+    Attributes:
+        motion: the motion NLP.
+        ik: the IK NLP of a pose-goal family; None for a joint-goal family, which needs none.
     """
 
-    def __init__(self, robot, scene: Scene, start, goal, slots=None, settings=PlanSettings()):
+    def __init__(self, robot, scene: Scene, start, goal, slots: dict, settings=PlanSettings()):
         self.robot, self.settings = robot, settings
-        self.slots = dict(slots or {k: n + settings.slack for k, n in scene.counts().items()})
+        self.slots = dict(slots)
         self.goal_kind = goal.kind
-        self.frame = goal.frame if isinstance(goal, PoseTarget) else None
         start = np.asarray(start, dtype=float)
         first = goal.configurations[0] if isinstance(goal, JointTarget) else None
         self.motion_problem = self._motion(scene, start, goal, first)
-        self.ik_problem = self._ik(scene, start, goal, first)
         self.motion = self.motion_problem.build(evaluator="auto")
-        self.ik = self.ik_problem.build(evaluator="auto")
+        self.ik_problem = self._ik(scene, start, goal) if isinstance(goal, PoseTarget) else None
+        self.ik = None if self.ik_problem is None else self.ik_problem.build(evaluator="auto")
 
     # --- building ---------------------------------------------------------------------------
     def _collision(self, scene, margin, swept, times) -> list:
@@ -139,22 +142,18 @@ class FamilyStructure:
         ]
         return Problem(rb, s.T, s.dt, start, terms=terms, constraints=constraints, name="plan_motion")
 
-    def _ik(self, scene, start, goal, joints) -> Problem:
+    def _ik(self, scene, start, goal: PoseTarget) -> Problem:
         rb, s = self.robot, self.settings
         terms = [QuadraticPotential(rb.identity(), start, 1.0, times=_times.FREE, label="seed")]
         constraints = [
             JointLimits(rb, margin=s.limit_margin),
             *self._collision(scene, s.margin + IK_EXTRA, False, _times.FREE),
             SelfCollision(rb, spheres_per_link=s.self_spheres),
-            self._goal(goal, joints),
+            self._goal(goal, None),
         ]
         return Problem(rb, 1, s.dt, start, terms=terms, constraints=constraints, name="plan_ik")
 
     # --- instances ----------------------------------------------------------------------------
-    def key(self) -> tuple:
-        """What tells two families apart."""
-        return family_key(self.robot, self.slots, self.goal_kind, self.frame, self.settings)
-
     def parameters(self, scene: Scene, start, goal) -> dict:
         """The parameter values (``solve(params=)``) of a problem of this family, for both NLPs."""
         values = {"q0": np.asarray(start, dtype=float)}
@@ -176,6 +175,11 @@ _FAMILIES: dict[tuple, FamilyStructure] = {}
 _LOCK = threading.Lock()
 
 
+def family_slots(scene: Scene, slots, settings: PlanSettings) -> dict:
+    """The slots per kind: ``slots`` if given, else the scene's counts plus ``settings.slack``."""
+    return dict(slots or {k: n + settings.slack for k, n in scene.counts().items()})
+
+
 def family_structure(
     robot, scene: Scene, start, goal, slots=None, settings=PlanSettings()
 ) -> FamilyStructure:
@@ -185,7 +189,7 @@ def family_structure(
         robot, scene, start, goal, slots, settings: see :class:`FamilyStructure`; ``scene``,
             ``start`` and ``goal`` only fill the structure's first instance.
     """
-    wanted = dict(slots or {k: n + settings.slack for k, n in scene.counts().items()})
+    wanted = family_slots(scene, slots, settings)
     key = family_key(robot, wanted, goal.kind, getattr(goal, "frame", None), settings)
     with _LOCK:
         if key not in _FAMILIES:

@@ -74,12 +74,3 @@ class Validity:
         self.checks += k
         out = np.asarray(self._batch[k](qs.T))
         return out.max(axis=0) if out.size else np.full(k, -np.inf)
-
-    def path_margin(self, path, step: float = 0.02) -> float:
-        """The largest row along the straight segments of ``path`` (k, nq), checked every ``step`` rad."""
-        path = np.atleast_2d(np.asarray(path, dtype=float))
-        points = [path[:1]]
-        for a, b in zip(path[:-1], path[1:], strict=True):
-            n = max(1, int(np.ceil(np.abs(b - a).max() / step)))
-            points.append(a + np.outer(np.arange(1, n + 1) / n, b - a))
-        return float(self.margins(np.vstack(points)).max())
