@@ -45,7 +45,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from symmo.bench_report import command_line, format_table, measurement_report
+from symmo.bench_report import command_line, format_table, measurement_report, publish
 from symmo.errors import SpecError
 
 #: Problems benchmarked when none are named (those not registered are skipped).
@@ -272,13 +272,5 @@ def main(args) -> int:
         sweep=getattr(args, "sweep", False),
         cold_start=getattr(args, "cold_start", False),
     )
-    if args.json:
-        for row in rows:
-            print(json.dumps(row))
-    else:
-        print(format_table(rows), end="")
-    if getattr(args, "markdown", None):
-        from symmo.io.output import write_text_atomic
-
-        write_text_atomic(args.markdown, measurement_report(rows, command_line()))
+    publish(rows, args, format_table(rows), lambda: measurement_report(rows, command_line()))
     return 0

@@ -166,3 +166,16 @@ def measurement_report(
         "",
     ]
     return "\n".join(lines)
+
+
+def publish(rows: list[dict], args, table: str, report) -> None:
+    """``--json``: one JSON row per line, else ``table``; ``--markdown``: ``report()`` written atomically."""
+    if args.json:
+        for row in rows:
+            print(json.dumps(row))
+    else:
+        print(table, end="")
+    if getattr(args, "markdown", None):
+        from symmo.io.output import write_text_atomic
+
+        write_text_atomic(args.markdown, report())

@@ -16,14 +16,13 @@ error. Times are wall clock; min, median and the 98th percentile are reported.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from collections import Counter
 
 import numpy as np
 
-from symmo.bench_report import command_line, measurement_report
+from symmo.bench_report import command_line, measurement_report, publish
 
 
 def _percentile(values, q: float) -> float:
@@ -143,13 +142,5 @@ def main(args) -> int:
         problems = [p for p in problems if p.index < first]
     time_limit = args.time_limit if args.time_limit is not None else 5.0
     rows = family_rows(problems, time_limit, 0, progress=sys.stderr)
-    if args.json:
-        for row in rows:
-            print(json.dumps(row))
-    else:
-        print(format_scene_table(rows), end="")
-    if getattr(args, "markdown", None):
-        from symmo.io.output import write_text_atomic
-
-        write_text_atomic(args.markdown, scene_report(rows, command_line()))
+    publish(rows, args, format_scene_table(rows), lambda: scene_report(rows, command_line()))
     return 0

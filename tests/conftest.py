@@ -25,6 +25,14 @@ def compiled(monkeypatch, tmp_path_factory):
     monkeypatch.setenv("SYMMO_CACHE_DIR", str(_session_cache(tmp_path_factory)))
 
 
+@pytest.fixture(scope="session")
+def panda():
+    """The Panda of the scene problems (fingers locked open; example-robot-data), loaded once."""
+    from symmo.scene.panda import panda
+
+    return panda()
+
+
 _CACHE: list = []
 
 

@@ -22,7 +22,7 @@ from symmo.model.collision import geometry_model
 from symmo.model.descriptions import example_robot_data_robots
 from symmo.model.robot import ROBOTS, Robot
 from symmo.planning.judge import judge
-from symmo.scene.panda import panda, panda_hand_pose
+from symmo.scene.panda import panda_hand_pose
 from symmo.scene.scene import Obstacle, Scene, axis_angle_quaternion, rotation_matrix
 
 pytestmark = pytest.mark.robot_data
@@ -39,8 +39,8 @@ TILT = axis_angle_quaternion((1, 0.3, 0.2), -1.2)
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return panda()
+def robot(panda):
+    return panda
 
 
 @pytest.fixture(scope="module")

@@ -25,13 +25,6 @@ SETTINGS = PlanSettings(T=20, spheres_per_link=3)
 
 
 @pytest.fixture(scope="module")
-def panda():
-    from symmo.scene.panda import panda
-
-    return panda()
-
-
-@pytest.fixture(scope="module")
 def goal(panda):
     from symmo.scene.panda import hand_placement
 

@@ -27,13 +27,6 @@ Q_HOME = np.array([0.0, -0.785398, 0.0, -2.35619, 0.0, 1.5707, 0.785398])
 FRAME = "panda_hand"
 
 
-@pytest.fixture(scope="module")
-def panda():
-    from symmo.scene.panda import panda
-
-    return panda()
-
-
 def _placement(robot, q):
     model = robot.model
     data = model.createData()
