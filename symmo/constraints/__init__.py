@@ -1,5 +1,6 @@
 """Constraints, one family per module; this package only re-exports."""
 
+from symmo.constraints.acceleration_limits import AccelerationLimits
 from symmo.constraints.base import Constraint
 from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
@@ -12,6 +13,7 @@ from symmo.constraints.torque_limits import TorqueLimits
 from symmo.constraints.velocity_limits import VelocityLimits
 
 __all__ = [
+    "AccelerationLimits",
     "AxisAlignment",
     "Collision",
     "Constraint",

@@ -82,3 +82,14 @@ class ScaledLimits(Constraint):
         if field != "scale":
             return value
         return checks.number(value, f"parameter '{self.label}.scale'", low=0, low_open=True)
+
+    def band_rows(self, values, limits) -> ca.SX:
+        r"""Upper then lower rows :math:`[v - s\bar l;\ -v - s\bar l]` of ``values`` in the scaled limits."""
+        bound = self.scale * ca.DM(limits)
+        return ca.vertcat(values - bound, -values - bound)
+
+    def band_row_names(self, t: int, names) -> list[str]:
+        """'<label> upper <joint> t=..' per joint of ``names``, then the lower rows."""
+        return [f"{self.label} upper {n} t={t}" for n in names] + [
+            f"{self.label} lower {n} t={t}" for n in names
+        ]

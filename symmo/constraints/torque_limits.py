@@ -8,7 +8,6 @@ The torques are :func:`symmo.model.dynamics.inverse_dynamics` on the problem's o
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 from symmo import times as _times
@@ -46,15 +45,11 @@ class TorqueLimits(ScaledLimits):
     def rows(self, ctx, t):
         """Upper then lower rows, one per joint; linear in ``scale`` (a float or an SX scalar)."""
         q, qd, qdd = (difference(ctx.q, t, k, ctx.dt) for k in (0, 1, 2))
-        tau = self._tau(q, qd, qdd)
-        bound = self.scale * ca.DM(self.effort)
-        return ca.vertcat(tau - bound, -tau - bound)
+        return self.band_rows(self._tau(q, qd, qdd), self.effort)
 
     def row_names(self, t, n_rows):
         """'<label> upper <joint> t=..' then the lower rows."""
-        return [f"{self.label} upper {n} t={t}" for n in self.joint_names] + [
-            f"{self.label} lower {n} t={t}" for n in self.joint_names
-        ]
+        return self.band_row_names(t, self.joint_names)
 
     def params(self):
         """The scale and the effort limits (N m)."""

@@ -52,16 +52,11 @@ class VelocityLimits(ScaledLimits):
         """Upper then lower rows per bounded joint; linear in ``scale`` (a float or an SX scalar)."""
         qd = difference(ctx.q, t, 1, ctx.dt)
         idx = self._bounded.tolist()
-        v = ca.vertcat(*[qd[i] for i in idx])
-        bound = self.scale * ca.DM(self.velocity[idx])
-        return ca.vertcat(v - bound, -v - bound)
+        return self.band_rows(ca.vertcat(*[qd[i] for i in idx]), self.velocity[idx])
 
     def row_names(self, t, n_rows):
         """'<label> upper <joint> t=..' then the lower rows."""
-        names = [self.joint_names[i] for i in self._bounded]
-        return [f"{self.label} upper {n} t={t}" for n in names] + [
-            f"{self.label} lower {n} t={t}" for n in names
-        ]
+        return self.band_row_names(t, [self.joint_names[i] for i in self._bounded])
 
     def params(self):
         """The scale and the limits (rad/s or m/s; inf where the URDF gives none)."""

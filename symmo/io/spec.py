@@ -12,6 +12,7 @@ from __future__ import annotations
 import casadi as ca
 
 from symmo import checks
+from symmo.constraints.acceleration_limits import AccelerationLimits
 from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
@@ -151,6 +152,9 @@ CONSTRAINTS = {
     "joint_goal": lambda r, s: JointGoal(r, s["target"], s["times"], s["label"]),
     "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
     "velocity_limits": lambda r, s: VelocityLimits(r, s["scale"], s["times"], s["label"]),
+    "acceleration_limits": lambda r, s: AccelerationLimits(
+        r, s["acceleration"], s.get("scale", 1.0), s["times"], s["label"]
+    ),
     "collision": lambda r, s: Collision(
         r,
         [shape_from_spec(o) for o in s["obstacles"]],

@@ -6,9 +6,11 @@ problem of a known family runs with no compile. A plan
 
 1. turns a pose goal into goal configurations by collision-free IK over seeds
    (:func:`symmo.planning.ik.solve_ik`), or takes the joint goal (set) as given;
-2. optimizes from seeds in turn, cheapest first (:mod:`symmo.planning.seeds`): straight
-   lines to each goal configuration, nearest first, then lines through via points, then
-   OMPL RRT-Connect paths, until one converges;
+2. optimizes from seeds in turn (:mod:`symmo.planning.seeds`) until one converges: the
+   straight line to the first goal configuration; then an OMPL RRT-Connect path to the goal
+   set, valid by the model, which is the seed that converges most often once the straight
+   line has failed; then straight lines to the other goal configurations, nearest first;
+   lines through via points; and more RRT-Connect paths;
 3. returns the converged :class:`~symmo.result.Result` (judged by its own recomputed
    residuals) and every attempt with its seed kind, status and time.
 
@@ -33,8 +35,10 @@ from symmo.planning.validity import Validity
 from symmo.scene.scene import Scene
 from symmo.solvers import make_solver
 
-#: The seed kinds, in the order they are tried.
+#: The seed kinds.
 SEED_KINDS = ("straight", "via", "rrt")
+#: RRT-Connect paths tried at most per plan, and the planning time of each, s.
+RRT_PATHS, RRT_BUDGET_S = 3, 1.0
 #: AL-Newton options of a motion attempt (the time limit is set per attempt).
 MOTION_OPTIONS = {"max_total_iterations": 300}
 
@@ -207,32 +211,38 @@ def _check_kinds(kinds) -> tuple[str, ...]:
 
 
 def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip):
-    """Yield (kind, knots (T+2, nq)) in the order of :data:`SEED_KINDS`, built lazily.
+    """Yield (kind, knots (T+2, nq)), built lazily (see the module doc for the order).
 
     The straight lines to the first ``skip`` goals were tried already.
     """
     knots = structure.settings.T + 2
-    if "straight" in kinds:
-        for g in goals[skip:]:
-            yield "straight", _seeds.straight(start, g, knots)
+    lines = (
+        [("straight", _seeds.straight(start, g, knots)) for g in goals[skip:]] if "straight" in kinds else []
+    )
+    if lines and not skip:
+        yield lines.pop(0)
     if "via" not in kinds and "rrt" not in kinds:
+        yield from lines
         return
     validity = Validity(motion.problem)
     lower = np.asarray(structure.robot.lower_limits, float)
     upper = np.asarray(structure.robot.upper_limits, float)
+
+    def sampled(k):
+        budget = min(RRT_BUDGET_S, 0.5 * left())
+        if budget > 0.01 and "rrt" in kinds:
+            path = _seeds.sampled(start, goals, validity, lower, upper, knots, budget, seed + k)
+            if path is not None:
+                yield "rrt", path
+
+    yield from sampled(0)
+    yield from lines
     if "via" in kinds:
         for g in goals:
             for via in _seeds.via_points(start, g, validity, rng, vias, lower, upper):
                 yield "via", _seeds.through(start, via, g, knots)
-    if "rrt" not in kinds:
-        return
-    for k in range(3):
-        budget = min(1.0, 0.5 * left())
-        if budget <= 0.01:
-            return
-        path = _seeds.sampled(start, goals, validity, lower, upper, knots, budget, seed + k)
-        if path is not None:
-            yield "rrt", path
+    for k in range(1, RRT_PATHS):
+        yield from sampled(k)
 
 
 def _optimize(out: Plan, structure, motion, start, goals, rng, seed, vias, left, kinds, skip=0) -> str:

@@ -41,6 +41,18 @@ def benchmark_robot(name: str):
     return panda()
 
 
+def benchmark_settings(name: str) -> PlanSettings:
+    """The motion model for the benchmark's robot: :class:`PlanSettings`, the fingers covered finer.
+
+    The fingers close in on the objects the benchmark's hands reach for (a can in a box has
+    them 1 cm away on the meshes); the coarse cover of the other links is the default.
+    """
+    benchmark_robot(name)
+    from symmo.scene.panda import FINGERS
+
+    return PlanSettings(fine_links=FINGERS)
+
+
 def problem_goal(problem, kind: str) -> PoseTarget | JointTarget:
     """The goal of ``problem``: its hand pose, or its ``goal_ik`` configurations as a goal set.
 
@@ -132,7 +144,7 @@ def plan_problem(
         target,
         time_limit=time_limit,
         seed=seed,
-        settings=settings or PlanSettings(),
+        settings=settings or benchmark_settings(ROBOTS[0]),
         known_goals=known,
     )
     verdict = None

@@ -49,6 +49,19 @@ def via_points(start, goal, validity, rng: np.random.Generator, count: int, lowe
 def sampled(
     start, goals, validity, lower, upper, knots: int, time_limit: float, seed: int
 ) -> np.ndarray | None:
-    """An RRT-Connect path to any of ``goals``, resampled to ``knots`` configurations; None if none found."""
-    path = rrt_connect(lower, upper, start, list(goals), validity, time_limit=time_limit, seed=seed)
+    """An RRT-Connect path to any of ``goals``, resampled to ``knots`` configurations; None if none found.
+
+    A start that the swept model at rest finds a little too close (a knot row that holds, plus
+    the sweep's half smoothing, that does not) is still a fine start: the path may come as
+    close to the obstacles as the start is, and the optimizer restores the margin.
+    """
+    slack = max(0.0, validity.margin(start))
+
+    def valid(q) -> bool:
+        return validity.margin(q) <= slack
+
+    reachable = [g for g in goals if valid(g)]
+    if not reachable:
+        return None
+    path = rrt_connect(lower, upper, start, reachable, valid, time_limit=time_limit, seed=seed)
     return None if path is None else resample(path, knots)

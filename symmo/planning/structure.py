@@ -7,7 +7,7 @@ fewer obstacles per kind, another start, another goal) is a parameter instance o
 it needs no emission and no compile.
 
 * The **motion** :math:`q_0 .. q_{T+1}`: squared joint velocities and accelerations,
-  joint-limit proximity, joint and velocity limits, swept collision of the arm's spheres
+  joint-limit proximity, joint, velocity and acceleration limits, swept collision of the arm's spheres
   with every slot on every free step, self-collision, and the goal on steps T and T+1
   (the motion comes to rest there).
 * The **inverse kinematics**: the same goal, limits, collision (knot rows, with the margin
@@ -25,11 +25,13 @@ import numpy as np
 
 from symmo import checks
 from symmo import times as _times
-from symmo.constraints.collision import SWEEP_SMOOTHING
+from symmo.constraints.acceleration_limits import AccelerationLimits
+from symmo.constraints.collision import SWEEP_SMOOTHING, sphere_rows
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.pose import JointGoal, PoseGoal
 from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.velocity_limits import VelocityLimits
+from symmo.model.collision import body_joint, sphere_model
 from symmo.planning.goal import JointTarget, PoseTarget
 from symmo.problem import Problem
 from symmo.scene.scene import Scene
@@ -52,6 +54,9 @@ class PlanSettings:
         dt: the knot step, s.
         margin: clearance kept from every obstacle by the sphere model, m.
         spheres_per_link: the cover of each link for the scene's rows (None: the robot's fit).
+        fine_links: links covered finer, by ``fine_spheres`` each (a fit that uses them all):
+            the fingers of a gripper, which close in on the objects they grasp.
+        fine_spheres: the spheres of each of ``fine_links``.
         self_spheres: the cover per link for self-collision.
         slack: extra slots per kind present, so scenes with a few more obstacles fit too.
         limit_margin: how far inside the joint limits the knots stay, rad (the spline
@@ -59,23 +64,37 @@ class PlanSettings:
         velocity_scale: the knots' finite-difference velocities stay within this fraction of
             the URDF's limits; the quintic spline through the knots, which the robot executes,
             overshoots them near sharp starts and stops, and the judge checks the spline.
+        acceleration: the knots' finite-difference accelerations stay within this, rad/s², the
+            first step's from rest included (:class:`~symmo.constraints.AccelerationLimits`); it
+            keeps the spline's start within the velocity and effort limits. None: no bound.
     """
 
     T: int = 30
     dt: float = 0.1
     margin: float = 0.0005
     spheres_per_link: int | None = 3
+    fine_links: tuple[str, ...] = ()
+    fine_spheres: int = 8
     self_spheres: int = 2
     slack: int = 0
-    velocity_scale: float = 0.7
+    velocity_scale: float = 0.85
     limit_margin: float = 0.01
+    acceleration: float | None = 5.0
 
     def __post_init__(self):
         checks.integer(self.T, "PlanSettings.T", low=2)
         checks.number(self.dt, "PlanSettings.dt", low=0, low_open=True, fix="(s)")
         checks.number(self.margin, "PlanSettings.margin", low=0, fix="(m)")
         checks.integer(self.slack, "PlanSettings.slack", low=0)
+        checks.integer(self.fine_spheres, "PlanSettings.fine_spheres", low=1)
+        object.__setattr__(
+            self, "fine_links", tuple(checks.names(self.fine_links, "PlanSettings.fine_links"))
+        )
         checks.number(self.velocity_scale, "PlanSettings.velocity_scale", low=0, low_open=True, high=1)
+        if self.acceleration is not None:
+            checks.number(
+                self.acceleration, "PlanSettings.acceleration", low=0, low_open=True, fix="(rad/s²)"
+            )
 
 
 class FamilyStructure:
@@ -106,6 +125,23 @@ class FamilyStructure:
         self.ik = None if self.ik_problem is None else self.ik_problem.build(evaluator="auto")
 
     # --- building ---------------------------------------------------------------------------
+    def _cover(self) -> dict:
+        """The sphere arguments of the scene's Collision: a coarse fit, finer on ``fine_links``."""
+        s = self.settings
+        if not s.fine_links:
+            return {"spheres_per_link": s.spheres_per_link}
+        coarse = (
+            self.robot.collision_model
+            if s.spheres_per_link is None
+            else sphere_model(self.robot, s.spheres_per_link)
+        )
+        for link in s.fine_links:
+            coarse.link(link, self.robot.frame_names)  # FrameNameError, CollisionModelError
+        fine = sphere_model(self.robot, s.fine_spheres, tolerance=0.0)
+        chosen = [sp for sp in coarse.spheres if sp.link not in s.fine_links]
+        chosen += [sp for sp in fine.spheres if sp.link in s.fine_links]
+        return {"spheres": sphere_rows([sp for sp in chosen if body_joint(self.robot, sp.link) != 0])}
+
     def _collision(self, scene, margin, swept, times) -> list:
         if not any(self.slots.values()):
             return []
@@ -116,9 +152,9 @@ class FamilyStructure:
                 self.slots,
                 margin=margin,
                 label=MOTION_LABEL,
-                spheres_per_link=self.settings.spheres_per_link,
                 swept=swept,
                 times=times,
+                **self._cover(),
             )
         ]
 
@@ -136,6 +172,7 @@ class FamilyStructure:
         constraints = [
             JointLimits(rb, margin=s.limit_margin),
             VelocityLimits(rb, scale=s.velocity_scale),
+            *([] if s.acceleration is None else [AccelerationLimits(rb, s.acceleration)]),
             *self._collision(scene, s.margin, True, _times.FREE),
             SelfCollision(rb, spheres_per_link=s.self_spheres),
             self._goal(goal, joints),

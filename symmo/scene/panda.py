@@ -26,6 +26,8 @@ from symmo.scene.scene import Scene, quaternion_from_matrix
 HAND_FRAME, WORLD_FRAME, FLANGE_FRAME = "panda_hand", "panda_link0", "panda_link8"
 #: The finger joint's locked value (each finger's opening), m.
 FINGER_OPENING = 0.04
+#: The finger links, which a grasp brings closest to the objects.
+FINGERS = ("panda_leftfinger", "panda_rightfinger")
 #: Spheres per link of the clearance check's cover (the cover problems/panda_shelf.py uses too).
 CLEARANCE_SPHERES = 3
 
