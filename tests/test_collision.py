@@ -360,16 +360,9 @@ def _world_center(robot, data, s):
     return data.oMf[robot.model.getFrameId(s.link)].act(s.center)
 
 
-def _gradient(shape, c, h=1e-7):
-    """The slope of the shape's distance at c, by central differences (an independent reference)."""
-    return np.array(
-        [(shape.distance_numeric(c + h * e) - shape.distance_numeric(c - h * e)) / (2 * h) for e in np.eye(3)]
-    )
-
-
 @robot_data
 def test_collision_rows_cover_every_sphere_and_slot(panda):
-    """Knot rows: margin + r - d(c); swept rows less the tangent bound's min(0, x) (smoothed)."""
+    """Knot rows: margin + r - d(c); swept rows: margin + r + |c - c-|/2 (smoothed) - d(midpoint)."""
     box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05], _rotation(5))
     slots = [box, HalfSpace([0, 0, 1], -0.1)]
     knots = Collision(panda, slots, margin=0.02, swept=False)
@@ -388,11 +381,10 @@ def test_collision_rows_cover_every_sphere_and_slot(panda):
             for s in knots.spheres:
                 c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
                 expect_knot.append(0.02 + s.radius - shape.distance_numeric(c))
-                x = _gradient(shape, c) @ (c0 - c)
-                soft_min = 0.5 * (x - math.sqrt(x**2 + SWEEP_SMOOTHING**2))
-                expect_swept.append(0.02 + s.radius - shape.distance_numeric(c) - soft_min)
+                half = 0.5 * math.sqrt(np.sum((c - c0) ** 2) + SWEEP_SMOOTHING**2)
+                expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(0.5 * (c + c0)))
         np.testing.assert_allclose(_rows(knots, {3: q}, 3), expect_knot, atol=1e-12)
-        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-7)
+        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-12)
     assert len(knots.row_names(3, len(expect_knot))) == len(expect_knot) == 2 * len(knots.spheres)
 
 
@@ -596,18 +588,3 @@ def test_spheres_round_trip_through_params():
     assert json.dumps(con.to_spec())  # JSON-able
     with pytest.raises(CollisionModelError, match="no <collision> geometry"):
         Collision(robot, [Ellipsoid([0.5, 0, 0.5], [0.1, 0.2, 0.1])], links=["flange"])
-
-
-@robot_data
-def test_swept_rows_are_exact_for_a_sphere_sliding_along_a_face(panda):
-    """A centre sliding parallel to a box face is charged eta / 2, one moving at it nearly nothing."""
-    face = Box([0.0, 0.0, -0.5], [2.0, 2.0, 0.5])  # its top face is z = 0
-    sphere = panda.collision_model.spheres[-1]
-    con = Collision(panda, [face], margin=0.0, spheres=[[sphere.link, *sphere.center, sphere.radius]])
-    point = ca.SX.sym("p", 3)
-    c0, c = np.array([0.1, 0.2, 0.3]), np.array([0.4, -0.1, 0.3])  # sliding at height 0.3
-    towards = np.array([0.1, 0.2, 0.25])
-    for before, after, charge in ((c0, c, 0.5 * SWEEP_SMOOTHING), (c0, towards, 0.0)):
-        row = con._slot_rows(0, face, ca.DM(after), ca.DM(before))[0]
-        value = float(ca.Function("r", [point], [row])(np.zeros(3)))
-        assert value == pytest.approx(sphere.radius - after[2] + charge, abs=1e-5)

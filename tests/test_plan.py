@@ -107,3 +107,24 @@ def test_bad_plans_are_refused(panda, goal):
         plan(panda, None, HOME, np.full(7, 3.0))
     with pytest.raises(SpecError, match="a goal is a pose"):
         plan(panda, None, HOME, "somewhere")
+
+
+def test_the_retreat_seed_backs_the_hand_off_along_its_own_axis(panda, goal):
+    """backed_off: the family's IK to the hand's pose at q moved RETREAT_DISTANCE back along its z axis."""
+    from symmo.planning.seeds import RETREAT_DISTANCE, backed_off, retreat
+    from symmo.planning.structure import family_structure
+    from symmo.scene.panda import hand_placement
+
+    scene = _scene()
+    structure = family_structure(panda, scene, HOME, goal, settings=SETTINGS)
+    params = structure.parameters(scene, HOME, goal)
+    q = backed_off(structure, params, "panda_hand", GOAL_Q, 0, 10.0)
+    assert q is not None
+    at, back = hand_placement(GOAL_Q), hand_placement(q)
+    np.testing.assert_allclose(
+        back.translation, at.translation - RETREAT_DISTANCE * at.rotation[:, 2], atol=1e-4
+    )
+    np.testing.assert_allclose(back.rotation, at.rotation, atol=1e-3)
+    path = retreat(HOME, GOAL_Q, None, q, 22)
+    assert path.shape == (22, panda.nq) and np.allclose(path[0], HOME) and np.allclose(path[-1], GOAL_Q)
+    assert retreat(HOME, GOAL_Q, None, None, 22) is None

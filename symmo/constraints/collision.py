@@ -17,28 +17,20 @@ Every supported shape's ``distance`` :math:`d_S` is 1-Lipschitz, zero on the sur
 most the Euclidean distance outside (exact for spheres, capsules, boxes, half-spaces and
 infinite cylinders; a lower bound for finite cylinders past their rims and for ellipsoids).
 
-**The guarantee between knots** (``swept=True``, the default). Every supported
-:math:`d_S` is also convex (a signed distance to a convex set, or a max or norm of affine
-maps; the smoothing of the norms changes it by 1e-9 m), so it lies above its tangent plane:
-:math:`d_S(p) \ge d_S(c) + \nabla d_S(c)^T (p - c)`. The row of sphere i, slot k and step t
-reads, on the clique :math:`(q_{t-1}, q_t)`, with :math:`c = c_i(q_t)`,
-:math:`c^- = c_i(q_{t-1})` and :math:`x = \nabla d_S(c)^T (c^- - c)`:
+**The guarantee between knots** (``swept=True``, the default). The row of sphere i, slot k
+and step t reads, on the clique :math:`(q_{t-1}, q_t)`, with :math:`c = c_i(q_t)`,
+:math:`c^- = c_i(q_{t-1})`:
 
 .. math::
 
-    \epsilon + r_i - d_S(c) - \tfrac12\big(x - \sqrt{x^2 + \eta^2}\big) \le 0 .
+    \epsilon + r_i + \tfrac12 \sqrt{|c - c^-|^2 + \eta^2} - d_S\big(\tfrac12 (c + c^-)\big) \le 0 .
 
-On the segment from :math:`c^-` to :math:`c` the tangent bound is smallest at an end, so
-:math:`\min_p d_S(p) \ge d_S(c) + \min(0, x)`, and :math:`\frac12(x - \sqrt{x^2+\eta^2}) \le
-\min(0, x)`: the row holds only if the whole segment stays :math:`\epsilon + r_i` clear of S,
-the sphere swept along the straight path of its centre between the two knots (a capsule)
-keeps the margin :math:`\epsilon`. The bound is exact for a centre that moves straight
-towards or away from a face, and for one that slides along it (x = 0), which is how a hand
-goes down between a can and a wall; an older form, the midpoint's distance less half the
-segment, charged every sliding step half its length. On steps 1..T+1 (the default
-``times``) that covers q_0 to q_{T+1} and every segment between. :math:`\eta`
-(:data:`SWEEP_SMOOTHING`) keeps the row smooth at rest and only adds clearance (at most
-:math:`\eta/2`, exactly that at rest).
+Every point p of the segment from :math:`c^-` to :math:`c` lies within :math:`\frac12|c - c^-|`
+of the midpoint, and :math:`d_S` is 1-Lipschitz, so the row holds only if the whole segment
+stays :math:`\epsilon + r_i` clear of S: the sphere swept along the straight path of its centre
+between the two knots (a capsule) keeps the margin :math:`\epsilon`. On steps 1..T+1 (the
+default ``times``) that covers q_0 to q_{T+1} and every segment between. :math:`\eta`
+(:data:`SWEEP_SMOOTHING`) keeps the row smooth at rest and only adds clearance.
 *Assumption:* the executed motion (the quintic spline of :mod:`symmo.io.export`) moves each
 centre along a path close to those segments; its deviation is second order in the step's
 joint displacement and is what the margin :math:`\epsilon` must absorb. The tests measure it
@@ -65,7 +57,7 @@ from symmo.model.robot import require_robot
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: :math:`\eta` of the swept row (m): the row is at most eta / 2 above its exact bound,
+#: :math:`\eta` of the swept row (m): the half sweep is at most eta / 2 above the exact one,
 #: and its curvature at rest is bounded by 1 / eta.
 SWEEP_SMOOTHING = 1e-3
 #: The value of an inactive slot's rows (satisfied, constant).
@@ -235,17 +227,15 @@ class Collision(SphereConstraint):
 
     def _slot_rows(self, k: int, shape, z, z_before) -> list:
         """Slot k's rows, one per sphere, from the stacked centres (and those one step before)."""
-        point = ca.SX.sym("p", 3)
-        distance = shape.distance(point)
-        slope = ca.gradient(distance, point)
         out = []
         for i, s in enumerate(self.spheres):
             c = z[3 * i : 3 * i + 3]
-            d, g = ca.substitute([distance, slope], [point], [c])
-            row = self.margin + s.radius - d
-            if z_before is not None:
-                x = ca.dot(g, z_before[3 * i : 3 * i + 3] - c)
-                row = row - 0.5 * (x - ca.sqrt(x**2 + SWEEP_SMOOTHING**2))
+            if z_before is None:
+                row = self.margin + s.radius - shape.distance(c)
+            else:
+                c0 = z_before[3 * i : 3 * i + 3]
+                half_sweep = 0.5 * ca.sqrt(ca.sumsqr(c - c0) + SWEEP_SMOOTHING**2)
+                row = self.margin + s.radius + half_sweep - shape.distance(0.5 * (c + c0))
             on = self.active[k]
             out.append(on * row + (1 - on) * INACTIVE_ROW)
         return out

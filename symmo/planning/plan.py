@@ -7,7 +7,9 @@ problem of a known family runs with no compile. A plan
 1. turns a pose goal into goal configurations by collision-free IK over seeds
    (:func:`symmo.planning.ik.solve_ik`), or takes the joint goal (set) as given;
 2. optimizes from seeds in turn (:mod:`symmo.planning.seeds`) until one converges: the
-   straight line to the first goal configuration; then an OMPL RRT-Connect path to the goal
+   straight line to the first goal configuration; for a pose goal, the retreat seeds (the
+   hand backed off the start and off the goal, the way it leaves and enters a grasp); then
+   an OMPL RRT-Connect path to the goal
    set, valid by the model, which is the seed that converges most often once the straight
    line has failed; then straight lines to the other goal configurations, nearest first;
    lines through via points; and more RRT-Connect paths;
@@ -36,7 +38,11 @@ from symmo.scene.scene import Scene
 from symmo.solvers import make_solver
 
 #: The seed kinds.
-SEED_KINDS = ("straight", "via", "rrt")
+SEED_KINDS = ("straight", "retreat", "via", "rrt")
+#: The most of the plan's time limit one optimization may take (the rest is for other seeds).
+ATTEMPT_SHARE = 0.3
+#: Goal configurations a ``retreat`` seed is made for, at most.
+RETREAT_GOALS = 2
 #: RRT-Connect paths tried at most per plan, and the planning time of each, s.
 RRT_PATHS, RRT_BUDGET_S = 3, 1.0
 #: AL-Newton options of a motion attempt (the time limit is set per attempt).
@@ -69,6 +75,7 @@ class Plan:
         goal_configurations: (k, nq) the goal configurations the seeds headed for.
         plan_s: wall time of the whole plan, s (IK and every attempt).
         ik_s: of which the IK, s.
+        time_limit: the plan's wall-time budget, s.
         status: "success" (a converged motion), "no_goal_configuration" (no collision-free
             IK solution was found), "infeasible" (every attempt ended without converging) or
             "time_limit" (the time ran out first).
@@ -82,6 +89,7 @@ class Plan:
     ik_s: float
     status: str
     dt: float = 0.1
+    time_limit: float = float("inf")
 
     @property
     def success(self) -> bool:
@@ -168,7 +176,9 @@ def plan(
     def left() -> float:
         return time_limit - (time.perf_counter() - began)
 
-    out = Plan(None, [], target, np.zeros((0, robot.nq)), 0.0, 0.0, "no_goal_configuration", settings.dt)
+    out = Plan(
+        None, [], target, np.zeros((0, robot.nq)), 0.0, 0.0, "no_goal_configuration", settings.dt, time_limit
+    )
     if isinstance(target, PoseTarget):
         # One IK solution first, and its straight line: most problems end there. Then more.
         first = solve_ik(structure, params, ik_seeds, 1, seed, [*known_goals, start], 0.3 * left(), 0.05)
@@ -191,9 +201,19 @@ def plan(
     if len(goals):
         goals = np.vstack([goals[:skip], _nearest_first(goals[skip:], start)])
         out.goal_configurations = goals
-        out.status = _optimize(out, structure, motion, start, goals, rng, seed, vias, left, kinds, skip)
+        lift = _lift(structure, params, target, seed, left) if isinstance(target, PoseTarget) else None
+        out.status = _optimize(out, structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift)
     out.plan_s = time.perf_counter() - began
     return out
+
+
+def _lift(structure, params, target: PoseTarget, seed: int, left):
+    """The function from q to the configuration with the goal frame backed off (or None)."""
+
+    def lift(q):
+        return _seeds.backed_off(structure, params, target.frame, q, seed, min(0.5, 0.1 * left()))
+
+    return lift
 
 
 def _nearest_first(goals: np.ndarray, start) -> np.ndarray:
@@ -210,7 +230,7 @@ def _check_kinds(kinds) -> tuple[str, ...]:
     return kinds
 
 
-def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip):
+def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift):
     """Yield (kind, knots (T+2, nq)), built lazily (see the module doc for the order).
 
     The straight lines to the first ``skip`` goals were tried already.
@@ -221,6 +241,11 @@ def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, k
     )
     if lines and not skip:
         yield lines.pop(0)
+    if lift is not None and "retreat" in kinds:
+        start_up = lift(start)
+        for g in goals[:RETREAT_GOALS]:
+            if (path := _seeds.retreat(start, g, start_up, lift(g), knots)) is not None:
+                yield "retreat", path
     if "via" not in kinds and "rrt" not in kinds:
         yield from lines
         return
@@ -245,13 +270,18 @@ def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, k
         yield from sampled(k)
 
 
-def _optimize(out: Plan, structure, motion, start, goals, rng, seed, vias, left, kinds, skip=0) -> str:
+def _optimize(
+    out: Plan, structure, motion, start, goals, rng, seed, vias, left, kinds, skip=0, lift=None
+) -> str:
     engine = make_solver("al-gn", MOTION_OPTIONS).setup(motion)
-    trajectories = _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip)
+    trajectories = _seed_trajectories(
+        structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift
+    )
     for kind, knots in trajectories:
         if left() <= 0:
             return "time_limit"
-        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, left()))
+        budget = min(left(), ATTEMPT_SHARE * out.time_limit)
+        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, budget))
         began = time.perf_counter()
         result = engine.run(knots[1:])
         out.attempts.append(

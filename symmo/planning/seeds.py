@@ -8,6 +8,10 @@ start to a goal configuration, spaced evenly by joint-space arc length
 * ``via``: two lines through a via configuration, valid by the model: the retract
   configuration :data:`RETRACT_OFFSET` away from the segment's midpoint (the elbow and the
   shoulder pulled back), or random valid configurations around the midpoint;
+* ``retreat``: for a pose goal, the start's frame backed off along its own z axis (a
+  hand's approach axis) by :data:`RETREAT_DISTANCE`, then the goal's frame backed off the
+  same way, then the goal: the way a hand leaves and enters a grasp. The backed-off
+  configurations are the family's collision-free IK from the configuration they back off;
 * ``rrt``: OMPL's RRT-Connect path to the goal set, with the model's validity at rest
   (:class:`~symmo.planning.validity.Validity`) as its checker, shortcut by OMPL.
 """
@@ -15,11 +19,15 @@ start to a goal configuration, spaced evenly by joint-space arc length
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
+from symmo.planning.ik import solve_ik
 from symmo.planning.sampling import resample, rrt_connect
 
 #: Added to the midpoint for the retract via point (shoulder and elbow back, the wrist up), rad.
 RETRACT_OFFSET = np.array([0.0, -0.6, 0.0, 0.6, 0.0, 0.4, 0.0])
+#: How far the ``retreat`` seed backs the goal frame off along its z axis, m.
+RETREAT_DISTANCE = 0.12
 #: Spread of the random via points around the midpoint, rad.
 VIA_SPREAD = 0.6
 
@@ -65,3 +73,28 @@ def sampled(
         return None
     path = rrt_connect(lower, upper, start, reachable, valid, time_limit=time_limit, seed=seed)
     return None if path is None else resample(path, knots)
+
+
+def backed_off(structure, params: dict, frame: str, q, seed: int, time_limit: float) -> np.ndarray | None:
+    """A configuration near ``q`` with ``frame`` :data:`RETREAT_DISTANCE` back along its z axis.
+
+    It is the family's IK (clear of the scene, within the limits) from ``q``; None if it finds none.
+    """
+    robot = structure.robot
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.pinocchio_configuration(q))
+    placement = data.oMf[robot.frame_id(frame)]
+    rotation = np.array(placement.rotation)
+    values = {
+        **params,
+        "goal.position": np.array(placement.translation) - RETREAT_DISTANCE * rotation[:, 2],
+        "goal.rotation": rotation,
+    }
+    found = solve_ik(structure, values, 1, 1, seed, [np.asarray(q, float)], time_limit, 0.0)
+    return found.configurations[0] if len(found) else None
+
+
+def retreat(start, goal, start_up, goal_up, knots: int) -> np.ndarray | None:
+    """Start, its backed-off configuration, the goal's, the goal (those found); None if neither was."""
+    ups = [q for q in (start_up, goal_up) if q is not None]
+    return resample(np.vstack([start, *ups, goal]), knots) if ups else None
