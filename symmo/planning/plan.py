@@ -171,6 +171,8 @@ def plan(
     motion = structure.motion.with_parameters(params)
     for con in motion.problem.constraints:  # a start in collision, and the like: SpecError
         con.validate(motion.problem)
+    # Set up before the IK: on a new family, the motion's compile starts in the background now.
+    engine = make_solver("al-gn", MOTION_OPTIONS).setup(motion)
     rng = np.random.default_rng(seed)
 
     def left() -> float:
@@ -185,7 +187,7 @@ def plan(
         out.ik_s, out.goal_configurations = first.solve_s, first.configurations
         if len(first) and "straight" in kinds:
             out.status = _optimize(
-                out, structure, motion, start, first.configurations, rng, seed, 0, left, ("straight",)
+                out, engine, structure, start, first.configurations, rng, seed, 0, left, ("straight",)
             )
         if out.success or left() <= 0:
             out.plan_s = time.perf_counter() - began
@@ -202,7 +204,7 @@ def plan(
         goals = np.vstack([goals[:skip], _nearest_first(goals[skip:], start)])
         out.goal_configurations = goals
         lift = _lift(structure, params, target, seed, left) if isinstance(target, PoseTarget) else None
-        out.status = _optimize(out, structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift)
+        out.status = _optimize(out, engine, structure, start, goals, rng, seed, vias, left, kinds, skip, lift)
     out.plan_s = time.perf_counter() - began
     return out
 
@@ -271,11 +273,10 @@ def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, k
 
 
 def _optimize(
-    out: Plan, structure, motion, start, goals, rng, seed, vias, left, kinds, skip=0, lift=None
+    out: Plan, engine, structure, start, goals, rng, seed, vias, left, kinds, skip=0, lift=None
 ) -> str:
-    engine = make_solver("al-gn", MOTION_OPTIONS).setup(motion)
     trajectories = _seed_trajectories(
-        structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift
+        structure, engine.nlp, start, goals, rng, seed, vias, left, kinds, skip, lift
     )
     for kind, knots in trajectories:
         if left() <= 0:
