@@ -63,7 +63,18 @@ def test_every_problem_prints_one_json_object_and_writes_its_file(scenes, tmp_pa
 
 def test_a_joint_goal_one_line_output_and_the_page(scenes, tmp_path, capsys):
     page = tmp_path / "motion.html"
-    args = ["--family", "block_panda", "--index", "1", "--goal", "joint", "--html", str(page)]
+    args = [
+        "--family",
+        "block_panda",
+        "--index",
+        "1",
+        "--goal",
+        "joint",
+        "--html",
+        str(page),
+        "--time-limit",
+        "30",
+    ]
     code = main(["plan", str(scenes), *args])
     text = capsys.readouterr().out.strip()
     assert code == 0

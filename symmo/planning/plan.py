@@ -39,8 +39,8 @@ from symmo.solvers import make_solver
 
 #: The seed kinds.
 SEED_KINDS = ("straight", "retreat", "via", "rrt")
-#: The most of the plan's time limit one optimization may take (the rest is for other seeds).
-ATTEMPT_SHARE = 0.3
+#: The most of the plan's time limit one optimization may take (the rest is for the other seeds).
+ATTEMPT_SHARE = 0.6
 #: Goal configurations a ``retreat`` seed is made for, at most.
 RETREAT_GOALS = 2
 #: RRT-Connect paths tried at most per plan, and the planning time of each, s.
