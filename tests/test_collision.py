@@ -15,7 +15,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-from meshes import CUBE_TRIANGLES
+from meshes import CUBE_TRIANGLES, arm_urdf
 
 from symmo.constraints.collision import SWEEP_SMOOTHING, Collision
 from symmo.constraints.self_collision import SelfCollision
@@ -136,13 +136,9 @@ def _write_stl(path):
 
 
 def _mesh_urdf(mesh: str, extra: str = "") -> str:
-    return f"""<robot name="meshy">
-  <link name="base"/>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-  <link name="arm"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <collision><origin xyz="0.05 0 0.1" rpy="0 0 0"/>
+    return arm_urdf(
+        "meshy",
+        f"""    <collision><origin xyz="0.05 0 0.1" rpy="0 0 0"/>
       <geometry><cylinder radius="0.03" length="0.2"/></geometry></collision></link>
   <joint name="mount" type="fixed"><parent link="arm"/><child link="tool"/>
     <origin xyz="0.3 0.1 0.2" rpy="0.3 -0.2 0.5"/></joint>
@@ -152,8 +148,8 @@ def _mesh_urdf(mesh: str, extra: str = "") -> str:
   </link>
   <link name="bare"/>
   <joint name="bare_joint" type="fixed"><parent link="arm"/><child link="bare"/></joint>
-  {extra}
-</robot>"""
+  {extra}""",
+    )
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
-from meshes import CUBE_TRIANGLES, PLATE
+from meshes import CUBE_TRIANGLES, PLATE, arm_urdf
 
 from symmo.errors import CollisionModelError
 from symmo.model import sphere_cover, sphere_fit
@@ -166,17 +166,13 @@ def test_a_primitive_only_link_keeps_its_ball_and_a_mixed_link_covers_the_rest()
 
 
 # --- sphere_model: the bulge target, its cache entry and its checks --------------------------
-BLOCKY = """<robot name="blocky">
-  <link name="base"/>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-  <link name="arm"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <collision><origin xyz="0.1 0 0" rpy="0.3 0 0.2"/>
+BLOCKY = arm_urdf(
+    "blocky",
+    """    <collision><origin xyz="0.1 0 0" rpy="0.3 0 0.2"/>
       <geometry><box size="0.3 0.1 0.08"/></geometry></collision>
     <collision><origin xyz="0.3 0 0" rpy="0 1.57 0"/>
-      <geometry><cylinder radius="0.04" length="0.2"/></geometry></collision></link>
-</robot>"""
+      <geometry><cylinder radius="0.04" length="0.2"/></geometry></collision></link>""",
+)
 
 
 def test_sphere_model_meets_a_bulge_target_and_caches_it_apart(tmp_path, monkeypatch):

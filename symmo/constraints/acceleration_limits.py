@@ -49,17 +49,17 @@ class AccelerationLimits(ScaledLimits):
         require_robot(robot, "AccelerationLimits")
         super().__init__("ineq", times, label)
         self._set_scale(scale)
+        self.joint_names = list(robot.joint_names)
         fix = "Give the largest acceleration per joint in rad/s² (m/s² for a prismatic joint), e.g. 5.0."
         self.acceleration = checks.vector(
             acceleration, robot.nq, f"{self.label}: acceleration", broadcast=True, nonnegative=True, fix=fix
         )
         if np.any(self.acceleration <= 0):
-            zero = [list(robot.joint_names)[i] for i in np.flatnonzero(self.acceleration <= 0)]
+            zero = [self.joint_names[i] for i in np.flatnonzero(self.acceleration <= 0)]
             raise SpecError(
                 f"{self.label}: acceleration must be > 0 for every joint; {zero} have 0, so they could "
                 f"never move. {fix}"
             )
-        self.joint_names = list(robot.joint_names)
 
     def rows(self, ctx, t):
         """Upper then lower rows per joint; linear in ``scale`` (a float or an SX scalar)."""

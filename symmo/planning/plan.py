@@ -233,7 +233,7 @@ def _check_kinds(kinds) -> tuple[str, ...]:
 
 
 def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift):
-    """Yield (kind, knots (T+2, nq)), built lazily (see the module doc for the order).
+    """Yield (kind, knots (T+2, nq)) in the module doc's order; via and RRT seeds are built when reached.
 
     The straight lines to the first ``skip`` goals were tried already.
     """

@@ -26,7 +26,7 @@ import numpy as np
 from symmo import checks
 from symmo import times as _times
 from symmo.constraints.acceleration_limits import AccelerationLimits
-from symmo.constraints.collision import SWEEP_SMOOTHING, sphere_rows
+from symmo.constraints.collision import SWEEP_SMOOTHING, moving_spheres
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.pose import JointGoal, PoseGoal
 from symmo.constraints.self_collision import SelfCollision
@@ -130,17 +130,15 @@ class FamilyStructure:
         s = self.settings
         if not s.fine_links:
             return {"spheres_per_link": s.spheres_per_link}
-        coarse = (
-            self.robot.collision_model
-            if s.spheres_per_link is None
-            else sphere_model(self.robot, s.spheres_per_link)
-        )
-        for link in s.fine_links:
-            coarse.link(link, self.robot.frame_names)  # FrameNameError, CollisionModelError
+        coarse = moving_spheres(self.robot, label=MOTION_LABEL, spheres_per_link=s.spheres_per_link)
         fine = sphere_model(self.robot, s.fine_spheres, tolerance=0.0)
-        chosen = [sp for sp in coarse.spheres if sp.link not in s.fine_links]
-        chosen += [sp for sp in fine.spheres if sp.link in s.fine_links]
-        return {"spheres": sphere_rows([sp for sp in chosen if body_joint(self.robot, sp.link) != 0])}
+        finer = [  # FrameNameError, CollisionModelError on a bad link
+            sp
+            for link in s.fine_links
+            for sp in fine.link(link, self.robot.frame_names).spheres
+            if body_joint(self.robot, link) != 0
+        ]
+        return {"spheres": [sp for sp in coarse if sp.link not in s.fine_links] + finer}
 
     def _collision(self, scene, margin, swept, times) -> list:
         if not any(self.slots.values()):
