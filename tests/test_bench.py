@@ -168,6 +168,7 @@ def test_the_export_row_times_the_1khz_export_of_a_solved_reach(tmp_path):
     json.dumps(row)
 
 
+@pytest.mark.slow
 @pytest.mark.gcc
 def test_the_cold_start_row_solves_in_the_vm_first_and_compiled_after(monkeypatch, compiled):
     """--cold-start: new processes on empty caches; the first solve is the VM's, then gcc's code, equal."""

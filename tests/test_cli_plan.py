@@ -52,7 +52,7 @@ def test_every_problem_prints_one_json_object_and_writes_its_file(scenes, tmp_pa
     out.mkdir()
     code = main(["plan", str(scenes), "--json", "--out", str(out), "--time-limit", "60"])
     rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
-    assert code == 0
+    assert code == 0, rows
     assert [(r["family"], r["index"]) for r in rows] == [("block_panda", 0), ("block_panda", 1)]
     for r in rows:
         assert KEYS <= set(r)

@@ -455,6 +455,7 @@ def test_a_start_in_collision_is_refused_with_the_rows_named(panda):
     Problem(panda, 5, 0.1, q0, constraints=[Collision(panda, [slot], active=[0])])  # switched off
 
 
+@pytest.mark.slow
 @robot_data
 def test_coarser_covers_are_conservative_and_fewer(panda, panda_geometry):
     """spheres_per_link: a refit with fewer spheres per link, holding every atom point like the default."""

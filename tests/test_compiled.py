@@ -111,6 +111,7 @@ _RACER = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_two_processes_compiling_concurrently_both_get_a_working_library(tmp_path):
     procs = [
         subprocess.Popen([sys.executable, "-c", _RACER, str(tmp_path)], stdout=subprocess.PIPE, text=True)

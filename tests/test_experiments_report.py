@@ -12,6 +12,7 @@ from symmo.experiments import EXPERIMENTS, kinetic_energy, run_experiment
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_quick_report_writes_figures_and_markdown(tmp_path, monkeypatch):
     # One start and one target keep the kinetic-energy part of the quick run short.
     monkeypatch.setattr(kinetic_energy, "STARTS", kinetic_energy.STARTS[:1])

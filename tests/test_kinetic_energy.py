@@ -100,6 +100,7 @@ def test_plot_is_a_png_that_opens(tmp_path):
     assert image.shape[0] > 200 and image.shape[1] > 500
 
 
+@pytest.mark.slow
 def test_formulations_agree_at_weight_zero(rb):
     target, q0 = ke.TARGETS[1], ke.STARTS[0]
     energies = {}

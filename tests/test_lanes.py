@@ -196,6 +196,7 @@ def test_a_corrupted_library_does_not_load(cache):
     assert lanes.load_kernel(name, path, 3) is None
 
 
+@pytest.mark.slow
 def test_the_grasp_evaluates_its_long_groups_by_lanes(compiled):
     """The cylinder grasp's many-step groups run lane kernels (its obstacle curvature too); its
     one-step groups CasADi's C."""

@@ -84,8 +84,13 @@ def _check_against_reference(problem, kind, curvature=True, seeds=(0, 1)):
             assert _rel(got[key], ref[key]) <= TOLERANCES["oracle"], (problem.name, kind, seed, key)
 
 
+#: Problems whose builds take tens of seconds (whole-arm collision, dynamics): run with ``-m slow``.
+HEAVY = {"panda_shelf", "reach_min_torque"}
+NAMES = [pytest.param(name, marks=pytest.mark.slow) if name in HEAVY else name for name in PROBLEMS]
+
+
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", list(PROBLEMS))
+@pytest.mark.parametrize("name", NAMES)
 def test_oracle_equals_the_assembled_augmented_lagrangian(problems, name, kind):
     _check_against_reference(_problem(problems, name), kind, seeds=(0,))
 

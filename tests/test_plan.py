@@ -44,7 +44,17 @@ def _judged(panda, scene, result, goal):
 
 def test_ik_returns_distinct_collision_free_solutions(panda, goal):
     scene = _scene()
-    found = ik(panda, "panda_hand", goal, scene=scene, start=HOME, seeds=8, wanted=3, settings=SETTINGS)
+    found = ik(
+        panda,
+        "panda_hand",
+        goal,
+        scene=scene,
+        start=HOME,
+        seeds=8,
+        wanted=3,
+        settings=SETTINGS,
+        time_limit=30,
+    )
     assert len(found) >= 2
     for q in found.configurations:
         verdict = judge(panda, scene, np.vstack([q, q]), 0.1, goal=goal.judge_goal())

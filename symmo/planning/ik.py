@@ -97,7 +97,8 @@ def ik(
         wanted: stop after this many distinct solutions (default: try every seed).
         seed: the random seed of the sampled seeds (deterministic for a given value).
         first_seeds: seeds to try before the sampled ones (e.g. the start, known solutions).
-        time_limit: wall-time budget, s.
+        time_limit: wall-time budget of the seeds' solves, s (the structure's one-off first
+            setup, on a new family, is not counted).
         distinct: solutions within this (rad, max over joints) of an earlier one are dropped.
         settings: the model (:class:`~symmo.planning.structure.PlanSettings`).
         structure: a family structure to reuse (``symmo.plan`` passes its own).
@@ -124,12 +125,13 @@ def ik(
 
 def solve_ik(structure, params: dict, seeds: int, wanted: int, seed: int, first_seeds, time_limit, distinct):
     """:func:`ik` on a family structure and an instance's parameters (see :func:`ik`)."""
-    began = time.perf_counter()
     rng = np.random.default_rng(seed)
     robot = structure.robot
     candidates = seed_configurations(robot, seeds, rng, first_seeds)
     nlp = structure.ik.with_parameters(params)
     engine = make_solver("al-gn", IK_OPTIONS)
+    engine.setup(nlp)  # the structure's one-off build (its first setup), not the IK's time
+    began = time.perf_counter()
     found, statuses = [], []
     for q_seed in candidates:
         left = time_limit - (time.perf_counter() - began)
