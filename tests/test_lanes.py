@@ -211,3 +211,16 @@ def test_the_grasp_evaluates_its_long_groups_by_lanes(compiled):
         assert any(is_lane for _, is_lane in kinds)
     curvature = nlp.structure.functions("active_curvature", "compiled")
     assert any(isinstance(fn, lanes.LaneKernel) for fn in curvature)
+
+
+def test_a_step_too_large_for_plain_c_is_still_a_lane_kernel():
+    x = ca.SX.sym("x")
+    e = x
+    for _ in range(roles.MAX_INSTRUCTIONS // 2 + 1000):  # two instructions a round
+        e = e * e + x
+    fn = ca.Function("big", [x], [e])
+    assert roles.MAX_INSTRUCTIONS < fn.n_instructions() <= roles.MAX_LANE_INSTRUCTIONS
+    assert roles.compile_flags(fn, "newton:gauss_newton:0", 30) is None  # plain C: left in the VM
+    assert roles.uses_lanes(fn, "newton:gauss_newton:0", 30)  # a lane kernel compiles it
+    assert not roles.uses_lanes(fn, "newton:gauss_newton:0", roles.FAST_STEPS - 1)
+    assert not roles.uses_lanes(fn, "residual", 30)

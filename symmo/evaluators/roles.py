@@ -39,6 +39,12 @@ FAST_FLAGS = ("-O3", "-march=native")
 #: torque term through the RNEA (about a million instructions) would cost minutes of
 #: compiling for one evaluation's worth of speed.
 FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
+#: The limit of a lane kernel: its source is cut into part functions of
+#: :data:`~symmo.evaluators.lanes.PART_STATEMENTS` statements at ``-O1``, so gcc's time grows
+#: linearly with the instructions, and the kernel is evaluated on every step of every
+#: Newton iteration (a 450k-instruction swept-collision step left in the VM made a warm
+#: plan 6x slower than its compile would have cost once).
+MAX_LANE_INSTRUCTIONS = 1_500_000
 
 #: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
 FAST_STEPS = 4
@@ -75,7 +81,7 @@ def uses_lanes(fn: ca.Function, role: str, steps: int) -> bool:
     if role.split(":")[0] not in LANE_ROLES or steps < FAST_STEPS or not fn.is_a("SXFunction"):
         return False
     # at every size up to the compile limit, gcc builds a lane kernel no slower than CasADi's C
-    return fn.n_instructions() <= MAX_INSTRUCTIONS
+    return fn.n_instructions() <= MAX_LANE_INSTRUCTIONS
 
 
 def function_name(key: str, index: int, role: str) -> str:
