@@ -72,7 +72,7 @@ class Comparison:
 
 def parse_solvers(text: str | None) -> list[str]:
     """Solver names from "a,b,c" (None: the defaults); unknown names raise UnknownNameError."""
-    names = list(DEFAULT_SOLVERS) if not text else [s.strip() for s in text.split(",") if s.strip()]
+    names = list(DEFAULT_SOLVERS) if text is None else [s.strip() for s in text.split(",") if s.strip()]
     if not names:
         raise SpecError("--solvers is empty; give a comma-separated list, e.g. al-gn,ipopt-exact.")
     known = solver_names()

@@ -105,11 +105,17 @@ def check_finite_vector(value, size: int, what: str):
     import numpy as np
 
     try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
+        arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(
             f"{what} must be a vector of {size} numbers; got {value!r} ({exc})"
         ) from None
+    if sum(extent > 1 for extent in arr.shape) > 1:  # a row or a column is a vector; a table is not
+        raise ConfigurationError(
+            f"{what} must be a vector of {size} numbers; got an array of shape {arr.shape}. "
+            "Give one configuration, not a table of them."
+        )
+    arr = arr.reshape(-1)
     if arr.size != size:
         raise ConfigurationError(
             f"{what} must have {size} entries (one per configuration variable); "

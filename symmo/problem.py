@@ -132,11 +132,16 @@ class Problem:
             raise SpecError(
                 f"T={self.T} is smaller than the largest clique order {order} of the terms; use T >= {order}."
             )
-        for term in self.terms:
-            term.times.resolve(self.T)
+        steps = [step for term in self.terms for step in term.times.resolve(self.T)]
         for con in self.constraints:
-            con.times.resolve(self.T)
+            steps += con.times.resolve(self.T)
             con.validate(self)
+        if not steps:
+            raise SpecError(
+                f"this Problem has {len(self.terms)} terms and {len(self.constraints)} constraints on no "
+                "step: it has nothing to optimise (every trajectory would solve it). Add a term, e.g. "
+                "terms.SquaredDerivative(robot.identity(), 1), or a constraint."
+            )
         if self.q_init is not None:
             try:
                 qi = np.asarray(self.q_init, dtype=float)

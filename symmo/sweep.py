@@ -267,7 +267,7 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
     Raises:
         SpecError, OutputPathError, SweepError: before any run starts (nothing is written).
     """
-    from symmo.io.output import check_output_folder
+    from symmo.io.output import check_output_folder, make_output_folder
     from symmo.io.sweep_file import Sweep
 
     plan = spec if isinstance(spec, Sweep) else load_sweep(spec)
@@ -280,7 +280,7 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
         with open_client(scheduler, workers) as client:
             timing["cluster_s"] = time.perf_counter() - clock
             created = [p for p in (runs, *runs.parents) if not p.exists()]
-            runs.mkdir(parents=True, exist_ok=True)
+            make_output_folder(runs)
             if client is not None:
                 _check_workers(client, runs, scheduler, created)
             timing["workers"] = 0 if client is None else len(client.nthreads())

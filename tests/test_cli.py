@@ -259,3 +259,28 @@ def test_urdfdom_chatter_is_folded_into_the_one_error_line(tmp_path, capfd):
     out, err = capfd.readouterr()
     assert code == 2 and err.count("\n") == 1, err
     assert err.startswith("symmo: error:") and "urdfdom: Error:" in err and "does not specify limits" in err
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["compare", "reach_obstacles", "--solvers", ""], "--solvers is empty"),
+        (["solve", "reach_obstacles", "-o", ""], "--output is empty"),
+        (["solve", " "], "problem is empty"),
+        (["experiment", "nope", "--out", "made"], 'Unknown experiment "nope"'),
+        (["experiment", "hessian-convergence", "--quick", "--out", "afile"], "it is a file, not a folder"),
+        (["experiment", "hessian-convergence", "--quick", "--out", "/sys/symmo-x"], "/sys/symmo-x"),
+        (["compare", "reach_obstacles", "--solvers", "al-gn", "--out", "/sys/symmo-x"], "/sys/symmo-x"),
+        (["compare", "reach_obstacles", "--solvers", "al-gn", "--out", "afile/sub"], "afile"),
+    ],
+)
+def test_empty_and_unwritable_outputs_are_one_line_before_any_work(
+    capsys, tmp_path, monkeypatch, argv, fragment
+):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("")
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and err.startswith("symmo: error:") and err.count("\n") == 1, err
+    assert fragment in err
+    assert "[compare]" not in err  # refused before the first solve
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing made, nothing left

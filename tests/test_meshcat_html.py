@@ -224,6 +224,14 @@ def test_trail_frame_fallback_and_unknown_frame(tmp_path, arm):
         scene_html(result, trail_frames=["hnd"])
 
 
+@pytest.mark.parametrize("bad", [3, "palm", ["palm", 2], {"palm": 1}])
+def test_trail_frames_of_the_wrong_type_in_a_result_file(tmp_path, arm, bad):
+    result = make_result(tmp_path, arm, trail_frames=bad)
+    with pytest.raises(ResultFileError, match="it must be a list of frame names"):
+        scene_html(result)
+    page_commands(scene_html(result, trail_frames=["hand"]))  # chosen frames need no spec field
+
+
 def test_overlay_draws_one_robot_and_every_trail_in_its_colour(tmp_path, arm):
     results = [make_result(tmp_path, arm, f"r{k}.npz", q=sin_trajectory(arm, phase=k)) for k in range(3)]
     commands = page_commands(scene_html(results, overlay=True))

@@ -36,6 +36,8 @@ def _problem(robot, **kw):
         (dict(q0=np.r_[np.zeros(7), 3.0]), "outside the joint limits"),
         (dict(q_init=np.zeros((3, 8))), "q_init must be a finite array of shape (T+1, nq) = (6, 8)"),
         (dict(terms=["velocity"]), "terms must be symmo Terms"),
+        (dict(q0=np.zeros((2, 4))), "got an array of shape (2, 4). Give one configuration"),
+        (dict(terms=[]), "0 terms and 0 constraints on no step: it has nothing to optimise"),
     ],
 )
 def test_bad_problem_inputs(robot, kwargs, fragment):

@@ -199,3 +199,19 @@ def test_a_forged_array_header_is_refused_before_allocating(tmp_path):
         archive.writestr("q.npy", forged)
     with pytest.raises(ResultFileError, match="declares a"):
         load_result_file(path)
+
+
+@pytest.mark.parametrize(
+    "history, fragment",
+    [
+        ("a", "history must be a dict of name -> per-iteration values"),
+        ([1.0, 2.0], "history must be a dict"),
+        ({"objective": [[1.0, 2.0]]}, "must be 1-D"),
+        ({"objective": ["x"]}, "must be numbers, one per iteration"),
+        ({"": [1.0]}, "history names must be nonempty strings"),
+    ],
+)
+def test_a_bad_history_is_a_result_file_error_and_writes_nothing(tmp_path, history, fragment):
+    with pytest.raises(ResultFileError, match=fragment):
+        save_example(tmp_path / "r.npz", history=history)
+    assert list(tmp_path.iterdir()) == []

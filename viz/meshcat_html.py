@@ -40,7 +40,12 @@ _VIEW_DIRECTION = np.array([1.0, 0.6, 0.55]) / np.linalg.norm([1.0, 0.6, 0.55])
 
 def default_trail_frames(spec: dict, frame_names: Sequence[str]) -> list[str]:
     """Return ``spec["trail_frames"]`` (default ``["palm"]``) or, failing that, the robot's last frame."""
-    wanted = list(spec.get("trail_frames", ["palm"]))
+    wanted = spec.get("trail_frames", ["palm"])
+    if not isinstance(wanted, list) or not all(isinstance(name, str) for name in wanted):
+        raise ResultFileError(
+            f"the result file's spec has trail_frames {wanted!r:.60}; it must be a list of frame "
+            'names (e.g. ["palm"]). Pass --trail-frames to choose them, or fix the file\'s spec.'
+        )
     present = [name for name in wanted if name in frame_names]
     if present:
         return present

@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from symmo.errors import OutputPathError, SymmoError
+from symmo.errors import OutputPathError, SpecError, SymmoError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -83,7 +83,7 @@ def cmd_compare(args) -> int:
     done, so a bad path costs no solve and an interrupted comparison leaves nothing behind.
     """
     from symmo.compare import compare, format_table, parse_solvers
-    from symmo.io.output import check_output_folder, check_output_path, write_text_atomic
+    from symmo.io.output import check_output_folder, check_output_path, make_output_folder, write_text_atomic
 
     solvers = parse_solvers(args.solvers)
     out = check_output_folder(args.out) if args.out else None
@@ -114,7 +114,7 @@ def cmd_compare(args) -> int:
     else:
         print(table, end="")
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+        make_output_folder(out)
     if table_path is not None:
         write_text_atomic(table_path, table)
     if plot is not None:
@@ -122,7 +122,7 @@ def cmd_compare(args) -> int:
 
         plot_convergence({r.solver: r.result.history for r in rows}, plot)
     if html is not None:
-        html.mkdir(parents=True, exist_ok=True)
+        make_output_folder(html)
         _write_html(html, problem, rows, overlay=args.overlay)
     return 0
 
@@ -222,8 +222,7 @@ def cmd_experiment(args) -> int:
     """Reproduce one of the paper's experiments (or all, with a report)."""
     from symmo.experiments import run_experiment
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out)  # created by run_experiment once the name is known
     figures = run_experiment(args.name, out, quick=args.quick, workers=args.workers, scheduler=args.scheduler)
     print(json.dumps(figures, indent=None if args.json else 2, default=str))
     return 0
@@ -373,11 +372,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The commands' positional arguments (named as they are in the usage lines).
+POSITIONALS = ("target", "result", "problem", "name", "scenes", "sweep_file")
+
+
+def _refuse_empty_values(args) -> None:
+    """An option given as an empty string ("--out ''") is a mistake, never "left out"."""
+    for name, value in vars(args).items():
+        if isinstance(value, str) and not value.strip():
+            flag = name if name in POSITIONALS else "--" + name.replace("_", "-")
+            raise SpecError(f"{flag} is empty ({value!r}); give a value, or leave the option out.")
+
+
 def main(argv=None) -> int:
     """Entry point: run a subcommand; SymmoError -> one line on stderr, exit 2."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _refuse_empty_values(args)
         return int(args.func(args) or 0)
     except SymmoError as exc:
         print(f"symmo: error: {exc}", file=sys.stderr)

@@ -288,7 +288,7 @@ def ipopt_functions(structure, evaluator: str, kind: str) -> dict:
             wh = ca.reshape(lam_c[(s.m_g + grp.h_index).tolist()], grp.m_h, S) if grp.m_h else ca.MX(0, S)
             pieces.append(curv[k](C, Pm, wg, wh))
         for piece in pieces:  # lower entry (gi, gj) of the clique is the upper entry (gj, gi)
-            h_nz.append(piece.nz[:])
+            h_nz.append(ca.vec(piece.nz[:]))  # a column, also when a 1x1 clique maps to a row
             hess_entries.append((gj[kh], gi[kh], offset["hess"] + np.flatnonzero(kh)))
             offset["hess"] += S * ti.size
     g_order = np.argsort(np.concatenate([grp.g_index for grp in s.groups])) if s.m_g else np.zeros(0, int)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import importlib
 import sys
-from pathlib import Path
 
 from symmo.errors import UnknownNameError
 
@@ -44,8 +43,9 @@ def run_experiment(
     """
     if name not in EXPERIMENTS:
         raise UnknownNameError("experiment", name, EXPERIMENTS)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from symmo.io.output import make_output_folder
+
+    out = make_output_folder(out_dir)
     module = importlib.import_module(f"symmo.experiments.{EXPERIMENTS[name]}")
     cluster = {"workers": workers, "scheduler": scheduler} if name in ON_SWEEP else {}
     return module.run(out, quick=quick, progress=progress, **cluster)

@@ -39,6 +39,7 @@ def check_output_path(path: str | os.PathLike, suffixes: tuple[str, ...] = ()) -
         OutputPathError: if the folder is missing, is not a folder or is not writable, ``path``
             names an existing folder, or its ending is not one of ``suffixes``.
     """
+    _refuse_empty(path)
     target = Path(path).expanduser().absolute()
     if suffixes and target.suffix.lower() not in suffixes:
         allowed, got = " or ".join(suffixes), target.suffix or "none"
@@ -64,6 +65,7 @@ def check_output_folder(path: str | os.PathLike) -> Path:
     Raises:
         OutputPathError: if ``path`` is a file, or it is missing and cannot be created.
     """
+    _refuse_empty(path)
     folder = Path(path).expanduser().absolute()
     if folder.exists() and not folder.is_dir():
         raise OutputPathError(f'Cannot write into "{path}": it is a file, not a folder.')
@@ -72,7 +74,39 @@ def check_output_folder(path: str | os.PathLike) -> Path:
         probe = probe.parent
     if not probe.is_dir() or not os.access(probe, os.W_OK):
         raise OutputPathError(f'Cannot write into "{path}": "{probe}" is not a writable folder.')
+    if not folder.exists():  # the file system has the last word (root on a virtual one, a full disk)
+        made = make_output_folder(folder, path)
+        for created in [made, *made.parents]:
+            if created == probe:
+                break
+            created.rmdir()
     return folder
+
+
+def make_output_folder(path: str | os.PathLike, given=None) -> Path:
+    """Create the output folder ``path`` (and its parents) if missing; returns it.
+
+    Raises:
+        OutputPathError: when ``path`` is a file, or the file system refuses the folder (a
+            read-only or virtual file system, a full disk), with its reason.
+    """
+    _refuse_empty(path)
+    folder = Path(path).expanduser().absolute()
+    if folder.exists() and not folder.is_dir():
+        raise OutputPathError(f'Cannot write into "{given or path}": it is a file, not a folder.')
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(
+            f'Cannot create the folder "{given or path}": {exc.strerror or exc}. '
+            "Choose another output folder."
+        ) from None
+    return folder
+
+
+def _refuse_empty(path) -> None:
+    if not isinstance(path, (str, os.PathLike)) or not str(os.fspath(path)).strip():
+        raise OutputPathError(f"an output path must be a nonempty file or folder name; got {path!r}.")
 
 
 @contextlib.contextmanager

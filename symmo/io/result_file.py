@@ -162,8 +162,20 @@ def save_result_file(
         "meta": np.array(_to_json({} if meta is None else meta, "meta")),
         "format_version": np.array(FORMAT_VERSION),
     }
+    if history is not None and not isinstance(history, dict):
+        raise ResultFileError(
+            f"history must be a dict of name -> per-iteration values (or None); got "
+            f"{type(history).__name__} {history!r:.60}."
+        )
     for name, values in (history or {}).items():
-        values = np.asarray(values, dtype=float)
+        if not isinstance(name, str) or not name:
+            raise ResultFileError(f"history names must be nonempty strings; got {name!r}.")
+        try:
+            values = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ResultFileError(
+                f'history["{name}"] must be numbers, one per iteration; got {values!r:.60}.'
+            ) from None
         if values.ndim != 1:
             raise ResultFileError(
                 f'history["{name}"] must be 1-D (one value per iteration); got shape {values.shape}.'
