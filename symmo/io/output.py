@@ -10,6 +10,7 @@ file) in place, never a truncated one.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -23,6 +24,9 @@ def _current_umask() -> int:
     os.umask(mask)
     return mask
 
+
+#: The errors of a write that the file system refused (an OutputPathError, not a crash).
+WRITE_ERRNOS = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO}
 
 # mkstemp creates files readable by the owner only; outputs get the usual mode.
 _FILE_MODE = 0o666 & ~_current_umask()
@@ -152,6 +156,15 @@ def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterato
     try:
         yield tmp
         os.replace(tmp, target)
+    except OSError as exc:  # a full disk, a file-size limit, a file system gone read-only
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        raise OutputPathError(
+            f'Cannot write "{path}": {exc.strerror or exc}; nothing was written. Free space or '
+            "choose another output folder."
+        ) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()

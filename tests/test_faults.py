@@ -1,0 +1,126 @@
+"""Faults, with real processes and real signals: a compile killed at random points, a cache
+folder that cannot be used, a disk that fills while a result is written.
+
+Each case runs ``symmo solve`` in a child process, so a kill or a failed write hits the same
+code a user's run does. The answer after a fault must be the answer without it: the same
+status, iterations and objective as the VM's reference solve.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+SOLVE = [sys.executable, "-m", "symmo.cli.main", "solve", "reach_obstacles", "--solver", "al-gn", "--json"]
+
+
+def _env(cache, **extra) -> dict:
+    return {**os.environ, "SYMMO_CACHE_DIR": str(cache), "SYMMO_COMPILE": "1", **extra}
+
+
+def _solve(env, *args, timeout=300, preexec_fn=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*SOLVE, *args], env=env, capture_output=True, text=True, timeout=timeout, preexec_fn=preexec_fn
+    )
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The undisturbed answer: CasADi's VM, nothing compiled."""
+    done = _solve(_env(tmp_path_factory.mktemp("vm")), "--reference")
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def _same_answer(row: dict, reference: dict) -> None:
+    assert (row["status"], row["iterations"]) == (reference["status"], reference["iterations"])
+    np.testing.assert_allclose(row["objective"], reference["objective"], rtol=1e-8)
+
+
+def _kill_during_compile(cache, delay: float) -> bool:
+    """Start a cold solve; SIGKILL its whole process group ``delay`` s after gcc started.
+
+    Returns whether the kill landed before the solve ended (a kill after it tests nothing).
+    """
+    child = subprocess.Popen(
+        SOLVE, env=_env(cache), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.monotonic() + 120
+    while not any(p.name.startswith(".build-") for p in cache.rglob("*")) and child.poll() is None:
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.02)
+    time.sleep(delay)
+    landed = child.poll() is None
+    os.killpg(child.pid, signal.SIGKILL)  # Python and its compilers at once: a crash
+    child.wait()
+    return landed
+
+
+@pytest.mark.gcc
+@pytest.mark.parametrize("delay", [0.0, 1.5])
+def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(tmp_path, reference, delay):
+    assert _kill_during_compile(tmp_path, delay), "the solve ended before the kill; nothing was tested"
+    again = _solve(_env(tmp_path))
+    assert again.returncode == 0, again.stderr
+    _same_answer(json.loads(again.stdout), reference)
+    third = _solve(_env(tmp_path))  # the cache the second run left is complete: no compile now
+    assert json.loads(third.stdout)["setup_s"] < 0.5 * json.loads(again.stdout)["setup_s"]
+
+
+@pytest.mark.slow
+@pytest.mark.gcc
+def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference):
+    rng = np.random.default_rng(7)
+    landed = 0
+    for k, delay in enumerate(rng.uniform(0.0, 4.0, size=8)):
+        cache = tmp_path / f"kill{k}"
+        cache.mkdir()
+        landed += _kill_during_compile(cache, float(delay))
+        again = _solve(_env(cache))
+        assert again.returncode == 0, (delay, again.stderr)
+        _same_answer(json.loads(again.stdout), reference)
+    print(f"{landed} of 8 kills landed during the compile; every rerun gave the reference answer")
+    assert landed >= 6
+
+
+@pytest.mark.parametrize("where", ["/proc/symmo-cache", "a file"])
+def test_an_unusable_cache_folder_is_one_warning_and_the_vm(tmp_path, reference, where):
+    if where == "a file":
+        where = tmp_path / "cache-file"
+        where.write_text("")
+    done = _solve(_env(where), "--time-limit", "60")
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("UserWarning") == 1 and "virtual machine" in done.stderr, done.stderr
+    row = json.loads(done.stdout)
+    assert row["evaluator"] == "reference"
+    _same_answer(row, reference)
+
+
+def _disk_of(size: int):
+    """A child whose files cannot grow past ``size`` bytes: a full disk for that process."""
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a failed write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+    return limit
+
+
+def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path):
+    out = tmp_path / "motion.npz"
+    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    done = _solve(env, "-o", str(out), preexec_fn=_disk_of(2048))
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert lines[-1].startswith("symmo: error: Cannot write") and "nothing was written" in lines[-1]
+    assert "Traceback" not in done.stderr
+    assert not out.exists() and not list(tmp_path.glob(".motion.npz.*"))  # no partial file, no temp
