@@ -169,4 +169,6 @@ def test_layout_is_row_major_for_matrices():
 def test_parameter_alias_checks():
     problem = build_problem("reach")
     with pytest.raises(SpecError, match="alias"):
-        type(problem)(problem.robot, 10, 0.1, problem.q0, parameter_aliases={"x": ["nope.center"]})
+        type(problem)(
+            problem.robot, 10, 0.1, problem.q0, problem.terms, parameter_aliases={"x": ["nope.center"]}
+        )
