@@ -2,7 +2,7 @@ r"""The augmented Lagrangian of a problem evaluated clique by clique, into bande
 
 A :class:`CliqueOracle` evaluates L, its gradient and the band of its Hessian from the
 per-step ``newton`` and ``merit`` functions of a :class:`~symmo.evaluators.structure.Structure`
-(the augmented Lagrangian of :mod:`symmo.solvers.augmented_lagrangian` over each step's
+(the augmented Lagrangian of :mod:`symmo.evaluators.augmented_lagrangian` over each step's
 clique pieces). The parameters of the instance (q_0 and P) are set by
 :meth:`CliqueOracle.set_instance`; an oracle is built once per structure and options and
 serves every instance.

@@ -1,7 +1,7 @@
 r"""Augmented-Lagrangian Newton, in the style of KOMO's AuLa (Toussaint).
 
 Each outer iteration minimises the augmented Lagrangian L of
-:mod:`symmo.solvers.augmented_lagrangian` at fixed multipliers and penalty, then updates
+:mod:`symmo.evaluators.augmented_lagrangian` at fixed multipliers and penalty, then updates
 :math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \kappa + 2\mu h`.
 
 Inner solver: damped Newton :math:`(H + \delta I)\Delta = -\nabla L` by banded

@@ -12,7 +12,7 @@ scalar :math:`f(y)` (:meth:`Term.cost`) or, for squared norms
 :math:`f = \frac12 \|r(y)\|^2`, its residual (:meth:`Term.residual`). Gradients,
 the exact Hessian and the Gauss-Newton Hessian
 :math:`J_y^T \nabla^2 f(y) J_y` (:math:`J_r^T J_r` for residual terms) are built
-once, in :mod:`symmo.emit`, for every term alike.
+once, in :mod:`symmo.evaluators.cliques`, for every term alike.
 """
 
 from __future__ import annotations
