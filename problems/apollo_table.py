@@ -12,8 +12,8 @@ from problems import _apollo
 from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
-from symmo.maps.geometry import Box, HalfSpace
 from symmo.problem import Problem
+from symmo.shapes import Box, HalfSpace
 
 DESCRIPTION = "Reach past a box on a table; whole-arm sphere collision with both (T=30)"
 TARGET = [0.78, 0.0, 0.2]

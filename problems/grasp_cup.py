@@ -14,8 +14,8 @@ from problems import _apollo, _grasp
 from symmo.constraints.goals import SetGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.maps.geometry import Cylinder, Ellipsoid, Sphere
 from symmo.problem import Problem
+from symmo.shapes import Cylinder, Ellipsoid, Sphere
 
 DESCRIPTION = "Reach and preshape onto an ellipsoid around a cup, no orientation constraint (T=30)"
 CENTER = [0.7, -0.1, 0.45]

@@ -25,8 +25,8 @@ from symmo.constraints.goals import SetGoal, SurfaceContact
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
-from symmo.maps.geometry import Cylinder, Sphere
 from symmo.problem import Problem
+from symmo.shapes import Cylinder, Sphere
 from symmo.times import LAST
 
 DESCRIPTION = "Reach and cylindrical preshape around an upright can, hand axis aligned (T=30, dt=0.1)"

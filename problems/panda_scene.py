@@ -19,8 +19,8 @@ from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.velocity_limits import VelocityLimits
-from symmo.maps.geometry import Box, Cylinder, Sphere
 from symmo.problem import Problem
+from symmo.shapes import Box, Cylinder, Sphere
 from symmo.terms.derivatives import SquaredDerivative, velocity
 from symmo.terms.potentials import JointLimitProximity, posture
 

@@ -17,9 +17,9 @@ from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.velocity_limits import VelocityLimits
-from symmo.maps.geometry import Box
 from symmo.model.robot import load_robot
 from symmo.problem import Problem
+from symmo.shapes import Box
 from symmo.terms.derivatives import SquaredDerivative, velocity
 from symmo.terms.potentials import JointLimitProximity, posture
 

@@ -6,8 +6,8 @@ from problems import _apollo
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.maps.geometry import Sphere
 from symmo.problem import Problem
+from symmo.shapes import Sphere
 
 DESCRIPTION = "Reach past two spheres; margins 0/1/6/14/17 cm on palm, knuckles, wrist (T=30)"
 TARGET = [0.3, -0.55, 0.45]

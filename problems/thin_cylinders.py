@@ -14,9 +14,9 @@ from problems import _apollo
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.maps.geometry import Cylinder
 from symmo.maps.workspace import workspace_geometry_map
 from symmo.problem import Problem
+from symmo.shapes import Cylinder
 
 DESCRIPTION = "Reach between two thin upright cylinders, 9-D workspace geometry map (T=30)"
 TARGET = [0.3, -0.5, 0.5]

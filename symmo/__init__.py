@@ -20,6 +20,7 @@ Example:
     (True, True)
 """
 
+from symmo import shapes
 from symmo.errors import SymmoError
 from symmo.maps.task_map import TaskMap
 from symmo.model.robot import Robot, load_robot
@@ -40,6 +41,7 @@ __all__ = [
     "ik",
     "load_robot",
     "plan",
+    "shapes",
     "solve",
     "solver_names",
 ]

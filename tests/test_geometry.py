@@ -207,3 +207,15 @@ def test_unknown_kind_lists_known_kinds():
         shape_from_spec({"kind": "torus"})
     with pytest.raises(SpecError, match="unknown shape kind None"):
         shape_from_spec({"radius": 1.0})
+
+
+def test_the_shapes_are_public_as_symmo_shapes():
+    import symmo
+    from symmo import shapes
+    from symmo.maps import geometry
+
+    for name in ("Box", "Capsule", "Cylinder", "Ellipsoid", "HalfSpace", "Shape", "Sphere"):
+        assert getattr(shapes, name) is getattr(geometry, name)
+    box = shapes.Box([0.1, 0.0, 0.2], [0.1, 0.2, 0.3])
+    assert shapes.from_spec(box.to_spec()).to_spec() == box.to_spec()
+    assert symmo.shapes is shapes
