@@ -455,6 +455,31 @@ def test_a_start_in_collision_is_refused_with_the_rows_named(panda):
     Problem(panda, 5, 0.1, q0, constraints=[Collision(panda, [slot], active=[0])])  # switched off
 
 
+@robot_data
+def test_the_knot_rows_function_is_the_rows_formula_on_every_instance(panda):
+    from symmo.constraints import collision as _collision
+    from symmo.maps.geometry import Box, Cylinder
+
+    con = Collision(
+        panda, [Sphere([0.5, 0.0, 0.4], 0.1), Box([0.3, 0.3, 0.2], [0.1, 0.2, 0.05])], spheres_per_link=2
+    )
+    rng = np.random.default_rng(3)
+    moved = con.with_parameter_items(
+        {"obstacle0.center": [0.4, -0.2, 0.5], "obstacle1.center": [0.1, 0.4, 0.3], "margin": 0.02}
+    )
+    kept = len(_collision._KNOT_ROWS)
+    for c in (con, moved, moved.with_parameter_items({"active": [1.0, 0.0]})):
+        z = rng.uniform(-0.6, 0.6, 3 * len(c.spheres))
+        rows = [r for k, shape in enumerate(c.obstacles) for r in c._slot_rows(k, shape, ca.DM(z), None)]
+        np.testing.assert_allclose(
+            c.knot_rows(z), np.asarray(ca.DM(ca.vertcat(*rows))).reshape(-1), atol=1e-12
+        )
+    assert len(_collision._KNOT_ROWS) <= kept + 1  # one function for the structure, every instance
+    other = Collision(panda, [Cylinder([0.5, 0.0, 0.4], [0, 0, 1], 0.1, 0.3)], spheres_per_link=2)
+    other.knot_rows(np.zeros(3 * len(other.spheres)))
+    assert len(_collision._KNOT_ROWS) <= kept + 2  # another structure, another function
+
+
 @pytest.mark.slow
 @robot_data
 def test_coarser_covers_are_conservative_and_fewer(panda, panda_geometry):

@@ -43,6 +43,8 @@ keep the real geometry clear too; the price is each link's reported over-approxi
 
 from __future__ import annotations
 
+import json
+
 import casadi as ca
 import numpy as np
 
@@ -54,6 +56,7 @@ from symmo.maps import task_map as tm
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
 from symmo.model.collision import CollisionSphere, body_joint, sphere_model
 from symmo.model.robot import require_robot
+from symmo.parameters import ParameterLayout
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -129,6 +132,24 @@ def moving_spheres(
 def start_centers(con, q0) -> np.ndarray:
     """The world centres of ``con.spheres`` at the start q_0, shape (N, 3)."""
     return np.asarray(con.centers.function(np.asarray(q0, float))).reshape(-1, 3)
+
+
+_KNOT_ROWS: dict = {}
+
+
+def _knot_rows_function(con, layout: ParameterLayout) -> ca.Function:
+    """(z (3N,), P) -> ``con``'s knot rows, from its symbolic twin; one per structure, kept."""
+    key = (
+        tuple(float(s.radius) for s in con.spheres),
+        json.dumps([shape.placeholder().to_spec() for shape in con.obstacles], sort_keys=True, default=str),
+        tuple(layout.shapes.items()),
+    )
+    if key not in _KNOT_ROWS:
+        z, P = ca.SX.sym("z", 3 * len(con.spheres)), ca.SX.sym("P", layout.size)
+        twin = con.symbolic_twin(layout.symbols(P, "c"))
+        rows = [row for k, shape in enumerate(twin.obstacles) for row in twin._slot_rows(k, shape, z, None)]
+        _KNOT_ROWS[key] = ca.Function("collision_knot_rows", [z, P], [ca.vertcat(*rows)])
+    return _KNOT_ROWS[key]
 
 
 def refuse_violations(con, values: np.ndarray, names: list[str], what: str, fix: str) -> None:
@@ -257,15 +278,21 @@ class Collision(SphereConstraint):
             for i, s in enumerate(self.spheres)
         ]
 
+    def knot_rows(self, z: np.ndarray) -> np.ndarray:
+        """The knot rows (slot-major, as :meth:`rows` without the sweep) at stacked centres z (3N,).
+
+        They are :meth:`_slot_rows` itself, made a CasADi Function of (z, this constraint's
+        parameters) once per structure (:func:`_knot_rows_function`) and called with the
+        values: evaluating the shapes on DMs cost a plan 80 ms.
+        """
+        layout = ParameterLayout({f"c.{k}": v for k, v in self.parameter_items().items()})
+        fn = _knot_rows_function(self, layout)
+        values = {f"c.{k}": v for k, v in self.parameter_items().items()}
+        return np.asarray(fn(np.asarray(z, float).reshape(-1), layout.vector(values))).reshape(-1)
+
     def validate(self, problem):
         """The start q_0 must be clear of every active slot by the margin (no row can move it)."""
-        z = ca.DM(start_centers(self, problem.q0).reshape(-1))
-        values = np.concatenate(
-            [
-                np.asarray(ca.DM(ca.vertcat(*self._slot_rows(k, s, z, None)))).reshape(-1)
-                for k, s in enumerate(self.obstacles)
-            ]
-        )
+        values = self.knot_rows(start_centers(self, problem.q0).reshape(-1))
         refuse_violations(
             self,
             values,
