@@ -285,9 +285,9 @@ class Collision(SphereConstraint):
         parameters) once per structure (:func:`_knot_rows_function`) and called with the
         values: evaluating the shapes on DMs cost a plan 80 ms.
         """
-        layout = ParameterLayout({f"c.{k}": v for k, v in self.parameter_items().items()})
-        fn = _knot_rows_function(self, layout)
         values = {f"c.{k}": v for k, v in self.parameter_items().items()}
+        layout = ParameterLayout(values)
+        fn = _knot_rows_function(self, layout)
         return np.asarray(fn(np.asarray(z, float).reshape(-1), layout.vector(values))).reshape(-1)
 
     def validate(self, problem):

@@ -156,18 +156,14 @@ def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterato
     try:
         yield tmp
         os.replace(tmp, target)
-    except OSError as exc:  # a full disk, a file-size limit, a file system gone read-only
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-        if exc.errno not in WRITE_ERRNOS:
-            raise
-        raise OutputPathError(
-            f'Cannot write "{path}": {exc.strerror or exc}; nothing was written. Free space or '
-            "choose another output folder."
-        ) from None
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+        if isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS:  # a full disk, a size limit, ...
+            raise OutputPathError(
+                f'Cannot write "{path}": {exc.strerror or exc}; nothing was written. Free space or '
+                "choose another output folder."
+            ) from None
         raise
 
 
