@@ -45,11 +45,8 @@ def _same_answer(row: dict, reference: dict) -> None:
     np.testing.assert_allclose(row["objective"], reference["objective"], rtol=1e-8)
 
 
-def _kill_during_compile(cache, delay: float) -> bool:
-    """Start a cold solve; SIGKILL its whole process group ``delay`` s after gcc started.
-
-    Returns whether the kill landed before the solve ended (a kill after it tests nothing).
-    """
+def _start_cold_solve(cache) -> subprocess.Popen:
+    """A cold solve in its own process group, returned once its first compile has started."""
     child = subprocess.Popen(
         SOLVE, env=_env(cache), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
@@ -58,11 +55,31 @@ def _kill_during_compile(cache, delay: float) -> bool:
         if time.monotonic() > deadline:
             break
         time.sleep(0.02)
+    return child
+
+
+def _kill_during_compile(cache, delay: float) -> bool:
+    """Start a cold solve; SIGKILL its whole process group ``delay`` s after gcc started.
+
+    Returns whether the kill landed before the solve ended (a kill after it tests nothing).
+    """
+    child = _start_cold_solve(cache)
     time.sleep(delay)
     landed = child.poll() is None
-    os.killpg(child.pid, signal.SIGKILL)  # Python and its compilers at once: a crash
+    try:
+        os.killpg(child.pid, signal.SIGKILL)  # Python and its compilers at once: a crash
+    except ProcessLookupError:  # the solve ended, and its group with it, before the kill
+        landed = False
     child.wait()
     return landed
+
+
+def _compile_seconds(cache) -> float:
+    """How long an undisturbed cold solve runs after its first compile starts, on this host."""
+    child = _start_cold_solve(cache)
+    start = time.monotonic()
+    child.wait()
+    return time.monotonic() - start
 
 
 @pytest.mark.gcc
@@ -80,8 +97,10 @@ def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(tmp_
 @pytest.mark.gcc
 def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference):
     rng = np.random.default_rng(7)
+    (tmp_path / "undisturbed").mkdir()
+    window = _compile_seconds(tmp_path / "undisturbed")  # the kills fall inside it on any host
     landed = 0
-    for k, delay in enumerate(rng.uniform(0.0, 4.0, size=8)):
+    for k, delay in enumerate(rng.uniform(0.0, 0.9 * window, size=8)):
         cache = tmp_path / f"kill{k}"
         cache.mkdir()
         landed += _kill_during_compile(cache, float(delay))
