@@ -358,7 +358,8 @@ def _world_center(robot, data, s):
 
 @robot_data
 def test_collision_rows_cover_every_sphere_and_slot(panda):
-    """Knot rows: margin + r - d(c); swept rows: margin + r + |c - c-|/2 (smoothed) - d(midpoint)."""
+    """Knot rows: margin + r - d(c); swept rows: margin + r + |slope of d at the midpoint along
+    c - c-| / 2 (smoothed) - d(midpoint), the slope by central differences of the distance."""
     box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05], _rotation(5))
     slots = [box, HalfSpace([0, 0, 1], -0.1)]
     knots = Collision(panda, slots, margin=0.02, swept=False)
@@ -377,10 +378,12 @@ def test_collision_rows_cover_every_sphere_and_slot(panda):
             for s in knots.spheres:
                 c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
                 expect_knot.append(0.02 + s.radius - shape.distance_numeric(c))
-                half = 0.5 * math.sqrt(np.sum((c - c0) ** 2) + SWEEP_SMOOTHING**2)
-                expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(0.5 * (c + c0)))
+                mid, h = 0.5 * (c + c0), 1e-6
+                slope = (shape.distance_numeric(mid + h * (c - c0)) - shape.distance_numeric(mid - h * (c - c0))) / (2 * h)
+                half = 0.5 * math.sqrt(slope**2 + SWEEP_SMOOTHING**2)
+                expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(mid))
         np.testing.assert_allclose(_rows(knots, {3: q}, 3), expect_knot, atol=1e-12)
-        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-12)
+        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-8)
     assert len(knots.row_names(3, len(expect_knot))) == len(expect_knot) == 2 * len(knots.spheres)
 
 

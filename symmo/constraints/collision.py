@@ -19,18 +19,25 @@ infinite cylinders; a lower bound for finite cylinders past their rims and for e
 
 **The guarantee between knots** (``swept=True``, the default). The row of sphere i, slot k
 and step t reads, on the clique :math:`(q_{t-1}, q_t)`, with :math:`c = c_i(q_t)`,
-:math:`c^- = c_i(q_{t-1})`:
+:math:`c^- = c_i(q_{t-1})`, the midpoint :math:`m = \tfrac12 (c + c^-)` and
+:math:`x = \nabla d_S(m)^T (c - c^-)`:
 
 .. math::
 
-    \epsilon + r_i + \tfrac12 \sqrt{|c - c^-|^2 + \eta^2} - d_S\big(\tfrac12 (c + c^-)\big) \le 0 .
+    \epsilon + r_i + \tfrac12 \sqrt{x^2 + \eta^2} - d_S(m) \le 0 .
 
-Every point p of the segment from :math:`c^-` to :math:`c` lies within :math:`\frac12|c - c^-|`
-of the midpoint, and :math:`d_S` is 1-Lipschitz, so the row holds only if the whole segment
-stays :math:`\epsilon + r_i` clear of S: the sphere swept along the straight path of its centre
-between the two knots (a capsule) keeps the margin :math:`\epsilon`. On steps 1..T+1 (the
-default ``times``) that covers q_0 to q_{T+1} and every segment between. :math:`\eta`
-(:data:`SWEEP_SMOOTHING`) keeps the row smooth at rest and only adds clearance.
+Every supported :math:`d_S` is convex (a signed distance to a convex set, or a max or norm
+of affine maps), so it lies above its tangent plane at the midpoint. That plane is affine
+along the segment from :math:`c^-` to :math:`c`, smallest at an end, where it is
+:math:`d_S(m) - \tfrac12 |x|`: the row holds only if the whole segment stays
+:math:`\epsilon + r_i` clear of S, the sphere swept along the straight path of its centre
+between the two knots (a capsule) keeps the margin :math:`\epsilon`. Since
+:math:`|\nabla d_S| \le 1`, the charge :math:`\tfrac12|x|` is at most half the segment
+(the 1-Lipschitz bound, which an older form charged on every step); it is exact for a
+centre that moves straight towards a face, and zero for one that slides along it, which is
+how fingers go down between a box's walls. On steps 1..T+1 (the default ``times``) that
+covers q_0 to q_{T+1} and every segment between. :math:`\eta` (:data:`SWEEP_SMOOTHING`)
+keeps the row smooth at rest and only adds clearance (:math:`\eta/2` at rest).
 *Assumption:* the executed motion (the quintic spline of :mod:`symmo.io.export`) moves each
 centre along a path close to those segments; its deviation is second order in the step's
 joint displacement and is what the margin :math:`\epsilon` must absorb. The tests measure it
@@ -60,8 +67,8 @@ from symmo.parameters import ParameterLayout
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: :math:`\eta` of the swept row (m): the half sweep is at most eta / 2 above the exact one,
-#: and its curvature at rest is bounded by 1 / eta.
+#: :math:`\eta` of the swept row (m): its charge is at most eta / 2 above the tangent plane's,
+#: and its curvature in x is bounded by 1 / eta.
 SWEEP_SMOOTHING = 1e-3
 #: The value of an inactive slot's rows (satisfied, constant).
 INACTIVE_ROW = -1.0
@@ -255,8 +262,8 @@ class Collision(SphereConstraint):
                 row = self.margin + s.radius - shape.distance(c)
             else:
                 c0 = z_before[3 * i : 3 * i + 3]
-                half_sweep = 0.5 * ca.sqrt(ca.sumsqr(c - c0) + SWEEP_SMOOTHING**2)
-                row = self.margin + s.radius + half_sweep - shape.distance(0.5 * (c + c0))
+                distance, slope = shape.distance_and_slope(0.5 * (c + c0), c - c0)
+                row = self.margin + s.radius + 0.5 * ca.sqrt(slope**2 + SWEEP_SMOOTHING**2) - distance
             on = self.active[k]
             out.append(on * row + (1 - on) * INACTIVE_ROW)
         return out

@@ -73,6 +73,18 @@ class Shape(ParametricShape):
         """Signed distance from p to the shape's surface (negative inside)."""
         raise NotImplementedError
 
+    def distance_and_slope(self, p: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
+        r"""The signed distance at p and its slope along v, :math:`\nabla d(p)^T v`.
+
+        Both from the one :meth:`distance` expression (its gradient is taken on a fresh point
+        and substituted), so the slope never drifts from the distance it differentiates.
+        """
+        point = ca.SX.sym("p", 3)
+        distance = self.distance(point)
+        slope = ca.dot(ca.gradient(distance, point), v)
+        out = ca.substitute([distance, slope], [point], [ca.SX(p)])
+        return out[0], out[1]
+
     def distance_numeric(self, p) -> float:
         """Signed distance at a numeric point, shape (3,)."""
         ps = ca.SX.sym("p", 3)
