@@ -5,6 +5,8 @@ import json
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from symmo.errors import SpecError
 from symmo.maps.geometry import SHAPES, Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere, shape_from_spec
@@ -219,3 +221,39 @@ def test_the_shapes_are_public_as_symmo_shapes():
     box = shapes.Box([0.1, 0.0, 0.2], [0.1, 0.2, 0.3])
     assert shapes.from_spec(box.to_spec()).to_spec() == box.to_spec()
     assert symmo.shapes is shapes
+
+
+_COORD = st.floats(-0.8, 0.8, allow_nan=False)
+
+
+@pytest.mark.parametrize("key", sorted(SHAPE_EXAMPLES))
+@settings(max_examples=150, deadline=None)
+@given(a=st.tuples(_COORD, _COORD, _COORD), b=st.tuples(_COORD, _COORD, _COORD))
+def test_the_midpoint_tangent_plane_bounds_the_distance_on_the_segment(key, a, b):
+    """d(m) - |slope along b - a| / 2 <= d at every point of the segment a-b (each shape is convex),
+    and the slope is the distance's own directional derivative (central differences)."""
+    shape = SHAPE_EXAMPLES[key]
+    a, b = np.array(a), np.array(b)
+    mid, step = 0.5 * (a + b), b - a
+    tangent, distances = _functions(shape)
+    distance, slope = (float(v) for v in tangent(mid, step))
+    h = 1e-6
+    points = np.column_stack([mid, mid + h * step, mid - h * step, *(a + s * step for s in _ALONG)])
+    d = np.asarray(distances(points)).ravel()
+    assert distance == pytest.approx(d[0], abs=1e-12)
+    assert distance - 0.5 * abs(slope) <= d[3:].min() + 1e-9
+    assert slope == pytest.approx((d[1] - d[2]) / (2 * h), abs=1e-5 * max(1.0, np.linalg.norm(step)))
+
+
+_ALONG = np.linspace(0.0, 1.0, 101)
+_FUNCTIONS = {}
+
+
+def _functions(shape):
+    """The shape's (distance, slope) Function, and its distance mapped over the test's points."""
+    if id(shape) not in _FUNCTIONS:
+        p, v = ca.SX.sym("p", 3), ca.SX.sym("v", 3)
+        tangent = ca.Function("tangent", [p, v], list(shape.distance_and_slope(p, v)))
+        distances = ca.Function("d", [p], [shape.distance(p)]).map(3 + len(_ALONG))
+        _FUNCTIONS[id(shape)] = tangent, distances
+    return _FUNCTIONS[id(shape)]
