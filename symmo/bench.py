@@ -9,8 +9,9 @@ one temporary compiled-code cache folder, so its setup figures are honest:
 * ``setup_cached_s``: a second child, a new process with the warm cache, times
   ``Problem.build()`` plus the solver's setup (no SX is emitted for a known structure);
   ``problem_s`` is the time to construct the :class:`~symmo.Problem` itself (robot, maps);
-* ``setup_instance_s``: in that child, a new instance (a moved parameter) and its setup;
-  ``instance_compiles`` counts the compiler runs it caused (0 is the point);
+* ``setup_instance_s`` (median) and ``min_setup_instance_s``: in that child, ``repeat`` new
+  instances (a parameter moved to a new value each time) and their setups;
+  ``instance_compiles`` counts the compiler runs they caused (0 is the point);
 * ``peak_memory_mb``: the second child's ``VmHWM`` (CasADi's C++ allocations included).
 
 The second child then solves once as a warm-up and ``repeat`` times more; the row holds the

@@ -44,16 +44,17 @@ def _problem(problem: str, T: int | None):
     return build_problem(problem, **({} if T is None else {"T": T}))
 
 
-def _moved(nlp, problem: str) -> dict:
+def _moved(nlp, problem: str, times: int = 1) -> dict:
+    """The problem's instance move, ``times`` steps of it (each a value not seen before)."""
     import numpy as np
 
     label, step = INSTANCE_MOVES.get(problem, ("q0", None))
     if step is None:  # the start, moved a little inside the limits
-        return {"q0": np.asarray(nlp.q0) + 0.01}
+        return {"q0": np.asarray(nlp.q0) + 0.01 * times / (1 + times)}
     current = nlp.parameters.get(label)
     if current is None:
         current = nlp.parameters[nlp.problem.parameter_aliases[label][0]]
-    return {label: np.asarray(current) + np.asarray(step)}
+    return {label: np.asarray(current) + times * np.asarray(step) / (1 + times)}
 
 
 def measure_cold(
@@ -85,9 +86,11 @@ def measure_row(
     engine = setup_within(nlp, solver, None, time_limit)
     cached = time.perf_counter() - t1
     before = _compiled.compiler_runs()
-    t2 = time.perf_counter()
-    engine.setup(nlp.with_parameters(_moved(nlp, problem)))
-    instance = time.perf_counter() - t2
+    instances = []
+    for k in range(int(repeat)):  # each a new value: nothing of the last instance is reused
+        t2 = time.perf_counter()
+        engine.setup(nlp.with_parameters(_moved(nlp, problem, k + 1)))
+        instances.append(time.perf_counter() - t2)
     instance_compiles = _compiled.compiler_runs() - before
     engine.setup(nlp)
     engine.run(nlp.x0)  # warm-up
@@ -114,7 +117,8 @@ def measure_row(
         "max_solve_s": max(times),
         "problem_s": t1 - t0,
         "setup_cached_s": cached,
-        "setup_instance_s": instance,
+        "setup_instance_s": statistics.median(instances),
+        "min_setup_instance_s": min(instances),
         "instance_compiles": instance_compiles,
         "self_check_s": statistics.median(checks),
         "min_self_check_s": min(checks),

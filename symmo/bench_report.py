@@ -24,6 +24,7 @@ def format_table(rows: list[dict]) -> str:
         "cold s",
         "cached s",
         "instance ms",
+        "inst min ms",
     ]
     header += ["iters", "ms/iter", "x ipopt", "converged", "objective", "viol", "peak MB"]
 
@@ -40,6 +41,7 @@ def format_table(rows: list[dict]) -> str:
             ms(r["min_solve_s"]),
         ]
         + [f"{r['setup_cold_s']:.2f}", f"{r['setup_cached_s']:.3f}", ms(r["setup_instance_s"])]
+        + [ms(r.get("min_setup_instance_s"))]
         + [str(r["iterations"]), ms(r["per_iteration_s"])]
         + ["-" if r.get("ratio_to_ipopt_exact") is None else f"{r['ratio_to_ipopt_exact']:.3f}"]
         + ["yes" if r["converged"] else "no", f"{r['objective']:.6g}", f"{r['max_violation']:.1e}"]

@@ -54,9 +54,10 @@ class TrajectoryNLP:
     def __post_init__(self):
         if self.evaluator not in EVALUATORS:
             raise SpecError(f"evaluator must be one of {list(EVALUATORS)}; got {self.evaluator!r}")
-        self._P = self.structure.layout.vector(self.problem.parameter_items(include_start=False))
+        items = self.problem.parameter_items(include_start=True)
+        self._P = self.structure.layout.vector(items)  # its labels leave "q0" out
         self._parameters = {}  # an instance's values are fixed (with_parameters makes another)
-        for label, value in self.problem.parameter_items(include_start=True).items():
+        for label, value in items.items():
             value = np.array(value, dtype=float)
             value.setflags(write=False)
             self._parameters[label] = value

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
+import math
 
 import casadi as ca
 import numpy as np
@@ -219,12 +221,18 @@ class ParameterLayout:
             out[label[len(head) :]] = sym
         return out
 
+    @functools.cached_property
+    def _segments(self) -> list[tuple[str, slice]]:
+        return [
+            (label, slice(self.offsets[label], self.offsets[label] + math.prod(shape)))
+            for label, shape in self.shapes.items()
+        ]
+
     def vector(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """P from label -> value (every label of the layout)."""
         P = np.zeros(self.size)
-        for label, shape in self.shapes.items():
-            off = self.offsets[label]
-            P[off : off + int(np.prod(shape, dtype=int))] = np.asarray(values[label], float).reshape(-1)
+        for label, segment in self._segments:
+            P[segment] = np.asarray(values[label], float).reshape(-1)
         return P
 
     def to_dict(self) -> dict:

@@ -13,7 +13,8 @@ from symmo.errors import SpecError
 
 ROW_KEYS = {
     "kind", "problem", "solver", "evaluator", "T", "repeats", "median_solve_s", "min_solve_s", "max_solve_s",
-    "problem_s", "setup_cold_s", "setup_cached_s", "setup_instance_s", "instance_compiles", "self_check_s",
+    "problem_s", "setup_cold_s", "setup_cached_s", "setup_instance_s", "min_setup_instance_s",
+    "instance_compiles", "self_check_s",
     "iterations", "per_iteration_s", "per_iteration_split_s", "status", "converged", "stationarity",
     "objective", "max_violation", "peak_memory_mb", "base_memory_mb", "ratio_to_ipopt_exact", "lane_groups",
 }  # fmt: skip
@@ -35,7 +36,8 @@ def test_rows_have_every_key_and_sane_values(rows):
         assert r["kind"] == "solve" and r["problem"] == "reach" and r["repeats"] == 2 and r["T"] == 5
         assert r["evaluator"] == "compiled"
         assert 0 < r["min_solve_s"] <= r["median_solve_s"] <= r["max_solve_s"]
-        assert r["setup_cold_s"] > 0 and r["setup_cached_s"] > 0 and r["setup_instance_s"] > 0
+        assert r["setup_cold_s"] > 0 and r["setup_cached_s"] > 0
+        assert 0 < r["min_setup_instance_s"] <= r["setup_instance_s"]
         assert r["instance_compiles"] == 0  # a moved start reuses the compiled structure
         assert r["iterations"] >= 1 and r["per_iteration_s"] > 0
         assert r["converged"] and r["status"] == "converged" and r["max_violation"] <= 1e-4

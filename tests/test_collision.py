@@ -378,8 +378,8 @@ def test_collision_rows_cover_every_sphere_and_slot(panda):
             for s in knots.spheres:
                 c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
                 expect_knot.append(0.02 + s.radius - shape.distance_numeric(c))
-                mid, h = 0.5 * (c + c0), 1e-6
-                slope = (shape.distance_numeric(mid + h * (c - c0)) - shape.distance_numeric(mid - h * (c - c0))) / (2 * h)
+                mid, step = 0.5 * (c + c0), 1e-6 * (c - c0)
+                slope = (shape.distance_numeric(mid + step) - shape.distance_numeric(mid - step)) / 2e-6
                 half = 0.5 * math.sqrt(slope**2 + SWEEP_SMOOTHING**2)
                 expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(mid))
         np.testing.assert_allclose(_rows(knots, {3: q}, 3), expect_knot, atol=1e-12)
