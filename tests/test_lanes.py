@@ -224,3 +224,26 @@ def test_a_step_too_large_for_plain_c_is_still_a_lane_kernel():
     assert roles.uses_lanes(fn, "newton:gauss_newton:0", 30)  # a lane kernel compiles it
     assert not roles.uses_lanes(fn, "newton:gauss_newton:0", roles.FAST_STEPS - 1)
     assert not roles.uses_lanes(fn, "residual", 30)
+
+
+def test_a_kernel_of_many_parts_compiles_unit_by_unit_to_the_same_values(cache, monkeypatch):
+    """Parts spread over several translation units (compiled side by side, then linked)
+    evaluate exactly as CasADi's VM does, and the library is one entry with one sidecar."""
+    monkeypatch.setattr(lanes, "PART_STATEMENTS", 7)
+    monkeypatch.setattr(lanes, "UNIT_PARTS", 3)
+    x = ca.SX.sym("x", 5)
+    y = x
+    for k in range(12):  # a chain of about 120 instructions: 17 parts in 6 units
+        y = ca.sin(y * (k + 1)) + ca.fmax(y[::-1], 0.1 * k) - ca.sqrt(ca.fabs(y) + 1)
+    fn = ca.Function("chain", [x], [y, ca.sum1(y)])
+    name = f"lanes_units_{next(_COUNTER)}"
+    source = lanes.lane_source(fn, name)
+    units = compiled.split_units(source)
+    assert len(units) >= 4 and all(name in unit for unit in units)
+    before = compiled.compiler_runs()
+    _, _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
+    assert compiled.compiler_runs() - before == len(units) + 1  # each unit, then the link
+    assert not [p for p in path.parent.iterdir() if p.name.startswith(".build-")]
+    kernel = lanes.LaneKernel(name, path, 7)
+    inputs = [np.random.default_rng(3).normal(size=5 * 7)]
+    _assert_same(_run(kernel, fn, inputs), _vm(fn, 7, inputs))

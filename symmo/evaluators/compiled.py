@@ -55,6 +55,9 @@ DEFAULT_FLAGS = ("-O1",)
 
 #: Name of the generated C file; fixed so the source depends only on the function.
 _SOURCE_NAME = "symmo_kernel"
+#: A line that cuts a plain C source into translation units (:func:`split_units`): they are
+#: compiled side by side, one gcc per usable CPU, and linked into one library.
+UNIT_SEPARATOR = "/* ---- symmo: next translation unit ---- */"
 
 
 class CompileError(SymmoError):
@@ -377,23 +380,45 @@ def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tup
             _build(source, so, compiler, flags)
 
 
+def split_units(source: str) -> list[str]:
+    """The translation units of a C source, cut at :data:`UNIT_SEPARATOR` lines."""
+    return [unit for unit in source.split("\n" + UNIT_SEPARATOR + "\n") if unit.strip()]
+
+
 def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
-    """Compile ``source`` into ``so`` atomically, then write its sidecar atomically."""
+    """Compile ``source`` into ``so`` atomically, then write its sidecar atomically.
+
+    A source of several translation units (:func:`split_units`) is compiled unit by unit
+    on the usable CPUs, then linked: the wall time of one large kernel is shared out.
+    """
     exe = shutil.which(compiler)
     if exe is None:
         raise CompileError(f"C compiler {compiler!r} not found on PATH; install gcc or set compile=False.")
     folder = so.parent
     with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
-        c_file = Path(tmp) / f"{_SOURCE_NAME}.c"
-        c_file.write_text(source)
+        units = split_units(source)
         tmp_so = Path(tmp) / "out.so"
-        command = [exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), str(c_file), "-lm"]
-        done = _run_compiler(command)
-        if done.returncode != 0 or not tmp_so.is_file():
-            tail = (done.stderr or "").strip().splitlines()[-5:]
-            raise CompileError(
-                f"{' '.join(command[:4])} ... failed (exit {done.returncode}): " + " | ".join(tail)
-            )
+        if len(units) == 1:
+            c_file = Path(tmp) / f"{_SOURCE_NAME}.c"
+            c_file.write_text(source)
+            _compile_step([exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), str(c_file), "-lm"])
+        else:
+            objects = [Path(tmp) / f"{_SOURCE_NAME}_{k}.o" for k in range(len(units))]
+            commands = []
+            for unit, obj in zip(units, objects, strict=True):
+                obj.with_suffix(".c").write_text(unit)
+                commands.append([exe, "-c", "-fPIC", *flags, "-o", str(obj), str(obj.with_suffix(".c"))])
+            deadline = getattr(_DEADLINE, "at", None)
+
+            def step(command):
+                _DEADLINE.at = deadline
+                _compile_step(command)
+
+            with ThreadPoolExecutor(max_workers=_usable_cpus()) as pool:
+                list(pool.map(step, commands))
+            _compile_step([exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), *map(str, objects), "-lm"])
+        if not tmp_so.is_file():
+            raise CompileError(f"{exe} reported success but wrote no library for {so.name}")
         meta = {"size": tmp_so.stat().st_size, "sha256": _digest(tmp_so), "flags": list(flags)}
         meta.update(casadi=ca.__version__, compiler=exe, function_source_bytes=len(source))
         tmp_meta = Path(tmp) / "out.json"
@@ -402,6 +427,15 @@ def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
         # that matches its bytes exists, and replace() never exposes a half-written file
         os.replace(tmp_so, so)
         os.replace(tmp_meta, _sidecar(so))
+
+
+def _compile_step(command: list[str]) -> None:
+    """One compiler or linker run, or a CompileError with the tail of its messages."""
+    done = _run_compiler(command)
+    if done.returncode != 0:
+        tail = (done.stderr or "").strip().splitlines()[-5:]
+        what = " ".join(command[:4])
+        raise CompileError(f"{what} ... failed (exit {done.returncode}): " + " | ".join(tail))
 
 
 def bind_buffer(fn: ca.Function, args, results):

@@ -33,12 +33,14 @@ import casadi as ca
 import numpy as np
 
 from symmo.errors import SymmoError
-from symmo.evaluators.compiled import bind_buffer, library_verified
+from symmo.evaluators.compiled import UNIT_SEPARATOR, bind_buffer, library_verified
 
 #: Steps evaluated together (doubles in a 256-bit vector).
 LANES = 4
 #: Statements per part function of a kernel (see :func:`lane_source`).
 PART_STATEMENTS = 250
+#: Part functions per translation unit: the units compile side by side on the usable CPUs.
+UNIT_PARTS = 40
 
 _OPS = {getattr(ca, name): name[3:] for name in dir(ca) if name.startswith("OP_")}
 _EXPRESSION = {
@@ -137,7 +139,10 @@ def lane_source(fn: ca.Function, name: str) -> str:
     The statements are cut into parts of :data:`PART_STATEMENTS`, each a function of the
     work array: gcc's register allocation grows faster than linearly with a function's
     size, so the parts compile in less than half the time of one function, and run within
-    a few per cent of it (the work values live in the L1 cache either way).
+    a few per cent of it (the work values live in the L1 cache either way). The parts go
+    into translation units of :data:`UNIT_PARTS` (cut by
+    :data:`~symmo.evaluators.compiled.UNIT_SEPARATOR`), which gcc compiles in parallel;
+    the first unit holds the kernel itself.
 
     Raises:
         UnsupportedOperation: when ``fn`` is not an SX function or holds an operation
@@ -151,15 +156,16 @@ def lane_source(fn: ca.Function, name: str) -> str:
     nnz_out = [fn.nnz_out(j) for j in range(n_out)]
     signature = [n_in, n_out, *nnz_in, *nnz_out]
     parts = [body[k : k + PART_STATEMENTS] for k in range(0, len(body), PART_STATEMENTS)]
+    part = (
+        '__attribute__((visibility("hidden"))) '
+        "void {name}_{c}(v4* restrict w, const double* (*x)[4], double* (*y)[4])"
+    )
     lines = [
         _HEADER,
         f"static const int {name}_sig[] = {{{', '.join(map(str, signature))}}};",
         f"const int* {name}_signature(void) {{ return {name}_sig; }}",
     ]
-    for c, part in enumerate(parts):
-        lines.append(f"static void {name}_{c}(v4* restrict w, const double* (*x)[4], double* (*y)[4]) {{")
-        lines += ["  " + statement for statement in part]
-        lines.append("}")
+    lines += [part.format(name=name, c=c) + ";" for c in range(len(parts))]
     lines += [
         f"int {name}(int n, const double* const* arg, double* const* res) {{",
         f"  double scratch[{max([1, *nnz_out])}];",
@@ -175,7 +181,14 @@ def lane_source(fn: ca.Function, name: str) -> str:
     lines += [f"      y[{j}][lane] = ok ? res[{j}] + s * {size} : scratch;" for j, size in enumerate(nnz_out)]
     lines.append("    }")
     lines += [f"    {name}_{c}(w, x, y);" for c in range(len(parts))]
-    lines += ["  }", "  return 0;", "}", ""]
+    lines += ["  }", "  return 0;", "}"]
+    for first in range(0, len(parts), UNIT_PARTS):
+        lines += [UNIT_SEPARATOR, _HEADER]
+        for c in range(first, min(first + UNIT_PARTS, len(parts))):
+            lines.append(part.format(name=name, c=c) + " {")
+            lines += ["  " + statement for statement in parts[c]]
+            lines.append("}")
+    lines.append("")
     return "\n".join(lines)
 
 
