@@ -358,12 +358,16 @@ def _world_center(robot, data, s):
 
 @robot_data
 def test_collision_rows_cover_every_sphere_and_slot(panda):
-    """Knot rows: margin + r - d(c); swept rows: margin + r + |slope of d at the midpoint along
-    c - c-| / 2 (smoothed) - d(midpoint), the slope by central differences of the distance."""
+    """Knot rows: margin + r - d(c); swept rows: margin + r + |c - c-| / 2 (smoothed) - d(midpoint),
+    and on sliding links |slope of d at the midpoint along c - c-| / 2 instead (the slope by
+    central differences of the distance)."""
     box = Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05], _rotation(5))
     slots = [box, HalfSpace([0, 0, 1], -0.1)]
     knots = Collision(panda, slots, margin=0.02, swept=False)
     swept = Collision(panda, slots, margin=0.02)
+    sliding = ["panda_link5", "panda_hand"]
+    tangent = Collision(panda, slots, margin=0.02, sliding_links=sliding)
+    assert tangent.params()["sliding_links"] == sliding
     assert knots.window == (0, 0) and swept.window == (-1, 0)
     assert knots.times.resolve(10) == list(range(1, 12))  # every free configuration, q_{T+1} too
     assert all(s.link != "panda_link0" for s in knots.spheres)  # fixed to the world: left out
@@ -373,17 +377,22 @@ def test_collision_rows_cover_every_sphere_and_slot(panda):
         q, q_prev = _random_q(panda, rng), _random_q(panda, rng)
         pin.framesForwardKinematics(panda.model, data, panda.pinocchio_configuration(q))
         pin.framesForwardKinematics(panda.model, before, panda.pinocchio_configuration(q_prev))
-        expect_knot, expect_swept = [], []
+        expect_knot, expect_swept, expect_tangent = [], [], []
         for shape in slots:
             for s in knots.spheres:
                 c, c0 = _world_center(panda, data, s), _world_center(panda, before, s)
                 expect_knot.append(0.02 + s.radius - shape.distance_numeric(c))
                 mid, step = 0.5 * (c + c0), 1e-6 * (c - c0)
-                slope = (shape.distance_numeric(mid + step) - shape.distance_numeric(mid - step)) / 2e-6
-                half = 0.5 * math.sqrt(slope**2 + SWEEP_SMOOTHING**2)
+                half = 0.5 * math.sqrt(np.sum((c - c0) ** 2) + SWEEP_SMOOTHING**2)
                 expect_swept.append(0.02 + s.radius + half - shape.distance_numeric(mid))
+                if s.link in sliding:
+                    slope = (shape.distance_numeric(mid + step) - shape.distance_numeric(mid - step)) / 2e-6
+                    half = 0.5 * math.sqrt(slope**2 + SWEEP_SMOOTHING**2)
+                expect_tangent.append(0.02 + s.radius + half - shape.distance_numeric(mid))
         np.testing.assert_allclose(_rows(knots, {3: q}, 3), expect_knot, atol=1e-12)
-        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-8)
+        np.testing.assert_allclose(_rows(swept, {2: q_prev, 3: q}, 3), expect_swept, atol=1e-12)
+        np.testing.assert_allclose(_rows(tangent, {2: q_prev, 3: q}, 3), expect_tangent, atol=1e-8)
+        assert (np.array(expect_tangent) <= np.array(expect_swept) + 1e-12).all()  # never more charged
     assert len(knots.row_names(3, len(expect_knot))) == len(expect_knot) == 2 * len(knots.spheres)
 
 
@@ -613,3 +622,11 @@ def test_spheres_round_trip_through_params():
     assert json.dumps(con.to_spec())  # JSON-able
     with pytest.raises(CollisionModelError, match="no <collision> geometry"):
         Collision(robot, [Ellipsoid([0.5, 0, 0.5], [0.1, 0.2, 0.1])], links=["flange"])
+
+
+@robot_data
+def test_sliding_links_must_have_spheres_in_the_constraint(panda):
+    with pytest.raises(SpecError, match=r"sliding_links \['panda_link0'\] have no spheres"):
+        Collision(panda, [HalfSpace([0, 0, 1], -0.1)], sliding_links=["panda_link0"])
+    with pytest.raises(SpecError, match="must be a list of names"):
+        Collision(panda, [HalfSpace([0, 0, 1], -0.1)], sliding_links="panda_hand")

@@ -19,23 +19,29 @@ infinite cylinders; a lower bound for finite cylinders past their rims and for e
 
 **The guarantee between knots** (``swept=True``, the default). The row of sphere i, slot k
 and step t reads, on the clique :math:`(q_{t-1}, q_t)`, with :math:`c = c_i(q_t)`,
-:math:`c^- = c_i(q_{t-1})`, the midpoint :math:`m = \tfrac12 (c + c^-)` and
-:math:`x = \nabla d_S(m)^T (c - c^-)`:
+:math:`c^- = c_i(q_{t-1})` and the midpoint :math:`m = \tfrac12 (c + c^-)`:
 
 .. math::
 
-    \epsilon + r_i + \tfrac12 \sqrt{x^2 + \eta^2} - d_S(m) \le 0 .
+    \epsilon + r_i + \tfrac12 \sqrt{s^2 + \eta^2} - d_S(m) \le 0 ,
 
-Every supported :math:`d_S` is convex (a signed distance to a convex set, or a max or norm
-of affine maps), so it lies above its tangent plane at the midpoint. That plane is affine
-along the segment from :math:`c^-` to :math:`c`, smallest at an end, where it is
-:math:`d_S(m) - \tfrac12 |x|`: the row holds only if the whole segment stays
-:math:`\epsilon + r_i` clear of S, the sphere swept along the straight path of its centre
-between the two knots (a capsule) keeps the margin :math:`\epsilon`. Since
-:math:`|\nabla d_S| \le 1`, the charge :math:`\tfrac12|x|` is at most half the segment
-(the 1-Lipschitz bound, which an older form charged on every step); it is exact for a
-centre that moves straight towards a face, and zero for one that slides along it, which is
-how fingers go down between a box's walls. On steps 1..T+1 (the default ``times``) that
+where the charge s takes one of two forms:
+
+* the *ball* (default): :math:`s = |c - c^-|`. Every point of the segment from
+  :math:`c^-` to :math:`c` lies within :math:`\tfrac12 |c - c^-|` of m, and :math:`d_S`
+  is 1-Lipschitz;
+* the *tangent plane*, on the spheres of ``sliding_links``: :math:`s = \nabla d_S(m)^T
+  (c - c^-)`. Every supported :math:`d_S` is convex (a signed distance to a convex set, or
+  a max or norm of affine maps), so it lies above its tangent plane at m, which is affine
+  along the segment and smallest at an end, :math:`d_S(m) - \tfrac12 |s|`. Since
+  :math:`|\nabla d_S| \le 1` this never charges more than the ball, and it charges nothing
+  for a sphere that slides along a face: fingers going down between a box's walls. Its
+  price is the distance's gradient inside the rows (more instructions, and curvature
+  that jumps where the closest feature changes), so it is for the links that must slide.
+
+Either way the row holds only if the whole segment stays :math:`\epsilon + r_i` clear of
+S: the sphere swept along the straight path of its centre between the two knots (a
+capsule) keeps the margin :math:`\epsilon`. On steps 1..T+1 (the default ``times``) that
 covers q_0 to q_{T+1} and every segment between. :math:`\eta` (:data:`SWEEP_SMOOTHING`)
 keeps the row smooth at rest and only adds clearance (:math:`\eta/2` at rest).
 *Assumption:* the executed motion (the quintic spline of :mod:`symmo.io.export`) moves each
@@ -67,8 +73,8 @@ from symmo.parameters import ParameterLayout
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
-#: :math:`\eta` of the swept row (m): its charge is at most eta / 2 above the tangent plane's,
-#: and its curvature in x is bounded by 1 / eta.
+#: :math:`\eta` of the swept row (m): its charge is at most eta / 2 above the exact one,
+#: and its curvature at rest is bounded by 1 / eta.
 SWEEP_SMOOTHING = 1e-3
 #: The value of an inactive slot's rows (satisfied, constant).
 INACTIVE_ROW = -1.0
@@ -206,6 +212,8 @@ class Collision(SphereConstraint):
         active: per slot, 1 (on) or 0 (off), shape (K,); a runtime parameter (default all on).
         swept: rows on (q_{t-1}, q_t) that keep each sphere's straight sweep between the
             knots clear (default), or False for the knots alone.
+        sliding_links: links whose swept rows charge the tangent plane's drop instead of
+            half the segment (module doc): exact for spheres that slide along a face.
     """
 
     family = "collision"
@@ -224,6 +232,7 @@ class Collision(SphereConstraint):
         spheres_per_link=None,
         active=None,
         swept=True,
+        sliding_links=(),
     ):
         super().__init__("ineq", times, label)
         require_robot(robot, "Collision")
@@ -245,6 +254,13 @@ class Collision(SphereConstraint):
         self.links = None if links is None else list(links)
         self.spheres = moving_spheres(robot, self.links, spheres, label, spheres_per_link)
         self.centers = sphere_centers(robot, self.spheres)
+        self.sliding_links = tuple(checks.names(sliding_links, f"{label}: sliding_links"))
+        unknown = sorted(set(self.sliding_links) - {sp.link for sp in self.spheres})
+        if unknown:
+            raise SpecError(
+                f"{label}: sliding_links {unknown} have no spheres in this constraint; give links of "
+                f"{sorted({sp.link for sp in self.spheres})}."
+            )
 
     def check_parameter(self, field, value):
         """``active`` holds 0/1 flags; the margin is >= 0."""
@@ -262,8 +278,12 @@ class Collision(SphereConstraint):
                 row = self.margin + s.radius - shape.distance(c)
             else:
                 c0 = z_before[3 * i : 3 * i + 3]
-                distance, slope = shape.distance_and_slope(0.5 * (c + c0), c - c0)
-                row = self.margin + s.radius + 0.5 * ca.sqrt(slope**2 + SWEEP_SMOOTHING**2) - distance
+                if s.link in self.sliding_links:  # the tangent plane's drop
+                    distance, slope = shape.distance_and_slope(0.5 * (c + c0), c - c0)
+                    charge = slope**2
+                else:  # half the segment
+                    distance, charge = shape.distance(0.5 * (c + c0)), ca.sumsqr(c - c0)
+                row = self.margin + s.radius + 0.5 * ca.sqrt(charge + SWEEP_SMOOTHING**2) - distance
             on = self.active[k]
             out.append(on * row + (1 - on) * INACTIVE_ROW)
         return out
@@ -320,5 +340,6 @@ class Collision(SphereConstraint):
             "active": [float(a) for a in self.active],
             "links": self.links,
             "swept": self.swept,
+            "sliding_links": list(self.sliding_links),
             "spheres": sphere_rows(self.spheres),
         }

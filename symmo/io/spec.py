@@ -165,6 +165,7 @@ CONSTRAINTS = {
         s["spheres"],
         active=s.get("active"),
         swept=s.get("swept", True),
+        sliding_links=s.get("sliding_links", ()),
     ),
     "self_collision": lambda r, s: SelfCollision(
         r, s["margin"], s["times"], s["label"], s["disabled"], s["spheres"]

@@ -45,12 +45,13 @@ def benchmark_settings(name: str) -> PlanSettings:
     """The motion model for the benchmark's robot: :class:`PlanSettings`, the fingers covered finer.
 
     The fingers close in on the objects the benchmark's hands reach for (a can in a box has
-    them 1 cm away on the meshes); the coarse cover of the other links is the default.
+    them 1 cm away on the meshes), and slide down along the walls, so their swept rows take
+    the tangent plane (``sliding_links``); the coarse cover of the other links is the default.
     """
     benchmark_robot(name)
     from symmo.scene.panda import FINGERS
 
-    return PlanSettings(fine_links=FINGERS)
+    return PlanSettings(fine_links=FINGERS, sliding_links=FINGERS)
 
 
 def problem_goal(problem, kind: str) -> PoseTarget | JointTarget:

@@ -57,6 +57,9 @@ class PlanSettings:
         fine_links: links covered finer, by ``fine_spheres`` each (a fit that uses them all):
             the fingers of a gripper, which close in on the objects they grasp.
         fine_spheres: the spheres of each of ``fine_links``.
+        sliding_links: links whose swept rows use the tangent plane (exact for a sphere sliding
+            along a face; :class:`~symmo.constraints.Collision`): the fingers, which slide down
+            between the walls of a box.
         self_spheres: the cover per link for self-collision.
         slack: extra slots per kind present, so scenes with a few more obstacles fit too.
         limit_margin: how far inside the joint limits the knots stay, rad (the spline
@@ -75,6 +78,7 @@ class PlanSettings:
     spheres_per_link: int | None = 3
     fine_links: tuple[str, ...] = ()
     fine_spheres: int = 8
+    sliding_links: tuple[str, ...] = ()
     self_spheres: int = 2
     slack: int = 0
     velocity_scale: float = 0.85
@@ -87,9 +91,9 @@ class PlanSettings:
         checks.number(self.margin, "PlanSettings.margin", low=0, fix="(m)")
         checks.integer(self.slack, "PlanSettings.slack", low=0)
         checks.integer(self.fine_spheres, "PlanSettings.fine_spheres", low=1)
-        object.__setattr__(
-            self, "fine_links", tuple(checks.names(self.fine_links, "PlanSettings.fine_links"))
-        )
+        for name in ("fine_links", "sliding_links"):
+            value = tuple(checks.names(getattr(self, name), f"PlanSettings.{name}"))
+            object.__setattr__(self, name, value)
         checks.number(self.velocity_scale, "PlanSettings.velocity_scale", low=0, low_open=True, high=1)
         if self.acceleration is not None:
             checks.number(
@@ -151,6 +155,7 @@ class FamilyStructure:
                 margin=margin,
                 label=MOTION_LABEL,
                 swept=swept,
+                sliding_links=self.settings.sliding_links if swept else (),
                 times=times,
                 **self._cover(),
             )
