@@ -143,3 +143,43 @@ def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path):
     assert lines[-1].startswith("symmo: error: Cannot write") and "nothing was written" in lines[-1]
     assert "Traceback" not in done.stderr
     assert not out.exists() and not list(tmp_path.glob(".motion.npz.*"))  # no partial file, no temp
+
+
+@pytest.fixture(scope="module")
+def result_file(tmp_path_factory):
+    """A solved reach_obstacles result, on CasADi's VM."""
+    folder = tmp_path_factory.mktemp("result")
+    done = _solve(_env(folder / "cache", SYMMO_COMPILE="0"), "-o", str(folder / "motion.npz"))
+    assert done.returncode == 0, done.stderr
+    return folder / "motion.npz"
+
+
+@pytest.mark.parametrize(
+    "command, name",
+    [(["export", "--rate", "1000"], "motion.csv"), (["render"], "motion.html")],
+    ids=["export", "render"],
+)
+def test_a_full_disk_while_exporting_or_rendering_is_one_line_and_no_file(
+    tmp_path, result_file, command, name
+):
+    """The 1 kHz table and the meshcat page are far larger than the limit: the write fails part way."""
+    out = tmp_path / name
+    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    argv = [
+        sys.executable,
+        "-m",
+        "symmo.cli.main",
+        command[0],
+        str(result_file),
+        *command[1:],
+        "-o",
+        str(out),
+    ]
+    done = subprocess.run(
+        argv, env=env, capture_output=True, text=True, timeout=300, preexec_fn=_disk_of(4096)
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert lines[-1].startswith("symmo: error: Cannot write") and "nothing was written" in lines[-1], lines
+    assert "Traceback" not in done.stderr
+    assert not out.exists() and not list(tmp_path.glob(f".{name}.*"))
