@@ -630,3 +630,22 @@ def test_sliding_links_must_have_spheres_in_the_constraint(panda):
         Collision(panda, [HalfSpace([0, 0, 1], -0.1)], sliding_links=["panda_link0"])
     with pytest.raises(SpecError, match="must be a list of names"):
         Collision(panda, [HalfSpace([0, 0, 1], -0.1)], sliding_links="panda_hand")
+
+
+@robot_data
+def test_the_sliding_links_survive_the_problem_record(panda):
+    """A problem rebuilt from its record has the same tangent-plane rows (spec loader, params())."""
+    from symmo.io.spec import problem_from_dict
+    from symmo.problem import Problem
+
+    con = Collision(panda, [Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05])], 0.01, sliding_links=["panda_hand"])
+    start = 0.5 * (panda.lower_limits + panda.upper_limits)
+    problem = Problem(panda, 3, 0.1, start, constraints=[con])
+    again = problem_from_dict(problem.to_dict(), panda)
+    assert again.constraints[0].sliding_links == ("panda_hand",)
+    x = np.tile(start, 4) + np.random.default_rng(4).uniform(-0.3, 0.3, size=4 * panda.nq)
+    np.testing.assert_allclose(
+        again.build(evaluator="reference").constraints(x)[0],
+        problem.build(evaluator="reference").constraints(x)[0],
+        atol=1e-12,
+    )
