@@ -250,3 +250,21 @@ def test_a_time_limit_covers_the_setup_and_falls_back_to_the_vm(tmp_path):
     assert result.evaluator == "reference"  # the structure's compile was cut: CasADi's VM
     assert result.status in ("converged", "time_limit") and result.setup_s < wall
     assert wall < 0.3 + 2.0  # a cold compile of reach takes longer than this on its own
+
+
+@pytest.mark.gcc
+@pytest.mark.usefixtures("compiled")
+def test_a_compile_removes_the_build_folders_that_killed_compiles_left(tmp_path):
+    """A day-old ``.build-*`` folder is an orphan (a SIGKILL skips the cleanup); a fresh one may be
+    another process's compile in progress and stays."""
+    import os
+    import time
+
+    old, fresh = tmp_path / ".build-old", tmp_path / ".build-fresh"
+    for folder in (old, fresh):
+        folder.mkdir()
+        (folder / "symmo_kernel.c").write_text("int x;")
+    day_ago = time.time() - compiled.ORPHAN_BUILD_AGE_S - 60
+    os.utime(old, (day_ago, day_ago))
+    compiled.compile_function(_toy_function("toy_orphans"), cache_dir=tmp_path)
+    assert not old.exists() and fresh.is_dir()

@@ -205,6 +205,7 @@ def compile_batch(
     missing += [(source, so, False, fl) for source, so, fl in plain if not _verified_bytes(so)]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
+        remove_orphan_builds(folder)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
         deadline = getattr(_DEADLINE, "at", None)  # the caller's: its workers keep to it
 
@@ -378,6 +379,22 @@ def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tup
     with FileLock(str(so) + ".lock"):
         if broken or not _verified_bytes(so):
             _build(source, so, compiler, flags)
+
+
+#: Age (s) past which a ``.build-*`` folder is an orphan: its compiler was killed (a crash
+#: skips the cleanup), since no compile runs for a day.
+ORPHAN_BUILD_AGE_S = 24 * 3600
+
+
+def remove_orphan_builds(folder: Path) -> None:
+    """Delete the temporary build folders that killed compiles left in the cache ``folder``."""
+    now = time.time()
+    for path in folder.glob(".build-*"):
+        try:
+            if now - path.stat().st_mtime > ORPHAN_BUILD_AGE_S:
+                shutil.rmtree(path, ignore_errors=True)
+        except OSError:
+            continue  # removed meanwhile by another process
 
 
 def split_units(source: str) -> list[str]:
