@@ -284,3 +284,18 @@ def test_empty_and_unwritable_outputs_are_one_line_before_any_work(
     assert fragment in err
     assert "[compare]" not in err  # refused before the first solve
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing made, nothing left
+
+
+def test_an_empty_scaling_skips_the_scaling_run_and_is_not_refused():
+    """``bench --scaling ''`` is documented (its help: "'' skips"); other empty values stay refused."""
+    import symmo.bench as bench
+    from symmo.cli import main as cli_main
+    from symmo.errors import SpecError
+
+    parser = cli_main.build_parser()
+    args = parser.parse_args(["bench", "--scaling", "", "--problems", "reach"])
+    cli_main._refuse_empty_values(args)  # no error
+    assert args.scaling == "" and "scaling" in cli_main.EMPTY_ALLOWED
+    with pytest.raises(SpecError, match="--problems is empty"):
+        cli_main._refuse_empty_values(parser.parse_args(["bench", "--problems", ""]))
+    assert bench._scaling("") == []

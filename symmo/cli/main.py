@@ -376,10 +376,14 @@ def build_parser() -> argparse.ArgumentParser:
 POSITIONALS = ("target", "result", "problem", "name", "scenes", "sweep_file")
 
 
+#: Options whose empty value means something (``bench --scaling ''`` skips the scaling run).
+EMPTY_ALLOWED = ("scaling",)
+
+
 def _refuse_empty_values(args) -> None:
     """An option given as an empty string ("--out ''") is a mistake, never "left out"."""
     for name, value in vars(args).items():
-        if isinstance(value, str) and not value.strip():
+        if name not in EMPTY_ALLOWED and isinstance(value, str) and not value.strip():
             flag = name if name in POSITIONALS else "--" + name.replace("_", "-")
             raise SpecError(f"{flag} is empty ({value!r}); give a value, or leave the option out.")
 
