@@ -100,12 +100,12 @@ def format_table(rows: list[dict]) -> str:
 
 
 def command_line() -> str:
-    """The command as typed (``symmo ...``)."""
+    """The command as typed (``symmo ...``), quoted for a shell (an empty value shows as '')."""
     import os
+    import shlex
 
-    return (
-        " ".join(["symmo", *sys.argv[1:]]) if os.path.basename(sys.argv[0]) == "symmo" else " ".join(sys.argv)
-    )
+    argv = ["symmo", *sys.argv[1:]] if os.path.basename(sys.argv[0]) == "symmo" else sys.argv
+    return shlex.join(argv)
 
 
 def machine() -> str:

@@ -182,3 +182,11 @@ def test_the_cold_start_row_solves_in_the_vm_first_and_compiled_after(monkeypatc
     for key in ("cold_problem_s", "cold_first_solve_s", "family_first_solve_s", "family_background_s"):
         assert 0 < row[key]["min"] <= row[key]["median"] < 300
     assert "cold start reach / al-gn, 1 new processes per case" in bench.format_table([row])
+
+
+def test_the_recorded_command_is_quoted_for_a_shell(monkeypatch):
+    """A measurement file's command line can be pasted back: an empty value shows as ''."""
+    import symmo.bench_report as bench_report
+
+    monkeypatch.setattr("sys.argv", ["/usr/bin/symmo", "bench", "--scaling", "", "--markdown", "a b.md"])
+    assert bench_report.command_line() == "symmo bench --scaling '' --markdown 'a b.md'"
