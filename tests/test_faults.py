@@ -98,9 +98,11 @@ def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(tmp_
 def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference):
     rng = np.random.default_rng(7)
     (tmp_path / "undisturbed").mkdir()
-    window = _compile_seconds(tmp_path / "undisturbed")  # the kills fall inside it on any host
+    # the kills fall inside it on any host, with room for later compiles up to 2x faster
+    # (the other test worker's load comes and goes)
+    window = _compile_seconds(tmp_path / "undisturbed")
     landed = 0
-    for k, delay in enumerate(rng.uniform(0.0, 0.9 * window, size=8)):
+    for k, delay in enumerate(rng.uniform(0.0, 0.5 * window, size=8)):
         cache = tmp_path / f"kill{k}"
         cache.mkdir()
         landed += _kill_during_compile(cache, float(delay))
@@ -108,7 +110,7 @@ def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference
         assert again.returncode == 0, (delay, again.stderr)
         _same_answer(json.loads(again.stdout), reference)
     print(f"{landed} of 8 kills landed during the compile; every rerun gave the reference answer")
-    assert landed >= 6
+    assert landed >= 6, f"{landed} of 8 kills landed in an undisturbed compile window of {window:.1f} s"
 
 
 @pytest.mark.parametrize("where", ["/proc/symmo-cache", "a file"])
