@@ -207,14 +207,7 @@ def compile_batch(
         folder.mkdir(parents=True, exist_ok=True)
         remove_orphan_builds(folder)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
-        deadline = getattr(_DEADLINE, "at", None)  # the caller's: its workers keep to it
-
-        def build(item):
-            _DEADLINE.at = deadline
-            _build_locked(*item[:3], compiler, item[3])
-
-        with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
-            list(pool.map(build, missing))
+        _map_within_deadline(lambda item: _build_locked(*item[:3], compiler, item[3]), missing, jobs)
     out = []
     for (fn, _, so, _), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
@@ -425,14 +418,7 @@ def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
             for unit, obj in zip(units, objects, strict=True):
                 obj.with_suffix(".c").write_text(unit)
                 commands.append([exe, "-c", "-fPIC", *flags, "-o", str(obj), str(obj.with_suffix(".c"))])
-            deadline = getattr(_DEADLINE, "at", None)
-
-            def step(command):
-                _DEADLINE.at = deadline
-                _compile_step(command)
-
-            with ThreadPoolExecutor(max_workers=_usable_cpus()) as pool:
-                list(pool.map(step, commands))
+            _map_within_deadline(_compile_step, commands)
             _compile_step([exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), *map(str, objects), "-lm"])
         if not tmp_so.is_file():
             raise CompileError(f"{exe} reported success but wrote no library for {so.name}")
@@ -444,6 +430,21 @@ def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
         # that matches its bytes exists, and replace() never exposes a half-written file
         os.replace(tmp_so, so)
         os.replace(tmp_meta, _sidecar(so))
+
+
+def _map_within_deadline(work, items, jobs: int | None = None) -> None:
+    """``work`` on each item in a pool of ``jobs`` threads (default: the usable CPUs).
+
+    Each worker keeps the calling thread's :func:`compile_deadline`.
+    """
+    deadline = getattr(_DEADLINE, "at", None)
+
+    def run(item):
+        _DEADLINE.at = deadline
+        work(item)
+
+    with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
+        list(pool.map(run, items))
 
 
 def _compile_step(command: list[str]) -> None:
