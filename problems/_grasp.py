@@ -16,8 +16,8 @@ from __future__ import annotations
 from problems import _apollo
 from symmo.constraints.goals import SurfaceContact
 from symmo.maps.task_map import weighted_average
+from symmo.problem.times import ALL, LAST, fraction
 from symmo.terms.potentials import QuadraticPotential, UniformPotential
-from symmo.times import ALL, LAST, fraction
 
 #: Weights of finger_1_tip, finger_2_tip, finger_3_tip and palm in the grasp end effector.
 EFFECTOR_WEIGHTS = (0.5, 0.5, 1.0, 0.1)

@@ -26,8 +26,8 @@ from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.constraints.orientation import AxisAlignment
 from symmo.problem import Problem
+from symmo.problem.times import LAST
 from symmo.shapes import Cylinder, Sphere
-from symmo.times import LAST
 
 DESCRIPTION = "Reach and cylindrical preshape around an upright can, hand axis aligned (T=30, dt=0.1)"
 CENTER = [0.7, -0.3, 0.45]

@@ -15,7 +15,7 @@ from problems import _apollo, _grasp
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.orientation import AxisAlignment
 from symmo.problem import Problem
-from symmo.times import ALL
+from symmo.problem.times import ALL
 
 DESCRIPTION = "Lift and extend the grasped cylinder, upright at every step (T=30, dt=0.1)"
 #: q_T of grasp_cylinder solved with al-gn (see the module docstring).

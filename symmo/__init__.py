@@ -24,11 +24,11 @@ from symmo import shapes
 from symmo.errors import SymmoError
 from symmo.maps.task_map import TaskMap
 from symmo.model.robot import Robot, load_robot
-from symmo.nlp import TrajectoryNLP
+from symmo.nlp.nlp import TrajectoryNLP
+from symmo.nlp.result import Result
 from symmo.planning.ik import ik
 from symmo.planning.plan import plan
-from symmo.problem import Problem
-from symmo.result import Result
+from symmo.problem.problem import Problem
 from symmo.solvers import solve, solver_names
 
 __all__ = [

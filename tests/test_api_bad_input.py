@@ -14,7 +14,6 @@ import pytest
 import symmo
 from symmo import constraints as C
 from symmo import terms as Tm
-from symmo import times
 from symmo.errors import ResultFileError, RobotModelError, SolverError, SpecError, SrdfError, SymmoError
 from symmo.io.result_file import load_result_file
 from symmo.io.spec import problem_from_dict
@@ -23,6 +22,7 @@ from symmo.maps import task_map as tm
 from symmo.maps.workspace import workspace_geometry_map
 from symmo.model.descriptions import MAX_LINKS, MAX_MOVING_JOINTS, MAX_URDF_BYTES
 from symmo.model.robot import Robot
+from symmo.problem import times
 from symmo.solvers.al_options import ALNewtonOptions
 from symmo.solvers.ipopt import IpoptOptions
 

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-import symmo.bench as bench
-import symmo.bench_measure as bench_measure
+import symmo.apps.bench as bench
+import symmo.apps.bench_measure as bench_measure
 from symmo.errors import SpecError
 
 ROW_KEYS = {
@@ -186,7 +186,7 @@ def test_the_cold_start_row_solves_in_the_vm_first_and_compiled_after(monkeypatc
 
 def test_the_recorded_command_is_quoted_for_a_shell(monkeypatch):
     """A measurement file's command line can be pasted back: an empty value shows as ''."""
-    import symmo.bench_report as bench_report
+    import symmo.apps.bench_report as bench_report
 
     monkeypatch.setattr("sys.argv", ["/usr/bin/symmo", "bench", "--scaling", "", "--markdown", "a b.md"])
     assert bench_report.command_line() == "symmo bench --scaling '' --markdown 'a b.md'"

@@ -288,7 +288,7 @@ def test_empty_and_unwritable_outputs_are_one_line_before_any_work(
 
 def test_an_empty_scaling_skips_the_scaling_run_and_is_not_refused():
     """``bench --scaling ''`` is documented (its help: "'' skips"); other empty values stay refused."""
-    import symmo.bench as bench
+    import symmo.apps.bench as bench
     from symmo.cli import main as cli_main
     from symmo.errors import SpecError
 

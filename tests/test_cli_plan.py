@@ -110,7 +110,7 @@ def test_a_missing_or_malformed_file_is_exit_2(tmp_path, capsys):
 
 
 def test_bench_scenes_rows_per_problem_and_family(scenes, tmp_path, capsys, monkeypatch):
-    import symmo.bench_scenes as bench_scenes
+    import symmo.apps.bench_scenes as bench_scenes
 
     monkeypatch.setattr(bench_scenes, "_wait_for_compiles", lambda: None)  # the VM will do here
     report = tmp_path / "scenes.md"

@@ -649,3 +649,40 @@ def test_the_sliding_links_survive_the_problem_record(panda):
         problem.build(evaluator="reference").constraints(x)[0],
         atol=1e-12,
     )
+
+
+@robot_data
+def test_the_gauss_newton_curvature_leaves_out_the_tangent_rows_alone(panda):
+    """AL-Newton's Gauss-Newton curvature is the exact curvature with the tangent rows' weights
+    zeroed (their second derivatives hold the distance's third), and smaller; the exact kind
+    keeps every row."""
+    from symmo.problem import Problem
+
+    slots = [
+        Box([0.5, 0.1, 0.4], [0.1, 0.2, 0.05], _rotation(3)),
+        Cylinder([0.3, 0.3, 0.4], [0, 0, 1], 0.03, 0.4),
+    ]
+    con = Collision(panda, slots, 0.01, sliding_links=["panda_hand", "panda_leftfinger"])
+    marks = np.array(con.gauss_newton_rows(len(slots) * len(con.spheres)))
+    assert 0 < marks.sum() < marks.size
+    assert not any(
+        Collision(panda, slots, 0.01, swept=False, sliding_links=["panda_hand"]).gauss_newton_rows(4)
+    )
+    start = 0.5 * (panda.lower_limits + panda.upper_limits)
+    nlp = Problem(panda, 4, 0.1, start, constraints=[con]).build(evaluator="reference")
+    structure = nlp.structure
+    gn = structure.functions("active_curvature:gauss_newton", "reference")
+    exact = structure.functions("active_curvature:exact", "reference")
+    k = next(i for i, fn in enumerate(gn) if fn is not None)
+    assert structure.groups[k].gauss_newton_rows and structure.groups[k].m_g == marks.size
+    assert gn[k].n_instructions() < 0.8 * exact[k].n_instructions()
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        clique = np.tile(start, 2) + rng.uniform(-0.4, 0.4, size=2 * panda.nq)
+        w = rng.uniform(0.0, 50.0, size=marks.size)
+        kept = np.where(marks, 0.0, w)
+        a = np.asarray(gn[k](clique, nlp.P, w, np.zeros(0)))
+        b = np.asarray(exact[k](clique, nlp.P, kept, np.zeros(0)))
+        full = np.asarray(exact[k](clique, nlp.P, w, np.zeros(0)))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        assert np.max(np.abs(full - a)) > 1e-6 * np.max(np.abs(full))  # the tangent rows do curve

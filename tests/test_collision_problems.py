@@ -16,7 +16,7 @@ import pytest
 
 import symmo
 from problems import apollo_table, panda_shelf
-from symmo.evaluators import compiled
+from symmo.codegen import gcc
 from symmo.io.export import knot_spline
 from symmo.io.spec import problem_from_dict
 from symmo.maps.geometry import Box, HalfSpace
@@ -177,14 +177,14 @@ def test_moved_resized_and_switched_off_obstacles_reuse_the_structure(panda_solv
     problem, first = panda_solved
     nlp = problem.build()
     center = np.asarray(nlp.parameters["shelf.obstacle0.center"])
-    before = compiled.compiler_runs()
+    before = gcc.compiler_runs()
     moved = {
         "shelf.obstacle0.center": center + [0.0, 0.0, -0.02],
         "shelf.obstacle2.half_extents": [0.01, 0.36, 0.40],
         "shelf.active": [1.0, 1.0, 1.0, 0.0, 1.0],
     }
     result = symmo.solve(nlp, "al-gn", params=moved, x0=first)
-    assert compiled.compiler_runs() == before
+    assert gcc.compiler_runs() == before
     assert result.converged
     assert result.parameters["shelf.active"].tolist() == [1.0, 1.0, 1.0, 0.0, 1.0]
     again = problem.with_parameters(moved)

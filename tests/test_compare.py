@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from problems import build_problem
-from symmo.compare import DEFAULT_SOLVERS, compare, format_table, parse_solvers
+from symmo.apps.compare import DEFAULT_SOLVERS, compare, format_table, parse_solvers
 from symmo.errors import SpecError, UnknownNameError
 
 

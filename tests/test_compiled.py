@@ -10,10 +10,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import symmo.evaluators.compiled as compiled
+import symmo.codegen.compiled as compiled
 from problems import build_problem
+from symmo.codegen import gcc
+from symmo.codegen.compiled import CompileError, compile_function, entry_path
 from symmo.evaluators import roles
-from symmo.evaluators.compiled import CompileError, compile_function, entry_path
 from symmo.solvers import make_solver
 
 pytestmark = pytest.mark.gcc
@@ -40,13 +41,13 @@ def shared_cache(tmp_path_factory):
 
 def _count_compiler(monkeypatch) -> list:
     calls = []
-    real = compiled._run_compiler
+    real = gcc.run_compiler
 
     def counting(command):
         calls.append(command)
         return real(command)
 
-    monkeypatch.setattr(compiled, "_run_compiler", counting)
+    monkeypatch.setattr(gcc, "run_compiler", counting)
     return calls
 
 
@@ -60,7 +61,7 @@ def test_second_call_is_a_cache_hit_without_compiler(tmp_path, monkeypatch):
     def forbidden(command):
         raise AssertionError("the compiler ran on a cache hit")
 
-    monkeypatch.setattr(compiled, "_run_compiler", forbidden)
+    monkeypatch.setattr(gcc, "run_compiler", forbidden)
     second = compile_function(fn, cache_dir=tmp_path)
     assert entry_path(fn, cache_dir=tmp_path).stat().st_mtime_ns == mtime
     x = [0.3, -1.0, 2.0, 0.05]
@@ -98,7 +99,7 @@ def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
 _RACER = textwrap.dedent(
     """
     import sys, casadi as ca
-    from symmo.evaluators.compiled import compile_function
+    from symmo.codegen.compiled import compile_function
     x = ca.SX.sym("x", 8)
     y = x
     for k in range(400):  # big enough that the two compilers overlap
@@ -135,7 +136,7 @@ def test_solver_falls_back_to_vm_with_a_warning(tmp_path, monkeypatch):
     from symmo.evaluators import structure
 
     monkeypatch.setenv("SYMMO_COMPILE", "1")
-    monkeypatch.setattr(compiled.shutil, "which", lambda name: None)
+    monkeypatch.setattr(gcc.shutil, "which", lambda name: None)
     monkeypatch.setattr(structure, "_WARNED", set())
     nlp = build_problem("reach", T=4).build(cache_dir=tmp_path / "fallback")
     solver = make_solver("al-gn")
@@ -178,26 +179,26 @@ def test_native_flags_are_keyed_by_what_they_resolve_to(monkeypatch, tmp_path):
     fn = _toy_function("toy_native")
     native_flags, portable = roles.FAST_FLAGS, ("-O1",)
     assert "native" in " ".join(native_flags)
-    here = compiled.native_target()
-    assert here == compiled.native_target() and len(here) == 64  # stable digest
+    here = gcc.native_target()
+    assert here == gcc.native_target() and len(here) == 64  # stable digest
     before = {f: entry_path(fn, cache_dir=tmp_path, flags=f) for f in (native_flags, portable)}
-    monkeypatch.setattr(compiled, "native_target", lambda compiler="gcc": "another cpu")
+    monkeypatch.setattr(gcc, "native_target", lambda compiler="gcc": "another cpu")
     assert entry_path(fn, cache_dir=tmp_path, flags=native_flags) != before[native_flags]
     assert entry_path(fn, cache_dir=tmp_path, flags=portable) == before[portable]  # CPU-independent code
 
 
 def test_native_target_without_compiler_or_cpuinfo_falls_back_to_the_host(monkeypatch):
-    compiled.native_target.cache_clear()
+    gcc.native_target.cache_clear()
     try:
-        monkeypatch.setattr(compiled.shutil, "which", lambda name: None)
-        monkeypatch.setattr(compiled.Path, "read_text", lambda self: "processor\t: 0\n")
-        monkeypatch.setattr(compiled.platform, "node", lambda: "host-a")
-        a = compiled.native_target()
-        compiled.native_target.cache_clear()
-        monkeypatch.setattr(compiled.platform, "node", lambda: "host-b")
-        assert compiled.native_target() != a
+        monkeypatch.setattr(gcc.shutil, "which", lambda name: None)
+        monkeypatch.setattr(gcc.Path, "read_text", lambda self: "processor\t: 0\n")
+        monkeypatch.setattr(gcc.platform, "node", lambda: "host-a")
+        a = gcc.native_target()
+        gcc.native_target.cache_clear()
+        monkeypatch.setattr(gcc.platform, "node", lambda: "host-b")
+        assert gcc.native_target() != a
     finally:
-        compiled.native_target.cache_clear()
+        gcc.native_target.cache_clear()
 
 
 @pytest.mark.parametrize("compile_many", [False, True])
@@ -222,13 +223,13 @@ def test_entry_whose_bytes_verify_but_do_not_load_is_rebuilt(tmp_path, monkeypat
 @pytest.mark.gcc
 @pytest.mark.usefixtures("compiled")
 def test_a_compile_past_its_deadline_is_stopped(tmp_path):
-    calls_before = compiled.compiler_runs()
-    with compiled.compile_deadline(0.0), pytest.raises(compiled.CompileTimeout, match="time limit"):
+    calls_before = gcc.compiler_runs()
+    with gcc.compile_deadline(0.0), pytest.raises(gcc.CompileTimeout, match="time limit"):
         compiled.compile_function(_toy_function("toy_deadline"), cache_dir=tmp_path)
-    assert compiled.compiler_runs() == calls_before  # gcc never started
-    with compiled.compile_deadline(60.0):
+    assert gcc.compiler_runs() == calls_before  # gcc never started
+    with gcc.compile_deadline(60.0):
         fn = compiled.compile_function(_toy_function("toy_deadline"), cache_dir=tmp_path)
-    assert compiled.compiler_runs() == calls_before + 1 and fn.name() == "toy_deadline"
+    assert gcc.compiler_runs() == calls_before + 1 and fn.name() == "toy_deadline"
 
 
 @pytest.mark.gcc
@@ -264,7 +265,7 @@ def test_a_compile_removes_the_build_folders_that_killed_compiles_left(tmp_path)
     for folder in (old, fresh):
         folder.mkdir()
         (folder / "symmo_kernel.c").write_text("int x;")
-    day_ago = time.time() - compiled.ORPHAN_BUILD_AGE_S - 60
+    day_ago = time.time() - gcc.ORPHAN_BUILD_AGE_S - 60
     os.utime(old, (day_ago, day_ago))
     compiled.compile_function(_toy_function("toy_orphans"), cache_dir=tmp_path)
     assert not old.exists() and fresh.is_dir()

@@ -137,6 +137,6 @@ def test_any_small_problem_solves_to_a_status_its_residuals_support(arguments):
         except SymmoError:
             continue  # a refusal that names its reason is an answer
         assert np.all(np.isfinite(result.q)), solver
-        assert result.status in symmo.result.STATUSES
+        assert result.status in symmo.nlp.result.STATUSES
         if result.converged:
-            assert result.max_violation <= symmo.result.TOLERANCES["violation"], (solver, result.unmet())
+            assert result.max_violation <= symmo.nlp.result.TOLERANCES["violation"], (solver, result.unmet())

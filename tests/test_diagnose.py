@@ -1,4 +1,4 @@
-"""symmo.diagnose: unit spectra where GN is exact, the paper's block measure, the frequency split,
+"""symmo.apps.diagnose: unit spectra where GN is exact, the paper's block measure, the frequency split,
 the banded and ARPACK paths against dense LAPACK, the lifts' smooth-mode disagreement, the plot,
 and the command line (exit 2 with one line on bad input)."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from symmo import diagnose as dg
+from symmo.apps import diagnose as dg
 from symmo.cli import main as cli
 from symmo.errors import SpecError
 from symmo.experiments import hessian_convergence as hc

@@ -17,10 +17,11 @@ from hypothesis import strategies as st
 
 import symmo
 from problems import _apollo
-from symmo import constraints, terms, times
+from symmo import constraints, terms
 from symmo.cli.main import main
 from symmo.errors import SymmoError
 from symmo.maps.geometry import Box, Capsule, Cylinder, HalfSpace, Sphere
+from symmo.problem import times
 
 ROBOT = symmo.load_robot("apollo")
 FRAMES = ["palm", "finger_1_tip", "wrist_lower", "flange", "link_3"]
@@ -95,10 +96,10 @@ def a_problem(draw):
 
 def _check_result(res):
     assert np.all(np.isfinite(res.q))
-    assert res.status in symmo.result.STATUSES
+    assert res.status in symmo.nlp.result.STATUSES
     assert (res.status != "converged") or res.converged, (res.status, res.unmet())
     if res.converged:
-        assert res.max_violation <= symmo.result.TOLERANCES["violation"]
+        assert res.max_violation <= symmo.nlp.result.TOLERANCES["violation"]
 
 
 @pytest.mark.parametrize("solver", ["al-gn", "ipopt-exact"])

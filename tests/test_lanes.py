@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from problems import build_problem
-from symmo.evaluators import compiled, lanes, roles
+from symmo.codegen import compiled, gcc, lanes
+from symmo.evaluators import roles
 from symmo.evaluators.oracle import CliqueOracle
 
 pytestmark = pytest.mark.gcc
@@ -209,7 +210,7 @@ def test_the_grasp_evaluates_its_long_groups_by_lanes(compiled):
         kinds = [(len(g.steps), isinstance(fn, lanes.LaneKernel)) for g, fn in zip(groups, fns, strict=True)]
         assert all(is_lane == (steps >= roles.FAST_STEPS) for steps, is_lane in kinds), (role, kinds)
         assert any(is_lane for _, is_lane in kinds)
-    curvature = nlp.structure.functions("active_curvature", "compiled")
+    curvature = nlp.structure.functions("active_curvature:gauss_newton", "compiled")
     assert any(isinstance(fn, lanes.LaneKernel) for fn in curvature)
 
 
@@ -238,11 +239,11 @@ def test_a_kernel_of_many_parts_compiles_unit_by_unit_to_the_same_values(cache, 
     fn = ca.Function("chain", [x], [y, ca.sum1(y)])
     name = f"lanes_units_{next(_COUNTER)}"
     source = lanes.lane_source(fn, name)
-    units = compiled.split_units(source)
+    units = gcc.split_units(source)
     assert len(units) >= 4 and all(name in unit for unit in units)
-    before = compiled.compiler_runs()
+    before = gcc.compiler_runs()
     _, _, (path,) = compiled.compile_batch([], [(name, source, roles.LANE_FLAGS)], cache_dir=cache)
-    assert compiled.compiler_runs() - before == len(units) + 1  # each unit, then the link
+    assert gcc.compiler_runs() - before == len(units) + 1  # each unit, then the link
     assert not [p for p in path.parent.iterdir() if p.name.startswith(".build-")]
     kernel = lanes.LaneKernel(name, path, 7)
     inputs = [np.random.default_rng(3).normal(size=5 * 7)]

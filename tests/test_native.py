@@ -7,9 +7,9 @@ import pytest
 from scipy.linalg import lapack
 from test_banded import casadi_lower, random_banded_spd
 
-import symmo.evaluators.compiled as compiled
-from symmo.evaluators.compiled import CompileError
-from symmo.linalg import native
+import symmo.codegen.compiled as compiled
+from symmo.codegen import gcc, native
+from symmo.codegen.compiled import CompileError
 from symmo.linalg.banded import BandedMatrix, NotPositiveDefiniteError, band_from_dense, dense_damped_solve
 
 pytestmark = pytest.mark.gcc
@@ -156,8 +156,8 @@ def test_load_falls_back_to_none_with_a_warning(monkeypatch, tmp_path):
 
 def test_library_is_compiled_once_then_loaded_from_the_cache(monkeypatch, tmp_path):
     calls = []
-    real = compiled._run_compiler
-    monkeypatch.setattr(compiled, "_run_compiler", lambda command: calls.append(command) or real(command))
+    real = gcc.run_compiler
+    monkeypatch.setattr(gcc, "run_compiler", lambda command: calls.append(command) or real(command))
     first = compiled.compile_library(native.SOURCE, "symmo_native", cache_dir=tmp_path, flags=native.FLAGS)
     again = compiled.compile_library(native.SOURCE, "symmo_native", cache_dir=tmp_path, flags=native.FLAGS)
     assert first == again and len(calls) == 1

@@ -12,11 +12,11 @@ from symmo.errors import SolverError, SpecError
 from symmo.evaluators.oracle import CliqueOracle
 from symmo.model.robot import load_robot
 from symmo.problem import Problem
+from symmo.problem.times import ALL
 from symmo.solvers.al_newton import ALNewtonOptions
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy
 from symmo.terms.general import FunctionTerm
-from symmo.times import ALL
 
 TOLERANCES = {
     "oracle": 1e-10,  # clique oracle vs. the assembled reference (relative to max(1, |ref|))

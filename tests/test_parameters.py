@@ -10,7 +10,7 @@ from problems import build_problem
 from symmo.errors import SpecError
 from symmo.evaluators import structure as structure_module
 from symmo.io.spec import problem_from_dict
-from symmo.parameters import ParameterLayout
+from symmo.problem.parameters import ParameterLayout
 
 MOVE = np.array([0.02, -0.01, 0.015])
 

@@ -8,8 +8,8 @@ by the independent judge (coal on the URDF meshes at the 1 kHz samples).
 import numpy as np
 import pytest
 
+from symmo.codegen import gcc
 from symmo.errors import SpecError
-from symmo.evaluators import compiled
 from symmo.planning.goal import JointTarget, PoseTarget
 from symmo.planning.ik import ik
 from symmo.planning.judge import judge
@@ -81,9 +81,9 @@ def test_plan_is_deterministic_and_a_new_problem_of_the_family_compiles_nothing(
     assert first.success and again.success
     np.testing.assert_array_equal(first.q, again.q)
     assert first.summary()["winner"] == again.summary()["winner"]
-    before = compiled.compiler_runs()
+    before = gcc.compiler_runs()
     moved = plan(panda, _scene(0.5, 0.4), HOME, goal, time_limit=60, settings=SETTINGS)
-    assert compiled.compiler_runs() == before
+    assert gcc.compiler_runs() == before
     assert moved.success
     _judged(panda, _scene(0.5, 0.4), moved.result, goal)
 

@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import symmo
+from symmo.codegen import gcc
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.pose import JointGoal, PoseGoal, rotation_value
 from symmo.errors import SpecError
-from symmo.evaluators import compiled
 from symmo.io.spec import problem_from_dict
 from symmo.problem import Problem
 from symmo.scene.scene import quaternion_from_matrix
@@ -116,13 +116,13 @@ def test_reaches_the_pose_and_a_new_pose_is_an_instance(panda):
     end = _placement(panda, first.q[-1])
     assert np.linalg.norm(end.translation - goals[0].translation) < 1e-3
     assert np.linalg.norm(pin.log3(end.rotation.T @ goals[0].rotation)) < 0.01
-    before = compiled.compiler_runs()
+    before = gcc.compiler_runs()
     params = {
         "pose.position": goals[1].translation,
         "pose.rotation": quaternion_from_matrix(goals[1].rotation),
     }
     second = symmo.solve(nlp, "al-gn", params=params)
-    assert compiled.compiler_runs() == before
+    assert gcc.compiler_runs() == before
     assert second.converged
     end = _placement(panda, second.q[-1])
     assert np.linalg.norm(end.translation - goals[1].translation) < 1e-3

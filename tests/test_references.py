@@ -35,3 +35,41 @@ def _references():
 @pytest.mark.parametrize("path, kind, dotted", sorted(set(_references())))
 def test_the_reference_names_something_that_exists(path, kind, dotted):
     assert _resolves(dotted), f"{path}: :{kind}:`{dotted}` names nothing"
+
+
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+NAMED = re.compile(r"`(symmo(?:\.\w+)+)")
+DIRECTIVE = re.compile(r"^::: (symmo(?:\.\w+)*)\s*$", re.M)
+
+
+def _named_in_docs():
+    for path in DOCS:
+        text = path.read_text()
+        for dotted in NAMED.findall(text) + DIRECTIVE.findall(text):
+            yield str(path.relative_to(ROOT)), dotted
+
+
+@pytest.mark.parametrize("path, dotted", sorted(set(_named_in_docs())))
+def test_the_docs_name_what_exists(path, dotted):
+    """Every ``symmo.x.y`` the README and the docs site name (and every API page directive)."""
+    assert _resolves(dotted), f"{path}: `{dotted}` names nothing"
+
+
+def _python_blocks():
+    for path in DOCS:
+        for k, block in enumerate(re.findall(r"```python\n(.*?)```", path.read_text(), re.S)):
+            yield str(path.relative_to(ROOT)), k, block
+
+
+@pytest.mark.parametrize("path, k, block", list(_python_blocks()))
+def test_the_docs_python_blocks_parse(path, k, block):
+    import ast
+
+    ast.parse(block)
+
+
+def test_the_getting_started_example_runs(capsys):
+    """The first problem on the docs site's front page solves and prints its verdict."""
+    block = next(b for p, _, b in _python_blocks() if p == "docs/index.md")
+    exec(compile(block, "docs/index.md", "exec"), {})
+    assert capsys.readouterr().out.split()[0] == "True"

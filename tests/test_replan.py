@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from problems import build_problem
+from symmo.apps.replan import parse_moves, replan
 from symmo.cli.main import main
 from symmo.errors import SpecError
-from symmo.replan import parse_moves, replan
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,7 @@ def test_shifted_multipliers_move_row_for_row(grasp_nlp):
 
 def test_a_warm_start_of_another_structure_is_a_spec_error(grasp_nlp):
     import symmo
-    from symmo.warm_start import WarmStart
+    from symmo.nlp.warm_start import WarmStart
 
     bad = WarmStart(grasp_nlp.x0, np.zeros(3), np.zeros(2), 10.0)
     with pytest.raises(SpecError, match="same problem structure"):

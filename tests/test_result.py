@@ -7,7 +7,7 @@ import pytest
 from toy_nlp import chain_nlp
 
 from symmo.errors import SpecError
-from symmo.result import TOLERANCES, Result
+from symmo.nlp.result import TOLERANCES, Result
 from symmo.solvers import solve
 
 TOL = {"recompute": 1e-12}

@@ -13,7 +13,7 @@ import pytest
 
 import symmo
 from problems import build_problem
-from symmo.evaluators import compiled as compiled_module
+from symmo.codegen import gcc
 from symmo.evaluators import structure as structure_module
 from symmo.evaluators.oracle import CliqueOracle
 from symmo.evaluators.trajectory import ipopt_functions
@@ -34,7 +34,7 @@ def test_parameter_changes_run_no_compiler(compiled):
     nlp = build_problem("grasp_cylinder").build()
     first = symmo.solve(nlp, "al-gn")
     assert first.converged and nlp.structure.is_compiled("newton:gauss_newton:1")
-    before = compiled_module.compiler_runs()
+    before = gcc.compiler_runs()
     center = np.asarray(nlp.parameters["object.center"])
     for k in range(3):
         params = {"can.center": center + [0.01 * k, 0.0, 0.0], "q0": nlp.q0 + 0.01}
@@ -42,7 +42,7 @@ def test_parameter_changes_run_no_compiler(compiled):
     rebuilt = build_problem("grasp_cylinder").build()  # a new Problem object of the same structure
     assert rebuilt.structure is nlp.structure
     symmo.solve(rebuilt, "al-gn")
-    assert compiled_module.compiler_runs() == before
+    assert gcc.compiler_runs() == before
 
 
 def test_compiled_equals_reference(compiled):
@@ -99,11 +99,11 @@ _CHILD = textwrap.dedent(
     """
     import json, sys
     from problems import build_problem
-    from symmo.evaluators import compiled
+    from symmo.codegen import gcc
     import symmo
     nlp = build_problem("reach").build()
     result = symmo.solve(nlp, "al-gn")
-    print(json.dumps({"compiles": compiled.compiler_runs(), "emitted": nlp.structure.emitted,
+    print(json.dumps({"compiles": gcc.compiler_runs(), "emitted": nlp.structure.emitted,
                       "converged": result.converged, "objective": result.objective}))
     """
 )
@@ -142,11 +142,11 @@ def test_auto_solves_in_the_vm_at_once_and_compiled_after_the_background_compile
     """evaluator="auto": the first solve does not wait for gcc; the solve after it runs compiled, equal."""
     problem = build_problem("reach", T=7)  # a structure no other test builds
     nlp = problem.build(evaluator="auto", cache_dir=str(tmp_path))
-    before = compiled_module.compiler_runs()
+    before = gcc.compiler_runs()
     first = symmo.solve(nlp, "al-gn")
     assert first.converged and first.evaluator == "reference"
     assert nlp.structure.wait_for_background(timeout=300)
-    assert compiled_module.compiler_runs() > before  # gcc ran, in the background
+    assert gcc.compiler_runs() > before  # gcc ran, in the background
     second = symmo.solve(nlp, "al-gn")
     assert second.evaluator == "compiled" and second.iterations == first.iterations
     np.testing.assert_allclose(second.x, first.x, atol=1e-9)
@@ -162,18 +162,18 @@ def test_auto_solves_in_the_vm_at_once_and_compiled_after_the_background_compile
 def test_a_background_compile_is_not_cut_by_a_foreground_time_limit(compiled, monkeypatch):
     """The compile deadline is per thread: a solve's time limit never reaches the background's gcc."""
     seen = []
-    real = compiled_module._run_compiler
+    real = gcc.run_compiler
 
     def spy(command):
-        seen.append(getattr(compiled_module._DEADLINE, "at", None))
+        seen.append(getattr(gcc._DEADLINE, "at", None))
         return real(command)
 
-    monkeypatch.setattr(compiled_module, "_run_compiler", spy)
-    with compiled_module.compile_deadline(30.0):
+    monkeypatch.setattr(gcc, "run_compiler", spy)
+    with gcc.compile_deadline(30.0):
         import threading
 
-        thread = threading.Thread(target=lambda: seen.append(getattr(compiled_module._DEADLINE, "at", None)))
+        thread = threading.Thread(target=lambda: seen.append(getattr(gcc._DEADLINE, "at", None)))
         thread.start()
         thread.join()
-        assert getattr(compiled_module._DEADLINE, "at", None) is not None
+        assert getattr(gcc._DEADLINE, "at", None) is not None
     assert seen == [None]

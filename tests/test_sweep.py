@@ -22,11 +22,11 @@ from distributed import Client, LocalCluster
 
 import symmo
 from problems import build_problem
-from symmo import sweep as sw
+from symmo.apps import sweep as sw
+from symmo.apps.sweep_file import load_sweep, parse_sweep
 from symmo.cli import sweep as sweep_cli
 from symmo.errors import SpecError
 from symmo.io.result_file import load_result_file
-from symmo.io.sweep_file import load_sweep, parse_sweep
 
 TARGETS = [[0.35, -0.45, 0.7], [0.3, -0.4, 0.75], [0.4, -0.4, 0.65]]
 #: Objectives of the same instance solved by the same code: equal to rounding.

@@ -6,10 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from symmo import times
 from symmo.errors import SpecError
 from symmo.model.robot import load_robot
-from symmo.problem import Problem
+from symmo.problem import Problem, times
 from symmo.terms.base import Term
 
 T, DT = 5, 0.1

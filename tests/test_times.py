@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from symmo import times
 from symmo.errors import SpecError
-from symmo.times import TimeSet, parse
+from symmo.problem import times
+from symmo.problem.times import TimeSet, parse
 
 T = 8
 

@@ -17,14 +17,14 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo import terms, times
+from symmo import terms
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.constraints.obstacles import ObstacleAvoidance
 from symmo.maps.geometry import Sphere
 from symmo.maps.task_map import custom
 from symmo.model.robot import Robot
-from symmo.problem import Problem
+from symmo.problem import Problem, times
 
 _AXES = ("1 0 0", "0 1 0", "0 0 1")
 

@@ -39,7 +39,7 @@ def _panel(ax, title: str, bands: list[dict], colour: str) -> None:
 
 
 def diagnosis_figure(report: dict):
-    """The figure of a :func:`symmo.diagnose.diagnose` report (needs its ``bands`` entries)."""
+    """The figure of a :func:`symmo.apps.diagnose.diagnose` report (needs its ``bands`` entries)."""
     panels = [("total", report["total"]["bands"], "tab:blue")]
     for label, row in report["terms"].items():
         if not row.get("identical") and row["in_context"].get("bands"):

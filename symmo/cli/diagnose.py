@@ -1,6 +1,6 @@
 """``symmo diagnose PROBLEM|RESULT.npz [--at init|solution] [--json] [--plot F.png]``: the command.
 
-The analysis itself is :func:`symmo.diagnose.diagnose`; this module reads its target (a
+The analysis itself is :func:`symmo.apps.diagnose.diagnose`; this module reads its target (a
 problem, or a result file checked against its robot and problem), prints the report or its
 JSON, and draws the plot.
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 
-from symmo.diagnose import diagnose, span
+from symmo.apps.diagnose import diagnose, span
 from symmo.errors import ResultFileError, SpecError
 
 

@@ -1,6 +1,6 @@
 """``symmo sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--json]``: the command.
 
-The machinery is :mod:`symmo.sweep` (runs, cluster, resume) and :mod:`symmo.io.sweep_file`
+The machinery is :mod:`symmo.apps.sweep` (runs, cluster, resume) and :mod:`symmo.apps.sweep_file`
 (the file format, run keys, the table). ``python -m symmo.cli.sweep`` is the same command.
 """
 
@@ -11,8 +11,8 @@ import sys
 import time
 from collections.abc import Callable
 
+from symmo.apps.sweep import SweepProgress, sweep
 from symmo.errors import SymmoError
-from symmo.sweep import SweepProgress, sweep
 
 
 def progress_line(stream=None, every_s: float = 2.0) -> Callable[[SweepProgress], None]:
@@ -45,7 +45,7 @@ def progress_line(stream=None, every_s: float = 2.0) -> Callable[[SweepProgress]
 def add_sweep_parser(subparsers) -> None:
     """Register ``symmo sweep`` on an argparse subparsers object."""
     p = subparsers.add_parser("sweep", help="run a sweep file's solves on dask (resumable)")
-    p.add_argument("sweep_file", help="the sweep file (TOML; see symmo/io/sweep_file.py)")
+    p.add_argument("sweep_file", help="the sweep file (TOML; see symmo/apps/sweep_file.py)")
     p.add_argument("--out", required=True, help="output folder (runs/<key>.npz and results.parquet)")
     p.add_argument("--scheduler", help="address of a running dask scheduler (default: a local cluster)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core; 0: serially)")
@@ -71,7 +71,7 @@ def run_sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m symmo.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
+    """``python -m symmo.apps.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
     import argparse
 
     parser = argparse.ArgumentParser(prog="symmo")

@@ -19,11 +19,11 @@ from __future__ import annotations
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import difference
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 
 
 class AccelerationLimits(ScaledLimits):

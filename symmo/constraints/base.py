@@ -12,8 +12,8 @@ from typing import Literal
 import casadi as ca
 
 from symmo import checks
-from symmo import times as _times
-from symmo.parameters import Parametric
+from symmo.problem import times as _times
+from symmo.problem.parameters import Parametric
 
 
 class Constraint(Parametric):
@@ -40,6 +40,17 @@ class Constraint(Parametric):
     def row_names(self, t: int, n_rows: int) -> list[str]:
         """One label per row at step t."""
         return [f"{self.label}[{i}] t={t}" for i in range(n_rows)]
+
+    def gauss_newton_rows(self, n_rows: int) -> list[bool]:
+        r"""Which of a step's rows a Gauss-Newton curvature model leaves out (default: none).
+
+        AL-Newton's ``gauss_newton`` Hessian adds the constraints' curvature
+        :math:`\sum_i \nu_i \nabla^2 c_i` of every other row; a row marked here keeps its
+        first derivatives (its value and Jacobian are exact) and drops its second, as the
+        objective's Gauss-Newton model drops the residuals' curvature. The exact Hessian and
+        Ipopt's ``hess_lag`` keep every row's curvature.
+        """
+        return [False] * n_rows
 
     def scene(self) -> list[dict]:
         """Items to draw (obstacles, targets, surfaces)."""

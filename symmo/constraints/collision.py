@@ -62,14 +62,14 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sphere
 from symmo.model.collision import CollisionSphere, body_joint, sphere_model
 from symmo.model.robot import require_robot
-from symmo.parameters import ParameterLayout
+from symmo.problem import times as _times
+from symmo.problem.parameters import ParameterLayout
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
 SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
@@ -304,6 +304,15 @@ class Collision(SphereConstraint):
             for k, shape in enumerate(self.obstacles)
             for i, s in enumerate(self.spheres)
         ]
+
+    def gauss_newton_rows(self, n_rows):
+        """The tangent rows (the swept rows of ``sliding_links``' spheres).
+
+        Their curvature holds the distance's third derivatives (many instructions, and jumps
+        where the closest feature changes), which a Gauss-Newton model does without.
+        """
+        sliding = [self.swept and s.link in self.sliding_links for s in self.spheres]
+        return sliding * len(self.obstacles)
 
     def knot_rows(self, z: np.ndarray) -> np.ndarray:
         """The knot rows (slot-major, as :meth:`rows` without the sweep) at stacked centres z (3N,).

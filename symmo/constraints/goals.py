@@ -12,13 +12,13 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps.geometry import Shape, require_shape
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.model.robot import require_robot
-from symmo.parameters import as_casadi
+from symmo.problem import times as _times
+from symmo.problem.parameters import as_casadi
 
 
 class PointGoal(Constraint):

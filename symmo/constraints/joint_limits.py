@@ -6,9 +6,9 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 
 
 class JointLimits(Constraint):

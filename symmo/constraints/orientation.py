@@ -12,11 +12,11 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.model.robot import require_robot
-from symmo.parameters import as_casadi
+from symmo.problem import times as _times
+from symmo.problem.parameters import as_casadi
 
 #: A new direction must stay at least this far (radians) from the helper axis and its opposite.
 MIN_HELPER_ANGLE = np.radians(10.0)

@@ -17,12 +17,12 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.maps.geometry import rotation_matrix_value
 from symmo.model.robot import require_robot
-from symmo.parameters import as_casadi
+from symmo.problem import times as _times
+from symmo.problem.parameters import as_casadi
 
 
 def rotation_value(value, what: str) -> np.ndarray:

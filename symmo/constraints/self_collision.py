@@ -10,7 +10,6 @@ from __future__ import annotations
 import casadi as ca
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.collision import (
     SphereConstraint,
     as_spheres,
@@ -22,6 +21,7 @@ from symmo.errors import SpecError
 from symmo.maps.geometry import _smooth_norm
 from symmo.model.collision import body_joint, lower_distance, sphere_model
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 
 #: Sphere pairs that stay at least this much (plus the margin) apart are pruned.
 PRUNE_CLEARANCE = 0.05

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.maps.finite_difference import clique_window, difference
 from symmo.model.dynamics import inverse_dynamics, require_effort_limits
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 
 
 class TorqueLimits(ScaledLimits):

@@ -11,11 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from symmo import times as _times
 from symmo.constraints.base import ScaledLimits
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import clique_window, difference
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 
 
 class VelocityLimits(ScaledLimits):

@@ -2,7 +2,7 @@ r"""The per-step clique functions of a problem: the one definition every evaluat
 
 Terms and constraints active on the same steps form a *group* (:class:`CliqueGroup`).
 For a group with clique vector :math:`c_t = (q_{t+a}; \ldots; q_{t+b})` (shape ``(W d,)``)
-and the parameter vector :math:`P` (:mod:`symmo.parameters`), the SX of one step gives
+and the parameter vector :math:`P` (:mod:`symmo.problem.parameters`), the SX of one step gives
 
 * the objective share :math:`f_t` (every term's :math:`w f(D^{(k)} z)\,\Delta t`), its
   gradient :math:`\nabla_c f_t` and its Hessian of either kind: Gauss-Newton
@@ -14,7 +14,7 @@ and the parameter vector :math:`P` (:mod:`symmo.parameters`), the SX of one step
 Summed over the steps these are exactly the whole-trajectory quantities, because each
 step's pieces depend on its clique only. The augmented Lagrangian's per-step functions
 (:mod:`symmo.evaluators.augmented_lagrangian`) and Ipopt's and the
-:class:`~symmo.result.Result`'s whole-trajectory functions
+:class:`~symmo.nlp.result.Result`'s whole-trajectory functions
 (:mod:`symmo.evaluators.trajectory`) are all built from these expressions, mapped over the
 steps. Nothing here depends on a parameter's value, so the code compiled from it serves
 every instance of the structure.
@@ -89,6 +89,8 @@ class CliqueGroup:
         grad_target: entries of grad (n: discarded), shape (S * W * d,).
         hess_target: flat entries of lower band storage (size: discarded), shape (S * nnz_tril,).
         linear_rows: the rows are linear in the clique (no curvature).
+        gauss_newton_rows: some rows' curvature is left out of the Gauss-Newton curvature
+            (:meth:`StepExpressions.curvature`).
     """
 
     steps: np.ndarray
@@ -104,6 +106,7 @@ class CliqueGroup:
     grad_target: np.ndarray | None = None
     hess_target: np.ndarray | None = None
     linear_rows: bool = True
+    gauss_newton_rows: bool = False
 
     def to_dict(self) -> dict:
         """JSON-able form (indices as lists), for the structure cache."""
@@ -189,6 +192,8 @@ class StepExpressions:
         g, h: the rows, (m_g, 1) and (m_h, 1).
         residual: the stacked weighted residuals of the squared-norm terms (tests' J_r).
         row_parts: (constraint position, [(sense, rows per step), ...]) (main rows, side rows).
+        gauss_newton_rows: per row of [g; h], whether the Gauss-Newton curvature leaves it out
+            (:meth:`~symmo.constraints.base.Constraint.gauss_newton_rows`).
     """
 
     c: ca.SX
@@ -202,6 +207,7 @@ class StepExpressions:
     h: ca.SX
     residual: ca.SX
     row_parts: list
+    gauss_newton_rows: list
 
     def hess_f(self, kind: str) -> ca.SX:
         """The objective share's Hessian of ``kind`` ("gauss_newton" or "exact")."""
@@ -214,14 +220,19 @@ class StepExpressions:
             )
         return ca.hessian(self.f_ad, self.c)[0]
 
-    def curvature(self, w_g: ca.SX, w_h: ca.SX) -> ca.SX:
-        r""":math:`\sum_i w_i \nabla^2 c_i` over the rows [g; h] (zero SX for linear rows)."""
+    def curvature(self, w_g: ca.SX, w_h: ca.SX, kind: str = "exact") -> ca.SX:
+        r""":math:`\sum_i w_i \nabla^2 c_i` over the rows [g; h] (zero SX for linear rows).
+
+        ``kind`` "gauss_newton" leaves out the rows marked in :attr:`gauss_newton_rows`.
+        """
         rows = ca.vertcat(self.g, self.h)
-        if not rows.numel():
+        kept = [i for i in range(rows.numel()) if kind != "gauss_newton" or not self.gauss_newton_rows[i]]
+        if not kept:
             return ca.SX(self.c.numel(), self.c.numel())
         # the weights may be expressions of c (nu = kappa + 2 mu h): differentiate at fixed weights
         w = ca.SX.sym("w", rows.numel())
-        return ca.substitute(ca.hessian(ca.dot(w, rows), self.c)[0], w, ca.vertcat(w_g, w_h))
+        hess = ca.hessian(ca.dot(w[kept], rows[kept]), self.c)[0]
+        return ca.substitute(hess, w, ca.vertcat(w_g, w_h))
 
 
 def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressions:
@@ -277,16 +288,18 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
             if not _is_zero(hy):
                 jy = ca.jacobian(y, c)
                 hess_gn += scale * ca.mtimes([jy.T, hy, jy])
-    g_parts, h_parts, row_parts = [], [], []
+    g_parts, h_parts, row_parts, g_marks, h_marks = [], [], [], [], []
     for k in grp.constraints:
         con = constraint_twins[k]
         rows = ca.SX(con.rows(ctx, t))
         (g_parts if con.sense == "ineq" else h_parts).append(rows)
+        (g_marks if con.sense == "ineq" else h_marks).extend(con.gauss_newton_rows(int(rows.numel())))
         parts = [(con.sense, int(rows.numel()))]
         side = getattr(con, "side_rows", None)
         if side is not None:
             side_rows = ca.SX(side(ctx, t))
             g_parts.append(side_rows)
+            g_marks.extend([False] * int(side_rows.numel()))
             parts.append(("ineq", int(side_rows.numel())))
         row_parts.append((k, parts))
     g = ca.vertcat(*g_parts) if g_parts else ca.SX(0, 1)
@@ -303,6 +316,7 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
         h=h,
         residual=ca.vertcat(*residuals) if residuals else ca.SX(0, 1),
         row_parts=row_parts,
+        gauss_newton_rows=[bool(m) for m in g_marks + h_marks],
     )
 
 

@@ -13,7 +13,7 @@ All groups' inputs and outputs are views into one array each, so one ``np.take``
 gathers every clique input from the full trajectory :math:`Q = [q_0; x]` (indices
 before 0 read :math:`q_0`) and the per-step scalars are summed with one ``sum``. The
 gradients and lower Hessian triangles are scattered into ``grad`` and LAPACK's lower
-band storage by a scatter-add (:mod:`symmo.linalg.native` when compiled, ``np.bincount``
+band storage by a scatter-add (:mod:`symmo.codegen.native` when compiled, ``np.bincount``
 otherwise; entries of the fixed :math:`q_0` go to a discarded bin). The constraints'
 curvature of inequality-only groups runs on the active steps only
 (:class:`_ActiveCurvature`).
@@ -26,13 +26,13 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
+from symmo.codegen import native as native_kernels
+from symmo.codegen.compiled import bind_buffer
+from symmo.codegen.lanes import LaneKernel, bind_mapped
 from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import CliqueGroup
-from symmo.evaluators.compiled import bind_buffer
-from symmo.evaluators.lanes import LaneKernel, bind_mapped
 from symmo.evaluators.roles import active_curvature_needed
-from symmo.linalg import native as native_kernels
 from symmo.linalg.banded import BandedMatrix
 
 
@@ -41,7 +41,7 @@ def oracle_roles(structure, hessian: str, constraint_curvature: bool) -> list[st
     curvature = constraint_curvature or hessian == "exact"
     roles = [f"newton:{hessian}:{int(curvature)}", "merit"]
     if any(active_curvature_needed(grp, curvature) for grp in structure.groups):
-        roles.append("active_curvature")
+        roles.append(f"active_curvature:{hessian}")
     return [*roles, "first_order"]
 
 
@@ -97,7 +97,9 @@ class CliqueOracle:
         structure.prepare(roles, evaluator)
         newton = structure.mapped(roles[0], evaluator)
         merit = structure.mapped("merit", evaluator)
-        curvature = structure.functions("active_curvature", evaluator) if any(curvature_groups) else None
+        curvature = (
+            structure.functions(f"active_curvature:{hessian}", evaluator) if any(curvature_groups) else None
+        )
         self.compiled = evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
         self.lane_groups = sum(isinstance(fn, LaneKernel) for fn in newton)
         self._cache_dir = cache_dir
@@ -261,7 +263,7 @@ class _ActiveCurvature:
     A step is active when one of its rows has :math:`\nu_i = \max(0, \lambda_i + 2\mu g_i) > 0`.
     The active steps' cliques and multipliers are packed into the inputs of the per-step
     curvature function, and the results are added to those steps' lower Hessian triangles.
-    A :class:`~symmo.evaluators.lanes.LaneKernel` runs on exactly the k active steps; a
+    A :class:`~symmo.codegen.lanes.LaneKernel` runs on exactly the k active steps; a
     CasADi function is mapped over the smallest power of two (at most S) that holds them,
     the padding repeating the first active clique with :math:`\nu = 0` (which adds 0), each
     map and its buffers made on first use of its size.

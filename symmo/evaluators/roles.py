@@ -6,10 +6,12 @@ role                      per-step function
 ``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
 ``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
 ``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
-``active_curvature``      the same, only for the groups whose curvature AL-Newton adds on
-                          active steps (inequality rows only); the same C as ``curvature``
+``active_curvature:<k>``  the same, only for the groups whose curvature AL-Newton adds on
+                          active steps (inequality rows only); kind "gauss_newton" leaves out
+                          the rows a Gauss-Newton model drops (``Constraint.gauss_newton_rows``)
 ``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
-                          constraints' curvature inline where the group has equality rows
+                          constraints' curvature of ``kind`` inline where the group has
+                          equality rows
 ``merit``                 (c, P, lam, kappa, mu) -> L
 ``residual``              (c, P) -> (r, J_r), the weighted residuals (tests)
 ========================  =====================================================================
@@ -19,10 +21,10 @@ from __future__ import annotations
 
 import casadi as ca
 
+from symmo.codegen.compiled import DEFAULT_FLAGS
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
 from symmo.evaluators.augmented_lagrangian import augmented_lagrangian, augmented_lagrangian_derivatives
-from symmo.evaluators.compiled import DEFAULT_FLAGS
 
 #: Roles evaluated every Newton iteration (the others once per solve or per Ipopt iteration).
 HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
@@ -30,7 +32,7 @@ HOT_ROLES = ("newton", "merit", "curvature", "active_curvature")
 #: gcc flags of small per-step functions evaluated on many steps every Newton iteration (the
 #: clique functions of :mod:`symmo.evaluators.structure`), where the optimiser's scheduling
 #: pays for its compile time. ``-march=native`` is safe in this cache because the key of such
-#: code holds what it resolves to (:func:`symmo.evaluators.compiled.native_target`).
+#: code holds what it resolves to (:func:`symmo.codegen.gcc.native_target`).
 FAST_FLAGS = ("-O3", "-march=native")
 
 #: Instruction counts (``Function.n_instructions``) above which a per-step function is
@@ -40,7 +42,7 @@ FAST_FLAGS = ("-O3", "-march=native")
 #: compiling for one evaluation's worth of speed.
 FAST_INSTRUCTIONS, MAX_INSTRUCTIONS = 40_000, 400_000
 #: The limit of a lane kernel: its source is cut into part functions of
-#: :data:`~symmo.evaluators.lanes.PART_STATEMENTS` statements at ``-O1``, so gcc's time grows
+#: :data:`~symmo.codegen.lanes.PART_STATEMENTS` statements at ``-O1``, so gcc's time grows
 #: linearly with the instructions, and the kernel is evaluated on every step of every
 #: Newton iteration (a 450k-instruction swept-collision step left in the VM made a warm
 #: plan 6x slower than its compile would have cost once).
@@ -49,7 +51,7 @@ MAX_LANE_INSTRUCTIONS = 1_500_000
 #: Steps from which a hot function earns the fast flags (a one-step group runs once per call).
 FAST_STEPS = 4
 
-#: Roles whose per-step function runs as a lane kernel (:mod:`symmo.evaluators.lanes`, four
+#: Roles whose per-step function runs as a lane kernel (:mod:`symmo.codegen.lanes`, four
 #: steps per instruction) on groups of at least :data:`FAST_STEPS` steps: the functions that
 #: AL-Newton evaluates on every step of every iteration, and the curvature it evaluates on
 #: the active steps.
@@ -84,15 +86,23 @@ def uses_lanes(fn: ca.Function, role: str, steps: int) -> bool:
     return fn.n_instructions() <= MAX_LANE_INSTRUCTIONS
 
 
-def function_name(key: str, index: int, role: str) -> str:
-    """The CasADi name of group ``index``'s function of ``role`` in structure ``key`` (the C symbol)."""
-    role = "curvature" if role == "active_curvature" else role  # one function, one library
+def function_name(key: str, index: int, role: str, grp) -> str:
+    """The CasADi name of group ``index``'s function of ``role`` in structure ``key`` (the C symbol).
+
+    The active curvature is the curvature's function (one function, one library) unless its
+    Gauss-Newton kind leaves rows of this group out.
+    """
+    parts = role.split(":")
+    if parts[0] == "active_curvature":
+        role = (
+            "curvature_gauss_newton" if parts[1] == "gauss_newton" and grp.gauss_newton_rows else "curvature"
+        )
     return f"s{key[:12]}_g{index}_" + role.replace(":", "_")
 
 
 def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role: str):
     """The SX function of ``role`` for one group (see the module doc), or None."""
-    name = function_name(key, index, role)
+    name = function_name(key, index, role, grp)
     c, P = ex.c, ex.P
     opts = {"cse": True}
     tril = _cliques.tril
@@ -113,7 +123,7 @@ def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role:
     if parts[0] in ("curvature", "active_curvature"):
         if grp.linear_rows or (parts[0] == "active_curvature" and not active_curvature_needed(grp, True)):
             return None
-        curv = tril(ex.curvature(w_g, w_h))
+        curv = tril(ex.curvature(w_g, w_h, parts[1] if len(parts) > 1 else "exact"))
         return ca.Function(
             name, [c, P, w_g, w_h], [curv], ["clique", "P", "w_g", "w_h"], ["tril_curvature"], opts
         )
@@ -136,7 +146,7 @@ def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role:
         lam,
         kappa,
         mu,
-        curvature=ex.curvature if inline else None,
+        curvature=(lambda w_g, w_h: ex.curvature(w_g, w_h, kind)) if inline else None,
     )
     outs = [value, ex.f, ca.densify(ex.g), ca.densify(ex.h), ca.densify(grad), tril(hess)]
     return ca.Function(name, inputs, outs, in_names, ["L", "f", "g", "h", "grad_L", "tril_H_L"], opts)

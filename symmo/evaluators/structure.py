@@ -1,14 +1,14 @@
 r"""A problem's structure: its per-step functions, compiled once, keyed by structure alone.
 
 Two problems have the same structure when they differ only in parameter values
-(:mod:`symmo.parameters`): same robot (URDF hash), horizon, time step, term and constraint
+(:mod:`symmo.problem.parameters`): same robot (URDF hash), horizon, time step, term and constraint
 kinds, maps, time sets and sizes. The key is the sha256 of that record (every parameter
-replaced by zeros) and of symmo's own code. A :class:`Structure` holds, per group of
-:mod:`symmo.evaluators.cliques`, the index arrays and the per-step functions of each
-*role* (:mod:`symmo.evaluators.roles`).
+replaced by zeros) and of symmo's own code (:mod:`symmo.evaluators.structure_key`). A
+:class:`Structure` holds, per group of :mod:`symmo.evaluators.cliques`, the index arrays
+and the per-step functions of each *role* (:mod:`symmo.evaluators.roles`).
 
 Each role is evaluated by CasADi's VM (``evaluator="reference"``) or gcc-compiled
-(``"compiled"``, :mod:`symmo.evaluators.compiled`). ``"auto"`` never waits for the compiler:
+(``"compiled"``, :mod:`symmo.codegen.compiled`). ``"auto"`` never waits for the compiler:
 a role whose code is compiled (in this process or in the cache) runs compiled, and any other
 runs in the VM while gcc builds it in a background thread; the setups after it has finished
 run compiled. Structures are cached in this process and on disk
@@ -19,83 +19,32 @@ structure without emitting any SX, and a new parameter value never reaches gcc.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
 import threading
 import warnings
-from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 from filelock import FileLock
 
+from symmo.codegen import compiled as _compiled
+from symmo.codegen import gcc
+from symmo.codegen import lanes as _lanes
+from symmo.codegen import libraries as _libraries
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
-from symmo.evaluators import compiled as _compiled
-from symmo.evaluators import lanes as _lanes
-from symmo.evaluators import libraries as _libraries
 from symmo.evaluators import roles as _roles
-from symmo.parameters import ParameterLayout
+from symmo.evaluators.structure_key import structure_key
+from symmo.problem.parameters import ParameterLayout
 
 EVALUATORS = ("compiled", "reference", "auto")
 
 
 _IN_PROCESS: dict[str, Structure] = {}
 _WARNED: set = set()  # one warning per process and message
-
-
-#: Modules that cannot change what a structure emits (front ends, solvers, results, I/O):
-#: editing them keeps the compiled structures; any other symmo source is part of the key.
-_NOT_EMISSION = (
-    "cli",
-    "io",
-    "linalg",
-    "bench",
-    "compare",
-    "replan",
-    "result",
-    "experiments",
-    "solvers",
-    "sweep",
-    "diagnose",
-)
-
-
-@lru_cache(maxsize=1)
-def code_version() -> str:
-    """sha256 of symmo's source that emission reads: a structure built by other code is never reused."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        if path.relative_to(root).parts[0].removesuffix(".py").startswith(_NOT_EMISSION):
-            continue
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()
-
-
-def structure_record(problem) -> dict:
-    """What a problem's per-step functions depend on: everything but the parameter values."""
-    urdf = getattr(problem.robot, "urdf_text", "") or ""
-    return {
-        "code": code_version(),
-        "casadi": ca.__version__,
-        "urdf_sha256": hashlib.sha256(urdf.encode()).hexdigest(),
-        "nq": int(problem.robot.nq),
-        "T": problem.T,
-        "dt": problem.dt,
-        "terms": [t.placeholder().to_spec() for t in problem.terms],
-        "constraints": [c.placeholder().to_spec() for c in problem.constraints],
-    }
-
-
-def structure_key(problem) -> str:
-    """The structure's key: sha256 of :func:`structure_record`."""
-    text = json.dumps(structure_record(problem), sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
 def get_structure(problem, cache_dir=None) -> Structure:
@@ -118,7 +67,7 @@ class Structure:
         m_g, m_h: numbers of inequality and equality rows.
         block_bandwidth, bandwidth: Hessian half-bandwidth in blocks and scalars.
         groups: the :class:`~symmo.evaluators.cliques.CliqueGroup` list.
-        layout: the :class:`~symmo.parameters.ParameterLayout` of P.
+        layout: the :class:`~symmo.problem.parameters.ParameterLayout` of P.
         g_labels, h_labels: one label per row.
         has_exact_hessian: False when a term supplies its own approximate gradient.
     """
@@ -162,6 +111,7 @@ class Structure:
             _cliques.clique_indices(grp, d, n, bandwidth)
             rows = ca.vertcat(ex.g, ex.h)
             grp.linear_rows = bool(not rows.numel() or not ca.depends_on(ca.jacobian(rows, ex.c), ex.c))
+            grp.gauss_newton_rows = not grp.linear_rows and any(ex.gauss_newton_rows)
         meta = {
             "d": d,
             "T": T,
@@ -309,7 +259,7 @@ class Structure:
         """The per-step functions of ``role``, one per group (None where the group has none).
 
         Compiled, a group of a hot role (:data:`~symmo.evaluators.roles.LANE_ROLES`) holds its
-        :class:`~symmo.evaluators.lanes.LaneKernel`, which evaluates all its steps at once.
+        :class:`~symmo.codegen.lanes.LaneKernel`, which evaluates all its steps at once.
         """
         evaluator = self.effective(evaluator, (role,))
         key = (role, evaluator)
@@ -365,19 +315,19 @@ class Structure:
         if not missing:
             return
         sx = {role: self._sx_functions(role) for role in missing}
-        before = _compiled.compiler_runs()
+        before = gcc.compiler_runs()
         try:
             built, records = _libraries.compile_roles(self.key, sx, self.groups, self._cache_dir)
-        except _compiled.CompileTimeout:
+        except gcc.CompileTimeout:
             raise  # a time limit's cut: nothing is kept, so a later prepare compiles these roles
-        except (_compiled.CompileError, OSError) as exc:
+        except (gcc.CompileError, OSError) as exc:
             _warn_once(f"{exc}; evaluating with CasADi's virtual machine instead")
             self.fell_back = True
             for role in missing:
                 self._functions[(role, "compiled")] = sx[role]
             return
         finally:
-            self.compiles += _compiled.compiler_runs() - before
+            self.compiles += gcc.compiler_runs() - before
         for role in missing:
             self._functions[(role, "compiled")] = built[role]
             if records[role] is not None:

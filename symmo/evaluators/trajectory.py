@@ -6,7 +6,7 @@ the index arrays of each group: there is no second emitter. Two assemblies of th
 pieces:
 
 * :class:`TrajectoryEvaluator`, numeric (NumPy gathers and ``bincount`` scatters around
-  one buffered call per group), for :class:`~symmo.result.Result`'s residuals, the tests
+  one buffered call per group), for :class:`~symmo.nlp.result.Result`'s residuals, the tests
   and diagnostics;
 * :func:`ipopt_functions`, CasADi MX functions of (x, p) over the mapped per-step
   functions, for Ipopt's ``f``, ``g``, ``grad_f``, ``jac_g`` and ``hess_lag``, so that Ipopt
@@ -22,8 +22,8 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from symmo.codegen.compiled import bind_buffer
 from symmo.evaluators.cliques import decision_positions, tril_entries
-from symmo.evaluators.compiled import bind_buffer
 
 
 class TrajectoryEvaluator:

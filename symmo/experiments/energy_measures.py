@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from symmo.problem import Problem
+from symmo.problem.problem import Problem
 from symmo.terms.energy import KineticEnergy, TraditionalKineticEnergy
 
 #: Substeps per interval of the neutral energy quadrature.

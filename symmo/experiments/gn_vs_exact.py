@@ -14,7 +14,7 @@ case is solved by the variants of :data:`VARIANTS`, each isolating one cause:
 * **constraint curvature**: ``al-gn no-cc`` drops the constraints' exact curvature
   (``constraint_curvature=False``, KOMO's pure Gauss-Newton);
 * **hybrid** (GN plus the exact curvature of flagged terms): the solver support is the
-  lead's; :func:`symmo.diagnose.diagnose` at al-exact's solution predicts it instead.
+  lead's; :func:`symmo.apps.diagnose.diagnose` at al-exact's solution predicts it instead.
 
 Each row of the table is formulation x variant (the Hessian) x weight over the trials:
 median and max Newton iterations, the median of model evaluations, the fraction converged by
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symmo.diagnose import RATE_OK, diagnose
+from symmo.apps.diagnose import RATE_OK, diagnose
 from symmo.experiments import kinetic_energy as ke
 from symmo.model.robot import load_robot
 from symmo.solvers import solve
@@ -146,7 +146,7 @@ def _row(case: Case, variant: str, results, T: int, dt: float) -> dict:
 
 
 def _diagnosis(results, terms: bool = True) -> dict:
-    """Medians of :func:`symmo.diagnose.diagnose` at each trial's al-exact solution."""
+    """Medians of :func:`symmo.apps.diagnose.diagnose` at each trial's al-exact solution."""
     reports = [diagnose(r.nlp, r.x, terms=terms, lam_g=r.lam_g, lam_h=r.lam_h) for r in results]
     tot = [rep["total"] for rep in reports]
     out = {key: _median([t[key] for t in tot]) for key in ("min_generalised_eigenvalue", "rate")}

@@ -38,7 +38,7 @@ import numpy as np
 
 from symmo.maps.finite_difference import clique_window, stencil
 from symmo.model.robot import load_robot
-from symmo.problem import Problem
+from symmo.problem.problem import Problem
 from symmo.terms.derivatives import SquaredDerivative
 
 #: Derivative orders studied and the slopes the theorem predicts (2k).

@@ -47,7 +47,7 @@ direction. In full mode it is repeated for one trial at smaller dt (same duratio
 
 Start, target and weight are parameters (``q0``, ``goal.target``, ``<energy term>.weight``), so
 one structure per formulation (:func:`trial_problem`) serves every trial; the solves go through
-:func:`symmo.sweep.solve_on`, on one client for the whole run (``workers=0``: serially in this
+:func:`symmo.apps.sweep.solve_on`, on one client for the whole run (``workers=0``: serially in this
 process, the default; ``workers`` or ``scheduler``: on a dask cluster, each structure compiled
 once).
 """
@@ -60,20 +60,20 @@ from pathlib import Path
 
 import numpy as np
 
+from symmo.apps.sweep import open_client, solve_on
+from symmo.apps.sweep_file import SolveTask
+from symmo.apps.sweep_runs import built_nlp
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
 from symmo.experiments.energy_measures import SUBSTEPS, curvature_diagnostics, hessian_timing, kinetic_energy
-from symmo.io.sweep_file import SolveTask
 from symmo.model.robot import load_robot
-from symmo.problem import Problem
-from symmo.result import Result
+from symmo.nlp.result import Result
+from symmo.problem.problem import Problem
+from symmo.problem.times import LAST, at
 from symmo.solvers import solve
-from symmo.sweep import open_client, solve_on
-from symmo.sweep_runs import built_nlp
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.potentials import posture
-from symmo.times import LAST, at
 
 #: Start configurations (stretched and folded arms, to stress the optimizer).
 STARTS = [

@@ -22,7 +22,7 @@ def run(out_dir, *, quick: bool = False, progress=None, workers: int | None = 0,
     """Run the three experiments into ``out_dir`` and write ``report.md`` and ``report.json``.
 
     ``workers`` and ``scheduler`` go to the experiments whose solves run through
-    :func:`symmo.sweep.map_solves` (kinetic-energy, system).
+    :func:`symmo.apps.sweep.map_solves` (kinetic-energy, system).
     """
     say = progress or (lambda s: print(s, file=sys.stderr, flush=True))
     out_dir = Path(out_dir)
@@ -62,7 +62,7 @@ def _sweep_sentence(sweep: list[dict]) -> str:
     return "dt sweep (same duration): " + "; ".join(parts) + "."
 
 
-#: The recomputed-stationarity tolerance a solution is judged by (symmo.result.TOLERANCES).
+#: The recomputed-stationarity tolerance a solution is judged by (symmo.nlp.result.TOLERANCES).
 STATIONARITY_TOLERANCE = 1e-3
 #: A generalised eigenvalue of (exact, GN) above this is "much more curvature than modelled".
 EIGENVALUE_THRESHOLD = 2.0

@@ -4,7 +4,7 @@ For each problem in :data:`problems.SYSTEM_PROBLEMS` (T=30, dt=0.1): solve with 
 solver (al-gn always; the others unless ``quick``), report status, the recomputed
 convergence and worst violation, iterations, setup and solve wall times, and save the
 al-gn result file (``<name>.npz``) into ``out_dir``. The paper reports 0.3 to 1 s per
-motion (about 0.7 s for the grasps). The solves go through :func:`symmo.sweep.map_solves`
+motion (about 0.7 s for the grasps). The solves go through :func:`symmo.apps.sweep.map_solves`
 (``workers=0``, the default: serially in this process; on a cluster, solve times include the
 contention of the workers for the cores).
 """
@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 
 from problems import SYSTEM_PROBLEMS, build_problem
+from symmo.apps.sweep import map_solves
+from symmo.apps.sweep_file import SolveTask
 from symmo.io.result_file import save_result_file
-from symmo.io.sweep_file import SolveTask
-from symmo.sweep import map_solves
 
 #: The paper's quoted optimisation times per system motion, seconds.
 PAPER_SECONDS = (0.3, 1.0)

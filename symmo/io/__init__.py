@@ -3,7 +3,6 @@
 * :mod:`symmo.io.output`: atomic writes (a file is complete or absent);
 * :mod:`symmo.io.result_file`: result files (``.npz``);
 * :mod:`symmo.io.spec`: problems back from their JSON records;
-* :mod:`symmo.io.sweep_file`: sweep files (TOML);
 * :mod:`symmo.io.sweep_table`: a sweep's run files and its one table;
 * :mod:`symmo.io.export`: the quintic spline sampled at a controller's rate, with torques.
 """

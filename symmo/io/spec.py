@@ -26,7 +26,7 @@ from symmo.errors import SpecError, SymmoError, UnknownNameError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import shape_from_spec
 from symmo.model.robot import require_robot
-from symmo.problem import SCHEMA, Problem
+from symmo.problem.problem import SCHEMA, Problem
 from symmo.terms.derivatives import SquaredDerivative
 from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
 from symmo.terms.general import FunctionTerm

@@ -1,5 +1,5 @@
 """Banded linear algebra of the Newton iteration.
 
 * :mod:`symmo.linalg.banded`: block-banded symmetric storage and damped Cholesky solves;
-* :mod:`symmo.linalg.native`: the compiled band Cholesky and scatter-add kernels.
+* :mod:`symmo.codegen.native`: the compiled band Cholesky and scatter-add kernels.
 """

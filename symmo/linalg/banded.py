@@ -12,7 +12,7 @@ storage
 
 an array of shape ``(b + 1, n)``, and solve :math:`(H + \lambda I)\,\Delta = r`
 with LAPACK's banded Cholesky ``dpbsv`` in :math:`O(n b^2)` (or the same algorithm
-compiled from :mod:`symmo.linalg.native`, 1.6 times as fast at the bands of this library).
+compiled from :mod:`symmo.codegen.native`, 1.6 times as fast at the bands of this library).
 
 The sparsity of a CasADi Hessian is static, known once the function is built, so
 :class:`BandedMatrix` precomputes where each structural nonzero lands in ``ab``:
@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import lapack
 
-from symmo.linalg import native as native_kernels
+from symmo.codegen import native as native_kernels
 
 
 class NotPositiveDefiniteError(np.linalg.LinAlgError):
@@ -40,7 +40,7 @@ class NotPositiveDefiniteError(np.linalg.LinAlgError):
             (the dense reference).
         damping: the diagonal damping that was tried.
         order: "leading" (LAPACK factorises from the first column) or "trailing" (the
-            native kernel factorises the reversed matrix, see :mod:`symmo.linalg.native`).
+            native kernel factorises the reversed matrix, see :mod:`symmo.codegen.native`).
     """
 
     def __init__(self, minor: int, damping: float, order: str = "leading"):
@@ -80,7 +80,7 @@ class BandedMatrix:
             must satisfy :math:`0 \le i - j \le` ``bandwidth``.
         bandwidth: lower half-bandwidth :math:`b`; defaults to the smallest that holds
             the sparsity (``max(i - j)``).
-        native: solve with the compiled kernel of :mod:`symmo.linalg.native` instead of LAPACK's
+        native: solve with the compiled kernel of :mod:`symmo.codegen.native` instead of LAPACK's
             ``dpbsv`` (falls back to LAPACK, with a warning, when it cannot be compiled).
         cache_dir: folder of the compiled-code cache for ``native`` (None: the default).
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from symmo import checks
 from symmo.errors import SpecError
-from symmo.parameters import ParametricShape
-from symmo.parameters import as_casadi as _m
+from symmo.problem.parameters import ParametricShape
+from symmo.problem.parameters import as_casadi as _m
 
 
 def _positive_vec(value, what: str) -> np.ndarray:
@@ -58,7 +58,7 @@ def _smooth_norm(v: ca.SX) -> ca.SX:
 class Shape(ParametricShape):
     """Base: ``distance(p)`` for p an SX (3, 1), ``scene(role)`` and ``to_spec()``.
 
-    Every numeric field is a runtime parameter (:mod:`symmo.parameters`): ``distance`` is
+    Every numeric field is a runtime parameter (:mod:`symmo.problem.parameters`): ``distance`` is
     written so that it holds when the fields are SX symbols.
     """
 

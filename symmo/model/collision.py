@@ -259,7 +259,7 @@ def cache_key(urdf_text: str, max_spheres_per_link: int, tolerance: float, bulge
 
 
 def _cache_folder(cache_dir) -> Path:
-    from symmo.evaluators.compiled import default_cache_dir
+    from symmo.codegen.compiled import default_cache_dir
 
     return Path(cache_dir) if cache_dir is not None else default_cache_dir() / "spheres"
 

@@ -13,7 +13,7 @@ problem of a known family runs with no compile. A plan
    set, valid by the model, which is the seed that converges most often once the straight
    line has failed; then straight lines to the other goal configurations, nearest first;
    lines through via points; and more RRT-Connect paths;
-3. returns the converged :class:`~symmo.result.Result` (judged by its own recomputed
+3. returns the converged :class:`~symmo.nlp.result.Result` (judged by its own recomputed
    residuals) and every attempt with its seed kind, status and time.
 
 It is deterministic for a given ``seed`` (the IK seeds, via points and the RRT's random
@@ -45,8 +45,11 @@ ATTEMPT_SHARE = 0.6
 RETREAT_GOALS = 2
 #: RRT-Connect paths tried at most per plan, and the planning time of each, s.
 RRT_PATHS, RRT_BUDGET_S = 3, 1.0
-#: AL-Newton options of a motion attempt (the time limit is set per attempt).
-MOTION_OPTIONS = {"max_total_iterations": 300}
+#: AL-Newton options of a motion attempt (the time limit is set per attempt). The Hessian is
+#: Gauss-Newton all through, KOMO's choice: the collision rows' curvature (second derivatives
+#: of the kinematics on every active step) costs more than the iterations it saves on scenes,
+#: and it is the largest kernel the compiler builds.
+MOTION_OPTIONS = {"max_total_iterations": 300, "constraint_curvature": False}
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ class Plan:
     """What :func:`plan` returns.
 
     Attributes:
-        result: the converged motion (:class:`~symmo.result.Result`), or None.
+        result: the converged motion (:class:`~symmo.nlp.result.Result`), or None.
         attempts: every optimization, in order.
         goal: the goal (:class:`~symmo.planning.goal.PoseTarget` or ``JointTarget``).
         goal_configurations: (k, nq) the goal configurations the seeds headed for.

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.constraints.acceleration_limits import AccelerationLimits
 from symmo.constraints.collision import SWEEP_SMOOTHING, moving_spheres
 from symmo.constraints.joint_limits import JointLimits
@@ -33,7 +32,8 @@ from symmo.constraints.self_collision import SelfCollision
 from symmo.constraints.velocity_limits import VelocityLimits
 from symmo.model.collision import body_joint, sphere_model
 from symmo.planning.goal import JointTarget, PoseTarget
-from symmo.problem import Problem
+from symmo.problem import times as _times
+from symmo.problem.problem import Problem
 from symmo.scene.scene import Scene
 from symmo.scene.slots import scene_collision, slot_parameters
 from symmo.terms.derivatives import SquaredDerivative

@@ -2,7 +2,7 @@
 
 Every solver object has ``setup(nlp)`` (build or fetch cached functions; its time is
 ``Result.setup_s``), ``run(x0)`` and ``solve(nlp, x0)``, and returns a
-:class:`~symmo.result.Result`.
+:class:`~symmo.nlp.result.Result`.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import dataclasses
 import time
 import warnings
 
+from symmo.codegen.gcc import CompileTimeout, compile_deadline
 from symmo.errors import SolverError, UnknownNameError
-from symmo.evaluators.compiled import CompileTimeout, compile_deadline
-from symmo.nlp import TrajectoryNLP, require_nlp
-from symmo.result import Result
+from symmo.nlp.nlp import TrajectoryNLP, require_nlp
+from symmo.nlp.result import Result
 from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
 from symmo.solvers.ipopt import IpoptOptions, IpoptSolver
 
@@ -128,7 +128,7 @@ def solve(
         solver: a name from :data:`SOLVERS`.
         options: see :func:`make_solver`.
         x0: the initial trajectory q_1 .. q_{T+1}: an array of shape (n,) or (T+1, nq), or a
-            previous :class:`~symmo.result.Result` or its ``result.warm_start(k)`` (shifted by k
+            previous :class:`~symmo.nlp.result.Result` or its ``result.warm_start(k)`` (shifted by k
             steps for a receding horizon), whose multipliers and penalty AL-Newton starts from
             too. Default: ``nlp.x0``.
         params: label -> value of parameters to change for this instance (``nlp.parameters``

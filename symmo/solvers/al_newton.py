@@ -35,7 +35,7 @@ feasibility); then :math:`\|\nabla_x \mathcal{L}\|_\infty \le
 \max(\text{gradient\_tolerance}, \eta\,\text{violation\_tolerance})` with the updated
 multipliers, since :math:`\nabla L` at the old multipliers is the Lagrangian gradient at
 the new ones. A stalled inner solve at a feasible point ends the solve: it is
-``"converged"`` only if the :class:`~symmo.result.Result`'s recomputed residuals (relative
+``"converged"`` only if the :class:`~symmo.nlp.result.Result`'s recomputed residuals (relative
 stationarity, violation, complementarity) accept the point, and ``"stalled"`` otherwise;
 while infeasible the outer iterations go on. It reports
 ``"infeasible"`` once :math:`\mu` is at ``mu_max`` and the violation has stalled (less
@@ -50,7 +50,7 @@ full step restores x, f, g, h and the gradient (the assembled band is untouched)
 
 **Evaluation.** L, its gradient and its banded Hessian come from the structure's per-step
 clique functions (:class:`~symmo.evaluators.oracle.CliqueOracle`), compiled by default;
-the damped system is solved by the compiled band Cholesky of :mod:`symmo.linalg.native` (LAPACK's
+the damped system is solved by the compiled band Cholesky of :mod:`symmo.codegen.native` (LAPACK's
 ``dpbsv`` with the reference evaluator).
 """
 
@@ -65,10 +65,10 @@ from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.oracle import CliqueOracle, oracle_roles
 from symmo.linalg.banded import NotPositiveDefiniteError
-from symmo.nlp import TrajectoryNLP, require_nlp
-from symmo.result import Result
+from symmo.nlp.nlp import TrajectoryNLP, require_nlp
+from symmo.nlp.result import Result
+from symmo.nlp.warm_start import start_of
 from symmo.solvers.al_options import ALNewtonOptions
-from symmo.warm_start import start_of
 
 __all__ = ["ALNewtonOptions", "ALNewtonSolver"]
 
@@ -138,9 +138,9 @@ class ALNewtonSolver:
         return v
 
     def run(self, x0=None) -> Result:
-        """Solve from ``x0`` and return a :class:`~symmo.result.Result`.
+        """Solve from ``x0`` and return a :class:`~symmo.nlp.result.Result`.
 
-        ``x0``: an array (n,) (default ``nlp.x0``), or a :class:`~symmo.warm_start.WarmStart` or
+        ``x0``: an array (n,) (default ``nlp.x0``), or a :class:`~symmo.nlp.warm_start.WarmStart` or
         previous Result, whose multipliers and penalty are the start too (AL results only).
         """
         if self.nlp is None:
@@ -154,7 +154,7 @@ class ALNewtonSolver:
         multipliers = None if warm is None else warm.multipliers_for(nlp.m_g, nlp.m_h)
         if multipliers is None:
             self._lam[:], self._kappa[:], self._mu[0] = 0.0, 0.0, opt.mu0
-        else:  # a warm start: the previous multipliers and penalty (symmo.warm_start)
+        else:  # a warm start: the previous multipliers and penalty (symmo.nlp.warm_start)
             self._lam[:], self._kappa[:] = np.maximum(multipliers[0], 0.0), multipliers[1]
             self._mu[0] = min(max(multipliers[2], opt.mu0), opt.mu_max)
         self._state = {"damping": opt.damping_init, "total": 0, "last_step": math.inf}
@@ -181,7 +181,7 @@ class ALNewtonSolver:
                 break
             if inner == "stalled" and violation <= opt.violation_tolerance:
                 # feasible where the steps vanished: the Result's recomputed residuals decide, and a
-                # claim they do not support becomes "stalled" there (symmo.result)
+                # claim they do not support becomes "stalled" there (symmo.nlp.result)
                 status = "converged"
                 message = (
                     f"steps vanished at a feasible point (violation {violation:.2e}); {self._inner_message}"

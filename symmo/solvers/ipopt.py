@@ -16,7 +16,7 @@ The nlpsol instance is built once per structure, evaluator and options and serve
 instance (its parameters are Ipopt's ``p``).
 
 CasADi's Lagrangian is :math:`f + \lambda^T c`, so with ``g <= 0`` upper-bounded its
-inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.result.Result`.
+inequality multipliers are :math:`\ge 0`, the sign convention of :class:`~symmo.nlp.result.Result`.
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ import numpy as np
 from symmo import checks
 from symmo.errors import SolverError
 from symmo.evaluators.trajectory import ipopt_functions, ipopt_roles
-from symmo.nlp import TrajectoryNLP, require_nlp
-from symmo.result import Result
-from symmo.warm_start import start_of
+from symmo.nlp.nlp import TrajectoryNLP, require_nlp
+from symmo.nlp.result import Result
+from symmo.nlp.warm_start import start_of
 
 #: Ipopt's return status -> symmo's status.
 IPOPT_STATUS = {
@@ -223,7 +223,7 @@ class IpoptSolver:
         return self.setup(nlp).run(x0)
 
     def run(self, x0=None) -> Result:
-        """Solve from ``x0`` (n,) (default ``nlp.x0``) and return a :class:`~symmo.result.Result`."""
+        """Solve from ``x0`` (n,) (default ``nlp.x0``) and return a :class:`~symmo.nlp.result.Result`."""
         if self.nlp is None:
             raise SolverError("call setup(nlp) before run(x0)")
         nlp = self.nlp

@@ -23,11 +23,11 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
 from symmo.maps.task_map import TaskMap, require_task_map
-from symmo.parameters import Parametric
+from symmo.problem import times as _times
+from symmo.problem.parameters import Parametric
 
 
 class Term(Parametric):

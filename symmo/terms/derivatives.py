@@ -18,9 +18,9 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.maps.task_map import TaskMap, require_task_map
-from symmo.parameters import as_casadi, check_nonnegative
+from symmo.problem import times as _times
+from symmo.problem.parameters import as_casadi, check_nonnegative
 from symmo.terms.base import Term
 
 

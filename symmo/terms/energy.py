@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from symmo import times as _times
 from symmo.model.robot import require_robot
+from symmo.problem import times as _times
 from symmo.terms.base import Term
 from symmo.terms.derivatives import SquaredDerivative
 

@@ -14,9 +14,9 @@ from collections.abc import Callable, Sequence
 
 import casadi as ca
 
-from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.task_map import TaskMap, casadi_name
+from symmo.problem import times as _times
 from symmo.terms.base import Term
 
 

@@ -15,11 +15,11 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.errors import SpecError
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.model.robot import require_robot
-from symmo.parameters import as_casadi, check_nonnegative
+from symmo.problem import times as _times
+from symmo.problem.parameters import as_casadi, check_nonnegative
 from symmo.terms.base import Term
 
 

@@ -19,10 +19,10 @@ import casadi as ca
 import numpy as np
 
 from symmo import checks
-from symmo import times as _times
 from symmo.model.dynamics import inverse_dynamics
 from symmo.model.robot import require_robot
-from symmo.parameters import check_nonnegative
+from symmo.problem import times as _times
+from symmo.problem.parameters import check_nonnegative
 from symmo.terms.base import Term
 
 

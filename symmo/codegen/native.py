@@ -12,7 +12,7 @@ order meets first, so a failed attempt costs a few columns instead of all of the
 :func:`scatter_add` replaces ``np.bincount`` for summing the per-step clique Hessians
 into band storage.
 
-The source is compiled once by gcc through :func:`symmo.evaluators.compiled.compile_library`
+The source is compiled once by gcc through :func:`symmo.codegen.compiled.compile_library`
 (the same content-addressed, lock-protected cache as the CasADi functions) and called
 through :mod:`ctypes`. :func:`load` returns None, with a warning, when there is no
 compiler or ``SYMMO_COMPILE=0``; callers then use LAPACK and NumPy, which the tests
@@ -27,7 +27,8 @@ from functools import cache
 
 import numpy as np
 
-from symmo.evaluators.compiled import CompileError, compilation_enabled, compile_library
+from symmo.codegen.compiled import compilation_enabled, compile_library
+from symmo.codegen.gcc import CompileError
 
 #: C source of the kernels (part of the cache key).
 SOURCE = r"""

@@ -1,7 +1,7 @@
 """What one ``symmo bench`` child process measures: a cold setup, a solve row, replans, an export.
 
-:mod:`symmo.bench` runs each measurement here in a fresh process (``python -m
-symmo.bench_measure --row JSON``), which prints one JSON row.
+:mod:`symmo.apps.bench` runs each measurement here in a fresh process (``python -m
+symmo.apps.bench_measure --row JSON``), which prints one JSON row.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def measure_row(
     problem: str, solver: str, repeat: int, T: int | None, evaluator: str, cache: str, time_limit=None
 ) -> dict:
     """Measure one row in this process with a warm ``cache`` (see the module doc)."""
-    from symmo.evaluators import compiled as _compiled
+    from symmo.codegen import gcc
     from symmo.solvers import setup_within
 
     base = _proc_status_mb("VmRSS")
@@ -85,13 +85,13 @@ def measure_row(
     nlp = prob.build(evaluator=evaluator, cache_dir=cache)
     engine = setup_within(nlp, solver, None, time_limit)
     cached = time.perf_counter() - t1
-    before = _compiled.compiler_runs()
+    before = gcc.compiler_runs()
     instances = []
     for k in range(int(repeat)):  # each a new value: nothing of the last instance is reused
         t2 = time.perf_counter()
         engine.setup(nlp.with_parameters(_moved(nlp, problem, k + 1)))
         instances.append(time.perf_counter() - t2)
-    instance_compiles = _compiled.compiler_runs() - before
+    instance_compiles = gcc.compiler_runs() - before
     engine.setup(nlp)
     engine.run(nlp.x0)  # warm-up
     times, result = [], None
@@ -147,7 +147,7 @@ def measure_replan(
     """The replan row: ``replans`` instances while ``label`` moves by ``step`` each time."""
     import numpy as np
 
-    from symmo.replan import replan
+    from symmo.apps.replan import replan
 
     nlp = _problem(problem, None).build(evaluator=evaluator, cache_dir=cache)
     run = replan(nlp, solver, replans, {label: np.asarray(step, float)}, shift=1)
@@ -209,15 +209,15 @@ def measure_sweep(workers: int, runs: int, cache: str) -> dict:
     experiment's wall time on a LocalCluster of ``workers`` processes (cluster start included)
     by its wall time serially in this process (both on the warm cache), and
     ``same_numbers`` says whether both runs gave the same figures. The sweep part runs ``runs``
-    al-gn solves of ``reach`` (goals on a grid) with :func:`symmo.sweep.sweep`;
+    al-gn solves of ``reach`` (goals on a grid) with :func:`symmo.apps.sweep.sweep`;
     ``overhead_per_run_s`` is everything in its run phase that is not a solver's setup or
     solve (scheduling, problem construction, result files, idle workers), plus writing the
     table, per run: ``(run_phase_s * workers - sum(setup_s + solve_s) + table_s) / runs``.
     """
     import numpy as np
 
+    from symmo.apps.sweep import sweep
     from symmo.experiments import kinetic_energy
-    from symmo.sweep import sweep
 
     os.environ["SYMMO_CACHE_DIR"] = cache  # the workers share this process's cache
     quiet = lambda text: None  # noqa: E731
@@ -293,7 +293,7 @@ def measure_cold_start(problem: str, solver: str, cache: str) -> dict:
 
 
 def _child(argv) -> int:
-    parser = argparse.ArgumentParser(prog="python -m symmo.bench_measure")
+    parser = argparse.ArgumentParser(prog="python -m symmo.apps.bench_measure")
     parser.add_argument("--row", required=True, help="JSON {what, problem, solver, ...}")
     spec = json.loads(parser.parse_args(argv).row)
     what = spec["what"]

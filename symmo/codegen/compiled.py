@@ -6,7 +6,7 @@ by gcc-compiled C instead of CasADi's SX virtual machine:
 1. generate C with ``casadi.CodeGenerator`` (in memory, under a fixed file name so
    the text depends only on the function's symbolic content);
 2. key it by ``sha256(C source, compiler, flags, casadi version, machine)``, plus, for
-   ``-march=native`` code, what that resolves to on this CPU (:func:`native_target`);
+   ``-march=native`` code, what that resolves to on this CPU (:func:`symmo.codegen.gcc.native_target`);
 3. on a hit, check the ``.so`` against its sidecar (size and sha256 of the bytes),
    ``dlopen`` it with ``casadi.external`` and check its signature (names, input and
    output sparsities) against the original; on a miss, or if any of those checks
@@ -22,7 +22,7 @@ Straight-line code from large SX functions costs gcc time in proportion to its s
 more at each optimisation level, while large straight-line code runs about equally fast
 at all of them (it is bound by instruction fetch, not by scheduling). Hence the default
 ``("-O1",)``; AL-Newton's hot per-step functions become lane kernels
-(:mod:`symmo.evaluators.lanes`, plain C sources built by :func:`compile_batch`), and
+(:mod:`symmo.codegen.lanes`, plain C sources built by :func:`compile_batch`), and
 Ipopt's hot ones get :data:`symmo.evaluators.roles.FAST_FLAGS`.
 
 The reference path is the uncompiled function itself (CasADi's VM); tests compare
@@ -36,32 +36,17 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import tempfile
-import threading
-import time
-from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
-from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 from filelock import FileLock
 
-from symmo.errors import SymmoError
+from symmo.codegen import gcc
+from symmo.codegen.gcc import CompileError
 
 #: gcc flags of :func:`compile_function` (see the module doc).
 DEFAULT_FLAGS = ("-O1",)
-
-#: Name of the generated C file; fixed so the source depends only on the function.
-_SOURCE_NAME = "symmo_kernel"
-#: A line that cuts a plain C source into translation units (:func:`split_units`): they are
-#: compiled side by side, one gcc per usable CPU, and linked into one library.
-UNIT_SEPARATOR = "/* ---- symmo: next translation unit ---- */"
-
-
-class CompileError(SymmoError):
-    """Code generation, the C compiler or loading the compiled library failed."""
 
 
 def compilation_enabled() -> bool:
@@ -77,47 +62,15 @@ def default_cache_dir() -> Path:
 
 def generate_source(fn: ca.Function) -> str:
     """The C source of ``fn`` (no header), generated in memory."""
-    cg = ca.CodeGenerator(f"{_SOURCE_NAME}.c", {"with_header": False})
+    cg = ca.CodeGenerator(f"{gcc.SOURCE_NAME}.c", {"with_header": False})
     cg.add(fn)
     return cg.dump()
-
-
-@lru_cache(maxsize=8)
-def native_target(compiler: str = "gcc") -> str:
-    """What ``-march=native`` means here: the compiler's resolved target options and the CPU.
-
-    Part of the cache key of code built with a ``native`` flag, so such code is never loaded
-    on another CPU that may lack its instructions (a cache folder shared between machines):
-    gcc's own answer (``gcc -march=native -Q --help=target``), the CPU lines of
-    ``/proc/cpuinfo`` (x86 model name and flags; Arm implementer, part and features), and,
-    when neither can be read, the host name (no sharing between hosts at all).
-    """
-    parts = []
-    exe = shutil.which(compiler)
-    if exe is not None:
-        try:
-            done = subprocess.run(
-                [exe, "-march=native", "-Q", "--help=target"], capture_output=True, text=True, timeout=60
-            )
-            if done.returncode == 0:
-                parts.append(done.stdout)
-        except (OSError, subprocess.SubprocessError):
-            pass
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-        keys = ("model name", "flags", "Features", "CPU implementer", "CPU part", "CPU variant")
-        parts += sorted({ln for ln in text.splitlines() if ln.split(":")[0].strip() in keys})
-    except OSError:
-        pass
-    if not any(p.strip() for p in parts):
-        parts.append(platform.node())
-    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
 def cache_key(source: str, compiler: str, flags) -> str:
     """Hex digest of one library: source, compiler, flags, casadi, machine (and the CPU, for native flags)."""
     h = hashlib.sha256()
-    target = native_target(compiler) if any("native" in f for f in flags) else ""
+    target = gcc.native_target(compiler) if any("native" in f for f in flags) else ""
     for part in (source, compiler, " ".join(flags), ca.__version__, platform.machine(), target):
         h.update(part.encode())
         h.update(b"\0")
@@ -205,9 +158,9 @@ def compile_batch(
     missing += [(source, so, False, fl) for source, so, fl in plain if not _verified_bytes(so)]
     if missing:
         folder.mkdir(parents=True, exist_ok=True)
-        remove_orphan_builds(folder)
+        gcc.remove_orphan_builds(folder)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
-        _map_within_deadline(lambda item: _build_locked(*item[:3], compiler, item[3]), missing, jobs)
+        gcc.map_within_deadline(lambda item: _build_locked(*item[:3], compiler, item[3]), missing, jobs)
     out = []
     for (fn, _, so, _), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
@@ -246,14 +199,6 @@ def _flags_per_function(flags, count: int) -> list[tuple[str, ...]]:
             raise CompileError(f"{len(flags)} flag tuples for {count} functions; give one per function.")
         return [tuple(f) for f in flags]
     return [tuple(flags)] * count
-
-
-def _usable_cpus() -> int:
-    """CPUs this process may run on (affinity and cgroup-aware where the OS says so)."""
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
 
 
 def compile_library(
@@ -323,50 +268,6 @@ def _same_signature(a: ca.Function, b: ca.Function) -> bool:
     return ins and all(a.sparsity_out(i) == b.sparsity_out(i) for i in range(a.n_out()))
 
 
-_COMPILER_RUNS = [0]
-#: Per thread, ``.at``: time.monotonic() by which compiler runs must end (None: no limit), so a
-#: background compile (the "auto" evaluator) is never cut by a foreground solve's time limit.
-_DEADLINE = threading.local()
-
-
-def compiler_runs() -> int:
-    """How many times this process has run the C compiler (for counts in tests and benchmarks)."""
-    return _COMPILER_RUNS[0]
-
-
-class CompileTimeout(CompileError):
-    """A compiler run was stopped at the deadline of :func:`compile_deadline`."""
-
-
-@contextmanager
-def compile_deadline(seconds: float | None):
-    """Within this block, compiler runs stop ``seconds`` from now (None: no limit).
-
-    A run still going at the deadline is killed and raises :class:`CompileTimeout`, a
-    :class:`CompileError`, so the structure being prepared falls back to CasADi's VM (the
-    time limit of :func:`symmo.solve` covers the setup this way).
-    """
-    previous = getattr(_DEADLINE, "at", None)
-    _DEADLINE.at = None if seconds is None else time.monotonic() + float(seconds)
-    try:
-        yield
-    finally:
-        _DEADLINE.at = previous
-
-
-def _run_compiler(command: list[str]) -> subprocess.CompletedProcess:
-    """Run the C compiler (one place, so tests can count or forbid calls), until the deadline."""
-    deadline = getattr(_DEADLINE, "at", None)
-    timeout = None if deadline is None else deadline - time.monotonic()
-    if timeout is not None and timeout <= 0:
-        raise CompileTimeout("the time limit was reached before the C compiler could run")
-    _COMPILER_RUNS[0] += 1
-    try:
-        return subprocess.run(command, capture_output=True, text=True, check=False, timeout=timeout)
-    except subprocess.TimeoutExpired as exc:
-        raise CompileTimeout(f"the C compiler was stopped at the time limit ({timeout:.2f} s left)") from exc
-
-
 def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tuple) -> None:
     """Under the entry's file lock, build ``so`` unless another process has meanwhile (``broken``: always)."""
     with FileLock(str(so) + ".lock"):
@@ -374,86 +275,18 @@ def _build_locked(source: str, so: Path, broken: bool, compiler: str, flags: tup
             _build(source, so, compiler, flags)
 
 
-#: Age (s) past which a ``.build-*`` folder is an orphan: its compiler was killed (a crash
-#: skips the cleanup), since no compile runs for a day.
-ORPHAN_BUILD_AGE_S = 24 * 3600
-
-
-def remove_orphan_builds(folder: Path) -> None:
-    """Delete the temporary build folders that killed compiles left in the cache ``folder``."""
-    now = time.time()
-    for path in folder.glob(".build-*"):
-        try:
-            if now - path.stat().st_mtime > ORPHAN_BUILD_AGE_S:
-                shutil.rmtree(path, ignore_errors=True)
-        except OSError:
-            continue  # removed meanwhile by another process
-
-
-def split_units(source: str) -> list[str]:
-    """The translation units of a C source, cut at :data:`UNIT_SEPARATOR` lines."""
-    return [unit for unit in source.split("\n" + UNIT_SEPARATOR + "\n") if unit.strip()]
-
-
 def _build(source: str, so: Path, compiler: str, flags: tuple) -> None:
-    """Compile ``source`` into ``so`` atomically, then write its sidecar atomically.
-
-    A source of several translation units (:func:`split_units`) is compiled unit by unit
-    on the usable CPUs, then linked: the wall time of one large kernel is shared out.
-    """
-    exe = shutil.which(compiler)
-    if exe is None:
-        raise CompileError(f"C compiler {compiler!r} not found on PATH; install gcc or set compile=False.")
-    folder = so.parent
-    with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
-        units = split_units(source)
-        tmp_so = Path(tmp) / "out.so"
-        if len(units) == 1:
-            c_file = Path(tmp) / f"{_SOURCE_NAME}.c"
-            c_file.write_text(source)
-            _compile_step([exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), str(c_file), "-lm"])
-        else:
-            objects = [Path(tmp) / f"{_SOURCE_NAME}_{k}.o" for k in range(len(units))]
-            commands = []
-            for unit, obj in zip(units, objects, strict=True):
-                obj.with_suffix(".c").write_text(unit)
-                commands.append([exe, "-c", "-fPIC", *flags, "-o", str(obj), str(obj.with_suffix(".c"))])
-            _map_within_deadline(_compile_step, commands)
-            _compile_step([exe, "-shared", "-fPIC", *flags, "-o", str(tmp_so), *map(str, objects), "-lm"])
-        if not tmp_so.is_file():
-            raise CompileError(f"{exe} reported success but wrote no library for {so.name}")
+    """Compile ``source`` into ``so`` atomically (:func:`gcc.build`), then write its sidecar atomically."""
+    with tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-") as tmp:
+        tmp_so = gcc.build(source, Path(tmp), compiler, flags)
         meta = {"size": tmp_so.stat().st_size, "sha256": _digest(tmp_so), "flags": list(flags)}
-        meta.update(casadi=ca.__version__, compiler=exe, function_source_bytes=len(source))
+        meta.update(casadi=ca.__version__, compiler=shutil.which(compiler), function_source_bytes=len(source))
         tmp_meta = Path(tmp) / "out.json"
         tmp_meta.write_text(json.dumps(meta))
         # library first, sidecar last: a reader trusts the library only once the sidecar
         # that matches its bytes exists, and replace() never exposes a half-written file
         os.replace(tmp_so, so)
         os.replace(tmp_meta, _sidecar(so))
-
-
-def _map_within_deadline(work, items, jobs: int | None = None) -> None:
-    """``work`` on each item in a pool of ``jobs`` threads (default: the usable CPUs).
-
-    Each worker keeps the calling thread's :func:`compile_deadline`.
-    """
-    deadline = getattr(_DEADLINE, "at", None)
-
-    def run(item):
-        _DEADLINE.at = deadline
-        work(item)
-
-    with ThreadPoolExecutor(max_workers=jobs or _usable_cpus()) as pool:
-        list(pool.map(run, items))
-
-
-def _compile_step(command: list[str]) -> None:
-    """One compiler or linker run, or a CompileError with the tail of its messages."""
-    done = _run_compiler(command)
-    if done.returncode != 0:
-        tail = (done.stderr or "").strip().splitlines()[-5:]
-        what = " ".join(command[:4])
-        raise CompileError(f"{what} ... failed (exit {done.returncode}): " + " | ".join(tail))
 
 
 def bind_buffer(fn: ca.Function, args, results):

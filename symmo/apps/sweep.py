@@ -1,6 +1,6 @@
 """Sweeps on Dask: many solves of one problem, resumable, exact and fault tolerant.
 
-``symmo sweep SWEEP.toml --out DIR`` (the file format: :mod:`symmo.io.sweep_file`) solves every
+``symmo sweep SWEEP.toml --out DIR`` (the file format: :mod:`symmo.apps.sweep_file`) solves every
 run on a :class:`dask.distributed.LocalCluster` (one single-threaded worker process per core,
 bound to 127.0.0.1, no dashboard) or on the scheduler at ``--scheduler ADDRESS``. Each run
 writes its result file ``DIR/runs/<key>.npz`` atomically, from the worker (whose meta holds
@@ -34,10 +34,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
-from symmo.errors import SymmoError
-from symmo.io.sweep_file import ERROR_STATUS, SolveTask, keyed, load_sweep
-from symmo.io.sweep_table import assemble_table, completed_row, run_paths, write_table
-from symmo.sweep_runs import (
+from symmo.apps.sweep_file import ERROR_STATUS, SolveTask, keyed, load_sweep
+from symmo.apps.sweep_runs import (
     SolveSummary,
     error_run_row,
     error_summary,
@@ -46,6 +44,8 @@ from symmo.sweep_runs import (
     sweep_task,
     warm_up,
 )
+from symmo.errors import SymmoError
+from symmo.io.sweep_table import assemble_table, completed_row, run_paths, write_table
 
 #: Deaths of a worker running a run (and exceptions escaping a task) before the run is given up.
 MAX_RETRIES = 3
@@ -113,7 +113,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
         with contextlib.closing(client):
             yield client
         return
-    from symmo.evaluators import compiled
+    from symmo.codegen import compiled
 
     env = {"SYMMO_CACHE_DIR": str(compiled.default_cache_dir().absolute())}
     # one process per core: BLAS and OpenMP threads inside each would only oversubscribe the cores
@@ -245,14 +245,16 @@ def run_batch(function, tasks: list[SolveTask], *args) -> list:
 
 
 def _compiles(task: SolveTask) -> bool:
-    from symmo.evaluators import compiled
+    from symmo.codegen import compiled
 
     return task.evaluator == "compiled" and compiled.compilation_enabled()
 
 
 # --- the sweep -------------------------------------------------------------------------------
 def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = None, progress=None):
-    """Run the sweep ``spec`` (a sweep file path, or a :class:`~symmo.io.sweep_file.Sweep`) into ``out_dir``.
+    """Run the sweep ``spec`` (a sweep file path, or a :class:`~symmo.apps.sweep_file.Sweep`).
+
+    Writes into ``out_dir``.
 
     Args:
         spec: the sweep file or the parsed sweep.
@@ -267,8 +269,8 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
     Raises:
         SpecError, OutputPathError, SweepError: before any run starts (nothing is written).
     """
+    from symmo.apps.sweep_file import Sweep
     from symmo.io.output import check_output_folder, make_output_folder
-    from symmo.io.sweep_file import Sweep
 
     plan = spec if isinstance(spec, Sweep) else load_sweep(spec)
     out = check_output_folder(out_dir)
@@ -335,7 +337,7 @@ def map_solves(tasks, scheduler: str | None = None, workers: int | None = None, 
     """Solve every task through the sweep machinery (warm-up per structure, retries); keep nothing on disk.
 
     Args:
-        tasks: :class:`~symmo.io.sweep_file.SolveTask` objects or ``(problem, params, solver)``
+        tasks: :class:`~symmo.apps.sweep_file.SolveTask` objects or ``(problem, params, solver)``
             tuples, ``problem`` a builder spec or ``(builder spec, build kwargs)``.
         scheduler: a dask scheduler address (None: a LocalCluster).
         workers: worker processes of the local cluster (None: one per core; 0: serially here).

@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from symmo.errors import SpecError
-from symmo.nlp import TrajectoryNLP, worst_label
-from symmo.warm_start import WarmStart
+from symmo.nlp.nlp import TrajectoryNLP, worst_label
+from symmo.nlp.warm_start import WarmStart
 
 #: Tolerances a result is judged by (``converged`` and the defaults of ``is_optimal``).
 TOLERANCES = {

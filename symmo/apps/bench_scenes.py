@@ -22,7 +22,7 @@ from collections import Counter
 
 import numpy as np
 
-from symmo.bench_report import command_line, measurement_report, publish
+from symmo.apps.bench_report import command_line, measurement_report, publish
 
 
 def _percentile(values, q: float) -> float:
@@ -31,7 +31,7 @@ def _percentile(values, q: float) -> float:
 
 def family_rows(problems, time_limit: float, seed: int, settings=None, progress=None) -> list[dict]:
     """One row per problem (``kind`` "scene_problem") and one per family (``kind`` "scene_family")."""
-    from symmo.evaluators import compiled
+    from symmo.codegen import gcc
     from symmo.planning.problems import benchmark_robot, plan_problem
 
     robot = benchmark_robot("panda")
@@ -46,7 +46,7 @@ def family_rows(problems, time_limit: float, seed: int, settings=None, progress=
         waited = time.perf_counter()
         _wait_for_compiles()
         compile_wait_s = time.perf_counter() - waited
-        before = compiled.compiler_runs()
+        before = gcc.compiler_runs()
         runs = []
         for p in members:
             run = plan_problem(robot, p, "pose", time_limit, seed, settings)
@@ -71,7 +71,7 @@ def family_rows(problems, time_limit: float, seed: int, settings=None, progress=
                 "cold_first_plan_s": cold_s,
                 "cold_success": cold.success,
                 "compile_wait_s": compile_wait_s,
-                "warm_compiles": compiled.compiler_runs() - before,
+                "warm_compiles": gcc.compiler_runs() - before,
                 "winners": dict(Counter(r.plan.winner or "none" for r in runs)),
                 "time_limit_s": time_limit,
             }

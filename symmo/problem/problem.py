@@ -189,7 +189,7 @@ class Problem:
                 ``~/.cache/symmo``).
         """
         from symmo.evaluators.structure import EVALUATORS, get_structure
-        from symmo.nlp import TrajectoryNLP
+        from symmo.nlp.nlp import TrajectoryNLP
 
         if not isinstance(evaluator, str) or evaluator not in EVALUATORS:
             raise SpecError(f"evaluator must be one of {list(EVALUATORS)}; got {evaluator!r}.")

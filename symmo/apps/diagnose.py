@@ -224,7 +224,7 @@ def check_exact_hessian(problem) -> None:
 
 def term_nlp(problem, term, name: str):
     """A problem holding only ``term`` (same robot, horizon and start), built on CasADi's VM."""
-    from symmo.problem import Problem
+    from symmo.problem.problem import Problem
 
     return Problem(problem.robot, problem.T, problem.dt, problem.q0, terms=[term], name=name).build(
         evaluator="reference"
@@ -278,7 +278,7 @@ def diagnose(problem_or_nlp, x=None, *, terms: bool = True, lam_g=None, lam_h=No
     Raises:
         SpecError: for a term without an exact Hessian (named), or an x of the wrong size.
     """
-    from symmo.problem import Problem
+    from symmo.problem.problem import Problem
 
     nlp = problem_or_nlp
     if isinstance(nlp, Problem):

@@ -1,6 +1,6 @@
 """What runs in a sweep's worker processes: build a structure once, solve instances, write run files.
 
-:mod:`symmo.sweep` schedules these on Dask; each function here is importable by name, so a
+:mod:`symmo.apps.sweep` schedules these on Dask; each function here is importable by name, so a
 worker process unpickles it from this module.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from symmo.io.sweep_file import ERROR_STATUS, SolveTask, build_problem
+from symmo.apps.sweep_file import ERROR_STATUS, SolveTask, build_problem
 from symmo.io.sweep_table import completed_row, run_paths
 
 #: Structures a process keeps built (the least recently used are dropped).
@@ -83,10 +83,10 @@ def error_text(exc: BaseException) -> str:
 
 def warm_up(task: SolveTask, solvers: list) -> dict:
     """Build the structure and set up each (solver, options) of its runs: the compile happens here."""
-    from symmo.evaluators import compiled
+    from symmo.codegen import gcc
     from symmo.solvers import make_solver
 
-    start, before = time.perf_counter(), compiled.compiler_runs()
+    start, before = time.perf_counter(), gcc.compiler_runs()
     try:
         nlp = built_nlp(task)
         nlp.kkt(nlp.x0)  # the Result's residuals
@@ -97,7 +97,7 @@ def warm_up(task: SolveTask, solvers: list) -> dict:
         error = error_text(exc)
     return {
         "structure": list(task.structure),
-        "compiles": compiled.compiler_runs() - before,
+        "compiles": gcc.compiler_runs() - before,
         "seconds": time.perf_counter() - start,
         "error": error,
     }
@@ -128,19 +128,19 @@ def error_summary(task: SolveTask, exc: BaseException) -> SolveSummary:
 
 def sweep_task(task: SolveTask, runs: str) -> dict:
     """Solve one run and write its result file (or its error file); return its row."""
-    from symmo.evaluators import compiled
+    from symmo.codegen import gcc
     from symmo.io.output import write_text_atomic
 
     path, error_path = run_paths(Path(runs), task.key)
     row = completed_row(path, task.key)
     if row is not None:  # a retry after this run was written by a worker that then died
         return row
-    start, before = time.perf_counter(), compiled.compiler_runs()
+    start, before = time.perf_counter(), gcc.compiler_runs()
     row = None
     try:
         r = solve_task(task)
         row = run_row(task, r.to_dict(task.problem, include_trajectory=False))
-        row.update(task_s=time.perf_counter() - start, compiles=compiled.compiler_runs() - before)
+        row.update(task_s=time.perf_counter() - start, compiles=gcc.compiler_runs() - before)
         r.save(path, meta=row)
         error_path.unlink(missing_ok=True)
     except Exception as exc:  # the solve's row (a NaN trajectory is no result file) or an error row

@@ -4,7 +4,7 @@ A problem is built once; each solver then solves that one
 :class:`~symmo.nlp.TrajectoryNLP` ``repeat`` times from the same initial
 trajectory. The reported row holds the median solve time over the repeats and
 the setup time of the first (cold) call, and judges itself by the NLP's own
-residuals (:class:`~symmo.result.Result`).
+residuals (:class:`~symmo.nlp.result.Result`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from functools import cached_property
 import numpy as np
 
 from symmo.errors import SpecError, UnknownNameError
-from symmo.result import Result
+from symmo.nlp.result import Result
 from symmo.solvers import make_solver, setup_within, solver_names
 
 #: Sampling rate of the motion whose torques the table checks against the effort limits (Hz).
@@ -148,7 +148,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
 
 def stopping_rules(solvers) -> list[str]:
     """Lines saying how each solver stops (from its options) and the one judgment every row gets."""
-    from symmo.result import TOLERANCES
+    from symmo.nlp.result import TOLERANCES
 
     rules = {}
     for name in solvers:

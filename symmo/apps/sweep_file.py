@@ -65,7 +65,7 @@ class SolveTask:
         x0: the initial guess q_1 .. q_{T+1}, shape (n,) or (T+1, nq); None: the instance's
             zero-motion trajectory.
         repeat: the repeat index.
-        key: the run key (sweeps); "" for tasks of :func:`symmo.sweep.map_solves`.
+        key: the run key (sweeps); "" for tasks of :func:`symmo.apps.sweep.map_solves`.
         index: the position in the sweep or the task list.
     """
 
@@ -114,7 +114,7 @@ def build_problem(problem: str, build: dict):
 
     if not _is_import_path(problem):
         return registry_build(problem, **build)
-    from symmo.problem import Problem
+    from symmo.problem.problem import Problem
 
     builder = _import_builder(problem)
     try:

@@ -2,9 +2,9 @@
 
 Each group's per-step function of a role becomes one of
 
-* a lane kernel (:mod:`symmo.evaluators.lanes`) where :func:`~symmo.evaluators.roles.uses_lanes`
+* a lane kernel (:mod:`symmo.codegen.lanes`) where :func:`~symmo.evaluators.roles.uses_lanes`
   says so: the hot roles on groups of many steps;
-* CasADi's C of the per-step function (:mod:`symmo.evaluators.compiled`), with the flags of
+* CasADi's C of the per-step function (:mod:`symmo.codegen.compiled`), with the flags of
   :func:`~symmo.evaluators.roles.compile_flags`;
 * itself, in CasADi's VM, when it is too large to compile.
 
@@ -18,8 +18,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from symmo.evaluators import compiled as _compiled
-from symmo.evaluators import lanes as _lanes
+from symmo.codegen import compiled as _compiled
+from symmo.codegen import gcc
+from symmo.codegen import lanes as _lanes
 from symmo.evaluators import roles as _roles
 
 
@@ -46,7 +47,7 @@ def compile_roles(key: str, sx: dict, groups, cache_dir=None) -> tuple[dict, dic
             if fn is None:
                 continue
             if _roles.uses_lanes(fn, role, len(grp.steps)):
-                name = _roles.function_name(key, i, role) + "_lanes"
+                name = _roles.function_name(key, i, role, grp) + "_lanes"
                 try:
                     lane_sources[id(fn)] = (name, _lanes.lane_source(fn, name), _roles.LANE_FLAGS)
                     lane_steps[id(fn)] = len(grp.steps)
@@ -64,7 +65,7 @@ def compile_roles(key: str, sx: dict, groups, cache_dir=None) -> tuple[dict, dic
         name = lane_sources[fn_id][0]
         kernel = _lanes.load_kernel(name, path, lane_steps[fn_id])
         if kernel is None:
-            raise _compiled.CompileError(f"the lane kernel {name} at {path} does not load; delete it, retry")
+            raise gcc.CompileError(f"the lane kernel {name} at {path} does not load; delete it, retry")
         built[fn_id], where[fn_id] = kernel, {"lanes": str(path)}
     functions, records = {}, {}
     for role, fns in sx.items():
@@ -81,7 +82,7 @@ def load_role(key: str, role: str, record: list, groups) -> list | None:
         if entry is None:
             out.append(None)
             continue
-        name = _roles.function_name(key, i, role)
+        name = _roles.function_name(key, i, role, groups[i])
         if isinstance(entry, dict):
             fn = _lanes.load_kernel(name + "_lanes", Path(entry["lanes"]), len(groups[i].steps))
         else:

@@ -32,8 +32,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from symmo.codegen.compiled import bind_buffer, library_verified
+from symmo.codegen.gcc import UNIT_SEPARATOR
 from symmo.errors import SymmoError
-from symmo.evaluators.compiled import UNIT_SEPARATOR, bind_buffer, library_verified
 
 #: Steps evaluated together (doubles in a 256-bit vector).
 LANES = 4
@@ -141,7 +142,7 @@ def lane_source(fn: ca.Function, name: str) -> str:
     size, so the parts compile in less than half the time of one function, and run within
     a few per cent of it (the work values live in the L1 cache either way). The parts go
     into translation units of :data:`UNIT_PARTS` (cut by
-    :data:`~symmo.evaluators.compiled.UNIT_SEPARATOR`), which gcc compiles in parallel;
+    :data:`~symmo.codegen.gcc.UNIT_SEPARATOR`), which gcc compiles in parallel;
     the first unit holds the kernel itself.
 
     Raises:

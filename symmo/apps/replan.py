@@ -2,7 +2,7 @@ r"""Replanning: re-solve one structure while the world moves, each solve warm-st
 
 Replan i sets the moving parameters to their start value plus i times their step, starts
 from the executed state, and warm-starts from the previous solution advanced by ``shift``
-steps (:meth:`symmo.result.Result.shifted`): the receding horizon of model-predictive
+steps (:meth:`symmo.nlp.result.Result.shifted`): the receding horizon of model-predictive
 control. With ``shift=0`` the start stays put and only the world moves (re-planning one
 motion). Every replan is an instance of the same structure, so none reaches the compiler
 (:attr:`Replanning.compiles` counts the compiler runs to show it).
@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from symmo.codegen import gcc
 from symmo.errors import SpecError
-from symmo.evaluators import compiled as _compiled
-from symmo.result import Result
+from symmo.nlp.result import Result
 from symmo.solvers import make_solver
 
 
@@ -29,7 +29,7 @@ class Replanning:
     """The outcome of :func:`replan`.
 
     Attributes:
-        results: one :class:`~symmo.result.Result` per replan.
+        results: one :class:`~symmo.nlp.result.Result` per replan.
         setup_s: per replan, the wall time of the new instance and the solver's setup.
         solve_s: per replan, the solve's wall time.
         compiles: C compiler runs during the replans (0 once the structure is compiled).
@@ -126,7 +126,7 @@ def replan(
     out = Replanning(shift=int(shift))
     q0, x0 = nlp.q0.copy(), None
     executed = [q0.copy()]
-    before = _compiled.compiler_runs()
+    before = gcc.compiler_runs()
     for i in range(int(steps)):
         t0 = time.perf_counter()
         values = {label: start[label] + i * step for label, step in moves.items()}
@@ -141,7 +141,7 @@ def replan(
         q0 = _inside_limits(result.q[shift], nlp)
         x0 = result.warm_start(shift)  # the shifted solution, multipliers and penalty
         executed += list(result.q[1 : shift + 1])
-    out.compiles = _compiled.compiler_runs() - before
+    out.compiles = gcc.compiler_runs() - before
     out.executed = np.vstack([np.asarray(executed[: len(executed)]), out.results[-1].q[shift + 1 :]])
     return out
 

@@ -1,7 +1,7 @@
 """``symmo bench``: solve, setup, instance and replanning times, and scaling in T.
 
-Every row is measured in fresh child processes (``python -m symmo.bench_measure --row``,
-:mod:`symmo.bench_measure`) sharing
+Every row is measured in fresh child processes (``python -m symmo.apps.bench_measure --row``,
+:mod:`symmo.apps.bench_measure`) sharing
 one temporary compiled-code cache folder, so its setup figures are honest:
 
 * ``setup_cold_s``: a first child builds the problem's NLP (the SX of the structure, gcc)
@@ -23,11 +23,11 @@ converged by their residuals (None otherwise). Rows carry their ``evaluator``: e
 runs on the same per-step functions, compiled by default.
 
 A replan row (``"kind": "replan"``) replans the cylinder grasp while its can moves
-(:data:`REPLAN`, :mod:`symmo.replan`); an export row (``"kind": "export"``) times the 1 kHz
-export of a solved ``reach`` (:func:`symmo.bench_measure.measure_export`). The scaling rows
+(:data:`REPLAN`, :mod:`symmo.apps.replan`); an export row (``"kind": "export"``) times the 1 kHz
+export of a solved ``reach`` (:func:`symmo.apps.bench_measure.measure_export`). The scaling rows
 solve ``reach`` with al-gn at each T. With ``--sweep``, a sweep row times the kinetic-energy
 experiment serially and on 2 local dask workers, and a sweep's overhead per run
-(:func:`symmo.bench_measure.measure_sweep`). With ``--cold-start``, a cold-start row
+(:func:`symmo.apps.bench_measure.measure_sweep`). With ``--cold-start``, a cold-start row
 (:func:`measure_cold_start`) builds and solves ``panda_scene`` with ``evaluator="auto"`` in
 new processes on empty caches (the sphere fits and nothing compiled), and with the fits
 cached (a new scene family). ``self_check_s`` is the median time of the
@@ -46,7 +46,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from symmo.bench_report import command_line, format_table, measurement_report, publish
+from symmo.apps.bench_report import command_line, format_table, measurement_report, publish
 from symmo.errors import SpecError
 
 #: Problems benchmarked when none are named (those not registered are skipped).
@@ -78,9 +78,9 @@ DEFAULT_EVALUATORS = ("compiled",)
 
 
 def run_child(spec: dict) -> dict:
-    """One measurement in a fresh ``python -m symmo.bench --row`` process."""
+    """One measurement in a fresh ``python -m symmo.apps.bench --row`` process."""
     done = subprocess.run(
-        [sys.executable, "-m", "symmo.bench_measure", "--row", json.dumps(spec)],
+        [sys.executable, "-m", "symmo.apps.bench_measure", "--row", json.dumps(spec)],
         capture_output=True,
         text=True,
         check=False,
@@ -120,7 +120,7 @@ def _names(text: str | None, default, known, kind: str) -> list[str]:
 
 
 def _scaling(text: str | None) -> list[int]:
-    from symmo.problem import MAX_STEPS
+    from symmo.problem.problem import MAX_STEPS
 
     if not text:
         return []

@@ -1,0 +1,36 @@
+"""What the commands that solve share: the problem by name, the evaluator and time-limit flags."""
+
+from __future__ import annotations
+
+#: The help of ``--reference``.
+REFERENCE_HELP = "evaluate with CasADi's VM (the reference path) instead of compiled code"
+
+
+def load_problem(name: str):
+    """A problem by name from ``symmo list``, or a spec file's."""
+    from problems import build_problem
+
+    return build_problem(name)
+
+
+def evaluation_options(p) -> None:
+    """``--reference`` and ``--time-limit``, shared by the commands that solve."""
+    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        help="seconds of wall time for the setup (compiling included) and the solve; replan: per replan",
+    )
+
+
+def time_limit(solver: str, args) -> dict | None:
+    """The solver options of ``--time-limit`` (None without it)."""
+    from symmo.solvers import time_limit_options
+
+    seconds = getattr(args, "time_limit", None)
+    return None if seconds is None else time_limit_options(solver, seconds)
+
+
+def evaluator(args) -> str:
+    """The evaluator of ``--reference``: "reference", else "compiled"."""
+    return "reference" if getattr(args, "reference", False) else "compiled"
