@@ -1,5 +1,7 @@
 """Augmented-Lagrangian Newton: its functions against references, and its solves against Ipopt."""
 
+import math
+
 import numpy as np
 import pytest
 from toy_nlp import chain_nlp, infeasible_chain_nlp
@@ -135,7 +137,7 @@ def test_gauss_newton_needs_few_more_iterations_than_exact(problem):
 
 def test_infeasible_problem_reports_infeasible_within_limits():
     nlp = infeasible_chain_nlp()
-    options = ALNewtonOptions(max_total_iterations=200, time_limit_s=5.0)
+    options = ALNewtonOptions(max_total_iterations=200, time_limit=5.0)
     res = ALNewtonSolver(options).solve(nlp)
     assert res.status == "infeasible"
     assert not res.converged
@@ -151,7 +153,7 @@ def test_iteration_and_time_limits_stop_the_solve():
     nlp = chain_nlp(T=10)
     res = solve(nlp, "al-gn", {"max_total_iterations": 3})
     assert res.status == "max_iterations" and res.iterations == 3 and not res.converged
-    res = solve(nlp, "al-exact", {"time_limit_s": 1e-9})
+    res = solve(nlp, "al-exact", {"time_limit": 1e-9})
     assert res.status == "time_limit" and res.iterations == 0
     res = solve(nlp, "al-gn", {"max_outer": 1})
     assert res.status == "max_iterations" and res.outer_iterations == 1
@@ -183,34 +185,36 @@ def test_bad_options_are_rejected_with_a_message():
 def test_rejected_full_step_restores_the_evaluated_state(problem):
     """A full step is tested with a whole evaluation there; a rejection restores x, L, f, g, h, grad."""
     from problems import build_problem
+    from symmo.solvers.al_workspace import Workspace
 
     nlp = chain_nlp(T=6) if problem == "chain" else build_problem("reach_obstacles", T=6).build()
     solver = make_solver("al-gn").setup(nlp)
-    solver.run()  # allocates the solve state
+    ws = Workspace(solver._oracle, math.inf, 1.0)
     rng = np.random.default_rng(0)
-    solver._x[:] = nlp.x0 + 0.05 * rng.standard_normal(nlp.n)
-    solver._lam[:] = np.abs(rng.standard_normal(nlp.m_g))
-    solver._kappa[:] = rng.standard_normal(nlp.m_h)
-    solver._mu[0] = 3.0
-    solver._newton_eval()
-    solver._oracle.assemble()
-    before = {k: getattr(solver, k).copy() for k in ("_x", "_L", "_f", "_g", "_h", "_grad")}
-    solver._x_trial[:] = before["_x"] + 0.3 * rng.standard_normal(nlp.n)
-    assert solver._try_full_step(-np.inf) is False
+    ws.x[:] = nlp.x0 + 0.05 * rng.standard_normal(nlp.n)
+    ws.lam[:] = np.abs(rng.standard_normal(nlp.m_g))
+    ws.kappa[:] = rng.standard_normal(nlp.m_h)
+    ws.mu[0] = 3.0
+    ws.evaluate()
+    ws.oracle.assemble()
+    names = ("x", "L", "f", "g", "h", "grad")
+    before = {k: getattr(ws, k).copy() for k in names}
+    ws.x_trial[:] = before["x"] + 0.3 * rng.standard_normal(nlp.n)
+    assert ws.try_full_step(-np.inf) is False
     for key, value in before.items():
-        np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
-    threshold = float(before["_L"][0]) + 1e9  # accepted: everything is the trial point's
-    trial = solver._x_trial.copy()
-    assert solver._try_full_step(threshold) is True
-    np.testing.assert_array_equal(solver._x, trial)
-    assert solver._L_trial[0] == solver._L[0] != before["_L"][0]
-    solver._oracle.assemble()
-    got = {k: getattr(solver, k).copy() for k in ("_L", "_f", "_g", "_h", "_grad")}
-    solver._newton_eval()  # a fresh evaluation at the trial point gives the same values
-    solver._oracle.assemble()
+        np.testing.assert_array_equal(getattr(ws, key), value, err_msg=key)
+    threshold = float(before["L"][0]) + 1e9  # accepted: everything is the trial point's
+    trial = ws.x_trial.copy()
+    assert ws.try_full_step(threshold) is True
+    np.testing.assert_array_equal(ws.x, trial)
+    assert ws.L_trial[0] == ws.L[0] != before["L"][0]
+    ws.oracle.assemble()
+    got = {k: getattr(ws, k).copy() for k in names[1:]}
+    ws.evaluate()  # a fresh evaluation at the trial point gives the same values
+    ws.oracle.assemble()
     for key, value in got.items():
-        np.testing.assert_array_equal(getattr(solver, key), value, err_msg=key)
-    assert np.any(got["_grad"] != before["_grad"])
+        np.testing.assert_array_equal(getattr(ws, key), value, err_msg=key)
+    assert np.any(got["grad"] != before["grad"])
 
 
 def test_damping_falls_fast_only_when_the_quadratic_model_is_accurate():

@@ -567,10 +567,10 @@ CASES = [
         "max_iter must be an integer",
     ),
     (
-        "IpoptOptions(max_wall_time='a')",
-        lambda: IpoptOptions(max_wall_time="a"),
+        "IpoptOptions(time_limit='a')",
+        lambda: IpoptOptions(time_limit="a"),
         SolverError,
-        "max_wall_time",
+        "time_limit",
     ),
     (
         "IpoptOptions(print_level=13)",

@@ -108,7 +108,7 @@ def _check_result(res):
 def test_random_valid_problems_give_self_consistent_results(solver, problem):
     nlp = problem.build(evaluator="reference")
     options = (
-        {"max_total_iterations": 200, "time_limit_s": 5.0} if solver.startswith("al") else {"max_iter": 200}
+        {"max_total_iterations": 200, "time_limit": 5.0} if solver.startswith("al") else {"max_iter": 200}
     )
     try:
         res = symmo.solve(nlp, solver, options)

@@ -89,7 +89,7 @@ def test_registry_and_option_errors():
 
 
 def test_time_limited_solves_keep_a_bounded_number_of_ipopt_instances():
-    """Each time-limited solve has its own max_wall_time; the structure keeps the last few only."""
+    """Each time-limited solve has its own limit (Ipopt's max_wall_time); the structure keeps the last few."""
     import symmo
     from symmo.solvers.ipopt import MAX_CACHED
 

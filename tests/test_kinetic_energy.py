@@ -119,7 +119,7 @@ def test_cholesky_oracle_is_the_paper_formula_and_its_value_the_traditional_ener
     term = CholeskyKineticEnergy(rb, w)
     trad = TraditionalKineticEnergy(rb, w)
     qs = [ca.SX.sym("a", rb.nq), ca.SX.sym("b", rb.nq)]
-    fn = ca.Function("o", qs, list(term.oracle(qs, dt)))
+    fn = ca.Function("o", qs, list(term.derivatives(qs, dt)))
     mass = rb.mass_matrix()
     rng = np.random.default_rng(3)
     for _ in range(3):

@@ -101,7 +101,7 @@ def test_pure_gauss_newton_without_curvature(problems):
     )
 
 
-def test_general_and_custom_oracle_terms():
+def test_general_and_custom_derivative_terms():
     rb = load_robot("apollo")
     q0 = 0.5 * np.random.default_rng(3).uniform(rb.lower_limits, rb.upper_limits)
 

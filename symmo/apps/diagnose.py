@@ -212,7 +212,7 @@ def _pencil(a, b, names, n_steps: int, d: int, *, bands: bool = True, mode: bool
 
 def check_exact_hessian(problem) -> None:
     """Raise unless every term of ``problem`` has an exact Hessian (naming those that do not)."""
-    custom = [t for t in problem.terms if getattr(t, "custom_oracle", False)]
+    custom = [t for t in problem.terms if getattr(t, "custom_derivatives", False)]
     if custom:
         names = ", ".join(f'"{t.label}" ({t.family})' for t in custom)
         raise SpecError(

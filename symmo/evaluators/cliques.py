@@ -185,9 +185,9 @@ class StepExpressions:
         c: clique symbol, SX (W d, 1).
         P: parameter symbol, SX (n_p, 1).
         f: objective share, scalar.
-        grad_f: its gradient, (W d, 1) (a custom oracle's gradient where a term has one).
+        grad_f: its gradient, (W d, 1) (a term's own gradient where it supplies its derivatives).
         hess_gn: its Gauss-Newton Hessian, (W d, W d).
-        f_ad: the part of f that AD differentiates (all but custom oracles).
+        f_ad: the part of f that AD differentiates (all but the terms that supply their own derivatives).
         has_custom: a term supplies its own approximate gradient (no exact Hessian).
         g, h: the rows, (m_g, 1) and (m_h, 1).
         residual: the stacked weighted residuals of the squared-norm terms (tests' J_r).
@@ -258,11 +258,11 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
     term_twins, constraint_twins = twins
     for k in grp.terms:
         term = term_twins[k]
-        if getattr(term, "custom_oracle", False):
+        if getattr(term, "custom_derivatives", False):
             has_custom = True
             a, b = term.window
             j0 = a - first
-            value, grad, hess = term.oracle(slots[j0 : j0 + b - a + 1], dt)
+            value, grad, hess = term.derivatives(slots[j0 : j0 + b - a + 1], dt)
             sel = ca.DM.zeros((b - a + 1) * d, W * d)
             for i in range((b - a + 1) * d):
                 sel[i, j0 * d + i] = 1

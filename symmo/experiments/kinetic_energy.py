@@ -6,7 +6,7 @@ acceleration, initial- and terminal-velocity terms and a posture term, plus a ki
 energy term of weight w: 0, and 6 weights log-spaced in [1, 500], in three formulations:
 
 * ``exact``: :class:`~symmo.terms.energy.KineticEnergy` (Rigid Body Inertial Map), al-gn;
-* ``cholesky``: :class:`~symmo.terms.energy.CholeskyKineticEnergy`, al-gn (its own oracle);
+* ``cholesky``: :class:`~symmo.terms.energy.CholeskyKineticEnergy`, al-gn (its own derivatives);
 * ``traditional``: :class:`~symmo.terms.energy.TraditionalKineticEnergy`, al-exact.
 
 **Energy measure.** The three terms discretise the energy differently (the traditional

@@ -137,7 +137,7 @@ def solve_ik(structure, params: dict, seeds: int, wanted: int, seed: int, first_
         left = time_limit - (time.perf_counter() - began)
         if left <= 0 or len(found) >= wanted:
             break
-        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, left))
+        engine.options = dataclasses.replace(engine.options, time_limit=max(1e-3, left))
         result = engine.setup(nlp.with_parameters({"seed.target": q_seed})).run(np.tile(q_seed, (2, 1)))
         statuses.append(result.status)
         if result.feasible and is_new(result.q[-1], found, distinct):

@@ -54,7 +54,12 @@ MOTION_OPTIONS = {"max_total_iterations": 300, "constraint_curvature": False}
 
 @dataclass(frozen=True)
 class Attempt:
-    """One optimization of the plan: its seed kind, the outcome and the time it took."""
+    """One optimization of the plan: its seed kind, the outcome and the time it took.
+
+    ``status`` is "converged" when the result's own residuals say so
+    (:attr:`~symmo.nlp.result.Result.converged`), whatever the solver claimed, and the
+    solver's status otherwise: the plan keeps the first such result, and the winner is its kind.
+    """
 
     kind: str
     status: str
@@ -285,11 +290,17 @@ def _optimize(
         if left() <= 0:
             return "time_limit"
         budget = min(left(), ATTEMPT_SHARE * out.time_limit)
-        engine.options = dataclasses.replace(engine.options, time_limit_s=max(1e-3, budget))
+        engine.options = dataclasses.replace(engine.options, time_limit=max(1e-3, budget))
         began = time.perf_counter()
         result = engine.run(knots[1:])
         out.attempts.append(
-            Attempt(kind, result.status, time.perf_counter() - began, result.max_violation, result.objective)
+            Attempt(
+                kind,
+                "converged" if result.converged else result.status,
+                time.perf_counter() - began,
+                result.max_violation,
+                result.objective,
+            )
         )
         if result.converged:
             out.result = result

@@ -68,7 +68,7 @@ def make_solver(solver: str, options=None):
 
 
 def time_limit_options(solver: str, seconds) -> dict:
-    """Options limiting ``solver``'s wall time to ``seconds`` (AL: time_limit_s; Ipopt: max_wall_time).
+    """Options limiting ``solver``'s wall time to ``seconds`` (the ``time_limit`` option of both kinds).
 
     Raises:
         SolverError: unless ``seconds`` is a finite number > 0.
@@ -78,8 +78,7 @@ def time_limit_options(solver: str, seconds) -> dict:
         raise UnknownNameError("solver", solver, SOLVERS)
     if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 < seconds < float("inf"):
         raise SolverError(f"--time-limit must be a finite number of seconds > 0; got {seconds!r}")
-    field = "time_limit_s" if SOLVERS[solver][0] is ALNewtonSolver else "max_wall_time"
-    return {field: float(seconds)}
+    return {"time_limit": float(seconds)}
 
 
 def setup_within(nlp: TrajectoryNLP, solver: str, options=None, time_limit=None):

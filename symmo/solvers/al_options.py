@@ -29,7 +29,7 @@ class ALNewtonOptions:
         max_outer: maximal number of outer (multiplier-update) iterations.
         max_inner: maximal Newton iterations per inner solve.
         max_total_iterations: maximal Newton iterations over the whole solve.
-        time_limit_s: wall-time limit of one solve, seconds (checked every Newton iteration).
+        time_limit: wall-time limit of one solve, seconds (checked every Newton iteration).
         step_tolerance: an accepted step's inf-norm below this without the gradient test is a
             stall (status "stalled"), never convergence.
         violation_tolerance: converged only when max(g^+, |h|) is below this.
@@ -67,7 +67,7 @@ class ALNewtonOptions:
     max_outer: int = 50
     max_inner: int = 100
     max_total_iterations: int = 1000
-    time_limit_s: float = 60.0
+    time_limit: float = 60.0
     step_tolerance: float = 1e-8
     violation_tolerance: float = 1e-5
     gradient_tolerance: float = 1e-7
@@ -104,13 +104,13 @@ class ALNewtonOptions:
 _POSITIVE = {"low": 0, "low_open": True}
 _FRACTION = {"low": 0, "high": 1, "low_open": True, "high_open": True}
 #: Field -> its allowed range (:func:`symmo.checks.number`'s arguments); ``finite=False`` where
-#: inf means "no limit" (mu_max, time_limit_s, damping_max) or "off" (fast_decrease_gain).
+#: inf means "no limit" (mu_max, time_limit, damping_max) or "off" (fast_decrease_gain).
 RANGES = {
     "mu0": _POSITIVE,
     "mu_increase": {"low": 1},
     "mu_max": {**_POSITIVE, "finite": False},
     "violation_decrease": {"low": 0, "high": 1},
-    "time_limit_s": {**_POSITIVE, "finite": False},
+    "time_limit": {**_POSITIVE, "finite": False},
     "step_tolerance": {"low": 0},
     "violation_tolerance": {"low": 0},
     "gradient_tolerance": {"low": 0},

@@ -64,7 +64,7 @@ class IpoptOptions:
         tol: Ipopt's overall (scaled) convergence tolerance ``tol``.
         constr_viol_tol: Ipopt's absolute constraint-violation tolerance.
         max_iter: Ipopt's iteration limit.
-        max_wall_time: Ipopt's wall-time limit, seconds.
+        time_limit: wall-time limit of one solve, seconds (Ipopt's max_wall_time).
         print_level: Ipopt's verbosity (0 is silent).
         extra: further ``ipopt.*`` options, without the prefix ({"mu_strategy": "adaptive"}).
         evaluator: "compiled", "reference", or None (the NLP's own).
@@ -74,7 +74,7 @@ class IpoptOptions:
     tol: float = 1e-8
     constr_viol_tol: float = 1e-6
     max_iter: int = 1000
-    max_wall_time: float = 60.0
+    time_limit: float = 60.0
     print_level: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
     evaluator: Literal["compiled", "reference"] | None = None
@@ -84,8 +84,8 @@ class IpoptOptions:
             raise SolverError(
                 f"IpoptOptions.hessian must be 'exact', 'gauss_newton' or 'lbfgs'; got {self.hessian!r}"
             )
-        for name in ("tol", "constr_viol_tol", "max_wall_time"):
-            finite = name != "max_wall_time"  # inf: no wall-time limit
+        for name in ("tol", "constr_viol_tol", "time_limit"):
+            finite = name != "time_limit"  # inf: no wall-time limit
             checks.number(
                 getattr(self, name),
                 f"IpoptOptions.{name}",
@@ -111,7 +111,7 @@ class IpoptOptions:
             "ipopt.tol": float(self.tol),
             "ipopt.constr_viol_tol": float(self.constr_viol_tol),
             "ipopt.max_iter": int(self.max_iter),
-            "ipopt.max_wall_time": float(self.max_wall_time),
+            "ipopt.max_wall_time": float(self.time_limit),
             "ipopt.print_level": int(self.print_level),
         }
         if self.hessian == "lbfgs":

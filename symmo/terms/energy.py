@@ -78,7 +78,7 @@ class CholeskyKineticEnergy(Term):
     """
 
     family = "cholesky_kinetic_energy"
-    custom_oracle = True
+    custom_derivatives = True
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "CholeskyKineticEnergy")
@@ -86,7 +86,7 @@ class CholeskyKineticEnergy(Term):
         self._mass = robot.mass_matrix()
         self._nq = robot.nq
 
-    def oracle(self, qc: list[ca.SX], dt: float) -> tuple[ca.SX, ca.SX, ca.SX]:
+    def derivatives(self, qc: list[ca.SX], dt: float) -> tuple[ca.SX, ca.SX, ca.SX]:
         r"""(value, gradient, Hessian) over the clique :math:`(q_{t-1}, q_t)`, all scaled by w dt.
 
         value :math:`= \frac12 \Delta^T A_t \Delta / \Delta t^2` with :math:`\Delta = q_t - q_{t-1}`.

@@ -1,0 +1,90 @@
+r"""AL-Newton's step: Levenberg-Marquardt damping and the Armijo backtracking line search.
+
+:func:`damped_step` solves :math:`(H + \delta I)\Delta = -\nabla L` (banded Cholesky) and
+searches along it; a failed factorisation or line search raises :math:`\delta`
+(``damping_increase``) and tries again, up to ``damping_max``. :func:`armijo_search` tests the
+full step with a full evaluation (:meth:`~symmo.solvers.al_workspace.Workspace.try_full_step`),
+then backtracks on the merit function. :func:`decrease_damping` lowers :math:`\delta` after an
+accepted full step, faster when L fell as much as the step's quadratic model predicted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from symmo.linalg.banded import NotPositiveDefiniteError
+from symmo.solvers.al_workspace import InnerOutcome
+
+
+@dataclass
+class Step:
+    """An accepted step.
+
+    Attributes:
+        dx: the direction; alpha: its length along it; damping: the damping it was found at;
+        slope: grad L . dx; evaluated: the full step's evaluation holds everything at the new x.
+    """
+
+    dx: np.ndarray
+    alpha: float
+    damping: float
+    slope: float
+    evaluated: bool
+
+
+def armijo_search(ws, opt, dx: np.ndarray, slope: float, merit: float) -> tuple[bool, float, bool]:
+    """(accepted, step length, whether the full step was accepted) along a descent direction."""
+    np.add(ws.x, dx, out=ws.x_trial)
+    with ws.timed("evaluation"):
+        accepted = ws.try_full_step(merit + opt.armijo_c1 * slope)
+    full = accepted
+    alpha = 1.0
+    with ws.timed("line_search"):
+        while not accepted and alpha * opt.backtracking_factor >= opt.min_step and not ws.past_deadline():
+            alpha *= opt.backtracking_factor
+            np.multiply(dx, alpha, out=ws.x_trial)
+            ws.x_trial += ws.x
+            accepted = ws.merit_at_trial() <= merit + opt.armijo_c1 * alpha * slope
+    return accepted, alpha, full
+
+
+def damped_step(ws, opt, merit: float, grad_norm: float) -> Step | InnerOutcome:
+    """A step that decreases L enough, raising the damping until one does (or an outcome)."""
+    while True:
+        damping = ws.damping
+        if ws.past_deadline():  # also inside the damping and line-search loops
+            ws.message = f"time_limit={opt.time_limit:g} s reached"
+            return InnerOutcome.TIME_LIMIT
+        if damping > opt.damping_max:
+            ws.message = (
+                f"no descent direction for L even with damping {opt.damping_max:g} "
+                f"(|grad L|_inf = {grad_norm:.3e})"
+            )
+            return InnerOutcome.FAILED
+        ws.counts["factorisations"] += 1
+        try:
+            with ws.timed("factorisation"):
+                dx = ws.banded.solve(-ws.grad, damping)
+        except NotPositiveDefiniteError:
+            ws.damping = damping * opt.damping_increase
+            continue
+        slope = float(np.dot(ws.grad, dx))
+        if slope < 0:
+            accepted, alpha, full = armijo_search(ws, opt, dx, slope, merit)
+            if accepted:
+                return Step(dx, alpha, damping, slope, full)
+        ws.damping = damping * opt.damping_increase
+
+
+def decrease_damping(ws, opt, step: Step, merit: float) -> None:
+    r"""After an accepted full step: the gain ratio against the quadratic model sets the decrease.
+
+    With :math:`(H + \delta I)\Delta = -\nabla L` the model's decrease is
+    :math:`(\delta |\Delta|^2 - \nabla L^T \Delta) / 2`.
+    """
+    predicted = 0.5 * (step.damping * float(np.dot(step.dx, step.dx)) - step.slope)
+    gain = (merit - float(ws.L[0])) / predicted if predicted > 0 else 0.0
+    factor = opt.damping_decrease_fast if gain >= opt.fast_decrease_gain else opt.damping_decrease
+    ws.damping = max(step.damping * factor, opt.damping_min)
