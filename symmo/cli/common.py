@@ -34,3 +34,11 @@ def time_limit(solver: str, args) -> dict | None:
 def evaluator(args) -> str:
     """The evaluator of ``--reference``: "reference", else "compiled"."""
     return "reference" if getattr(args, "reference", False) else "compiled"
+
+
+def check_output(args) -> None:
+    """Refuse a bad ``-o`` path before any build or solve (a missing folder, say)."""
+    if args.output:
+        from symmo.io.output import check_output_path
+
+        check_output_path(args.output)

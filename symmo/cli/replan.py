@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from symmo.cli.common import evaluation_options, evaluator, load_problem, time_limit
+from symmo.cli.common import check_output, evaluation_options, evaluator, load_problem, time_limit
 
 
 def add_replan_parser(subparsers) -> None:
@@ -36,10 +36,7 @@ def run_replan(args) -> int:
     from symmo.apps.replan import parse_moves, replan
 
     problem = load_problem(args.problem)
-    if args.output:
-        from symmo.io.output import check_output_path
-
-        check_output_path(args.output)
+    check_output(args)
     nlp = problem.build(evaluator=evaluator(args))
     moves = parse_moves(args.move, nlp)
     run = replan(nlp, args.solver, args.steps, moves, shift=args.shift, options=time_limit(args.solver, args))

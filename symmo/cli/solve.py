@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from symmo.cli.common import evaluation_options, evaluator, load_problem, time_limit
+from symmo.cli.common import check_output, evaluation_options, evaluator, load_problem, time_limit
 
 
 def add_solve_parser(subparsers) -> None:
@@ -24,10 +24,7 @@ def run_solve(args) -> int:
 
     problem = load_problem(args.problem)
     make_solver(args.solver, time_limit(args.solver, args))  # bad options fail before the build
-    if args.output:
-        from symmo.io.output import check_output_path
-
-        check_output_path(args.output)
+    check_output(args)
     nlp = problem.build(evaluator=evaluator(args))
     result = setup_within(nlp, args.solver, None, args.time_limit).run(None)
     if args.output:

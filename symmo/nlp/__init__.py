@@ -11,13 +11,6 @@ module                    holds
 ``from symmo.nlp import TrajectoryNLP`` (or ``symmo.TrajectoryNLP``) is the public name.
 """
 
-_EXPORTS = {"TrajectoryNLP": "symmo.nlp.nlp", "Result": "symmo.nlp.result"}
+from symmo.lazy import exports
 
-
-def __getattr__(name: str):
-    # lazy, so importing symmo.nlp.result does not import the NLP module
-    if name in _EXPORTS:
-        import importlib
-
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'symmo.nlp' has no attribute {name!r}")
+__getattr__ = exports("symmo.nlp", {"TrajectoryNLP": "symmo.nlp.nlp", "Result": "symmo.nlp.result"})

@@ -11,13 +11,8 @@ module                    holds
 ``from symmo.problem import Problem`` (or ``symmo.Problem``) is the public name.
 """
 
-_EXPORTS = {"Problem": "symmo.problem.problem", "SCHEMA": "symmo.problem.problem"}
+from symmo.lazy import exports
 
-
-def __getattr__(name: str):
-    # lazy, so importing symmo.problem.times does not import the whole problem module
-    if name in _EXPORTS:
-        import importlib
-
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'symmo.problem' has no attribute {name!r}")
+__getattr__ = exports(
+    "symmo.problem", {"Problem": "symmo.problem.problem", "SCHEMA": "symmo.problem.problem"}
+)
