@@ -185,3 +185,36 @@ def test_a_full_disk_while_exporting_or_rendering_is_one_line_and_no_file(
     assert lines[-1].startswith("symmo: error: Cannot write") and "nothing was written" in lines[-1], lines
     assert "Traceback" not in done.stderr
     assert not out.exists() and not list(tmp_path.glob(f".{name}.*"))
+
+
+def test_a_full_disk_during_a_sweep_is_one_line_and_no_table(tmp_path):
+    """The run files cannot be written (their rows keep the error, counted as failed) and the
+    table cannot be either: one line, exit 2, no table and no temporary file left."""
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(
+        'problem = "reach"\nsolvers = ["al-gn"]\nrepeat = 1\n\n[grid]\nT = [3]\n'
+        '"goal.target" = [[0.3, -0.5, 0.7], [0.35, -0.45, 0.7]]\n'
+    )
+    out = tmp_path / "out"
+    command = [
+        sys.executable,
+        "-m",
+        "symmo.cli.main",
+        "sweep",
+        str(sweep),
+        "--out",
+        str(out),
+        "--workers",
+        "0",
+    ]
+    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    done = subprocess.run(
+        command, capture_output=True, text=True, env=env, timeout=300, preexec_fn=_disk_of(4096)
+    )
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert lines[-1].startswith("symmo: error: Cannot write") and "results.parquet" in lines[-1]
+    assert "Traceback" not in done.stderr
+    assert "2/2 runs (2 failed" in done.stderr  # the runs whose result files failed
+    assert not (out / "results.parquet").exists() and not list(out.glob(".results.parquet*"))
+    assert not list((out / "runs").glob("*.npz"))  # no partial result file

@@ -179,7 +179,8 @@ def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, pro
         outputs[position] = out
         row = out.row if isinstance(out, SolveSummary) else out
         count["done"] += 1
-        count["failed"] += row.get("status") == ERROR_STATUS
+        # a run that raised, or whose result file could not be written (its row keeps the error)
+        count["failed"] += row.get("status") == ERROR_STATUS or bool(row.get("error"))
         if progress is not None:
             elapsed = time.perf_counter() - start
             eta = elapsed / count["done"] * (len(tasks) - count["done"])
