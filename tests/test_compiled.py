@@ -99,6 +99,7 @@ def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
 _RACER = textwrap.dedent(
     """
     import sys, casadi as ca
+    from symmo.codegen import gcc
     from symmo.codegen.compiled import compile_function
     x = ca.SX.sym("x", 8)
     y = x
@@ -107,22 +108,28 @@ _RACER = textwrap.dedent(
     f = ca.Function("racer", [x], [ca.sumsqr(y)])
     g = compile_function(f, cache_dir=sys.argv[1])
     v = [0.1 * i for i in range(8)]
-    print(float(g(v)), float(f(v)))
+    print(float(g(v)), float(f(v)), gcc.compiler_runs())
     """
 )
 
 
 @pytest.mark.slow
-def test_two_processes_compiling_concurrently_both_get_a_working_library(tmp_path):
+@pytest.mark.parametrize("count", [2, 4])
+def test_processes_compiling_concurrently_compile_once_and_all_get_a_working_library(tmp_path, count):
+    """Two or four processes compile one function into one cache at once: the per-entry lock
+    lets one compile, and every process loads that library."""
     procs = [
         subprocess.Popen([sys.executable, "-c", _RACER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
-        for _ in range(2)
+        for _ in range(count)
     ]
-    outs = [p.communicate(timeout=120)[0] for p in procs]
-    assert [p.returncode for p in procs] == [0, 0]
+    outs = [p.communicate(timeout=180)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0] * count
+    runs = 0
     for out in outs:
-        fast, reference = map(float, out.split())
-        assert abs(fast - reference) <= TOLERANCE * max(1.0, abs(reference))
+        fast, reference, compiles = out.split()
+        assert abs(float(fast) - float(reference)) <= TOLERANCE * max(1.0, abs(float(reference)))
+        runs += int(compiles)
+    assert runs == 1  # one compile among all the processes
     assert len(list(tmp_path.glob("racer-*.so"))) == 1
     assert not list(tmp_path.glob(".build-*"))  # temporary build folders are removed
 
