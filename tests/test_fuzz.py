@@ -282,3 +282,44 @@ def test_many_random_valid_problems(problem):
             continue
         _check_result(res)
         assert not math.isnan(res.objective)
+
+
+@pytest.mark.slow
+@pytest.mark.gcc
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problem=a_problem())
+def test_random_valid_problems_compiled_agree_with_the_vm(problem, compiled_env):
+    """The compiled evaluator (gcc, lane kernels) on random problems: no non-SymmoError
+    exception with either solver, and where both evaluators converge, the same objective."""
+    for solver in ("al-gn", "ipopt-exact"):
+        options = {"max_total_iterations": 200} if solver.startswith("al") else {"max_iter": 200}
+        results = {}
+        for evaluator in ("compiled", "reference"):
+            try:
+                results[evaluator] = symmo.solve(problem.build(evaluator=evaluator), solver, options)
+            except SymmoError:
+                results[evaluator] = None
+        for res in results.values():
+            if res is not None:
+                _check_result(res)
+        fast, vm = results["compiled"], results["reference"]
+        if fast is not None:
+            assert fast.evaluator == "compiled", fast.evaluator  # gcc ran: no silent VM fallback
+        if fast is not None and vm is not None and fast.converged and vm.converged:
+            np.testing.assert_allclose(fast.objective, vm.objective, rtol=1e-6, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def compiled_env(tmp_path_factory):
+    """Compiled code on, in a cache of this module (hypothesis runs the test many times)."""
+    import os
+
+    saved = {k: os.environ.get(k) for k in ("SYMMO_COMPILE", "SYMMO_CACHE_DIR")}
+    os.environ["SYMMO_COMPILE"] = "1"
+    os.environ["SYMMO_CACHE_DIR"] = str(tmp_path_factory.mktemp("fuzz-compiled"))
+    yield
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
