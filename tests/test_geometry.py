@@ -231,7 +231,8 @@ _COORD = st.floats(-0.8, 0.8, allow_nan=False)
 @given(a=st.tuples(_COORD, _COORD, _COORD), b=st.tuples(_COORD, _COORD, _COORD))
 def test_the_midpoint_tangent_plane_bounds_the_distance_on_the_segment(key, a, b):
     """d(m) - |slope along b - a| / 2 <= d at every point of the segment a-b (each shape is convex),
-    and the slope is the distance's own directional derivative (central differences)."""
+    and the slope is the distance's own directional derivative (central differences where d is
+    smooth at m, between the one-sided ones at a kink: a cylinder's rim, a box's edge)."""
     shape = SHAPE_EXAMPLES[key]
     a, b = np.array(a), np.array(b)
     mid, step = 0.5 * (a + b), b - a
@@ -242,7 +243,13 @@ def test_the_midpoint_tangent_plane_bounds_the_distance_on_the_segment(key, a, b
     d = np.asarray(distances(points)).ravel()
     assert distance == pytest.approx(d[0], abs=1e-12)
     assert distance - 0.5 * abs(slope) <= d[3:].min() + 1e-9
-    assert slope == pytest.approx((d[1] - d[2]) / (2 * h), abs=1e-5 * max(1.0, np.linalg.norm(step)))
+    # a convex function's one-sided slopes bracket the slope of any branch active at m; where they
+    # agree (d is smooth there) the slope is the central difference
+    forward, backward = (d[1] - d[0]) / h, (d[0] - d[2]) / h
+    kink = 1e-3 * max(1.0, float(np.linalg.norm(step)))
+    assert backward - kink <= slope <= forward + kink
+    if forward - backward <= kink:
+        assert slope == pytest.approx((d[1] - d[2]) / (2 * h), abs=1e-5 * max(1.0, np.linalg.norm(step)))
 
 
 _ALONG = np.linspace(0.0, 1.0, 101)
