@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from symmo.maps.finite_difference import difference
 from symmo.problem.problem import Problem
 from symmo.terms.energy import KineticEnergy, TraditionalKineticEnergy
 
@@ -45,7 +46,8 @@ def kinetic_energy(rb, q, dt: float, substeps: int = SUBSTEPS) -> float:
     q_prev, q_next = q[:-2], q[1:-1]
     s = (np.arange(substeps) + 0.5) / substeps
     points = q_prev[:, None, :] + s[None, :, None] * (q_next - q_prev)[:, None, :]  # (T, S, d)
-    qd = np.repeat((q_next - q_prev) / dt, substeps, axis=0)  # (T S, d)
+    steps = difference(lambda o: q[1 + o : q.shape[0] - 1 + o], 0, 1, dt)  # q_1 .. q_T, backward
+    qd = np.repeat(steps, substeps, axis=0)  # (T S, d)
     density = _energy_density(rb).map(points.shape[0] * substeps)
     values = np.asarray(density(points.reshape(-1, q.shape[1]).T, qd.T))
     return float(values.sum() * dt / substeps)
@@ -63,7 +65,7 @@ def knot_kinetic_energy(rb, q, dt: float) -> float:
         dt: the time step, seconds.
     """
     q = np.asarray(q, float)
-    qd = (q[1:-1] - q[:-2]) / dt
+    qd = difference(lambda o: q[1 + o : q.shape[0] - 1 + o], 0, 1, dt)  # q_1 .. q_T, backward
     density = _energy_density(rb).map(qd.shape[0])
     return float(np.asarray(density(q[1:-1].T, qd.T)).sum() * dt)
 

@@ -51,6 +51,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from symmo.errors import ExportError, ResultFileError
 from symmo.io.output import atomic_output
+from symmo.maps.finite_difference import difference
 from symmo.model.dynamics import effort_limits, velocity_limits
 
 DEFAULT_RATE = 1000.0
@@ -142,9 +143,13 @@ def knot_spline(q: np.ndarray, dt: float) -> BSpline:
     """
     q = np.asarray(q, dtype=float)
     times = np.arange(q.shape[0]) * dt
-    before = q[-3] if q.shape[0] >= 3 else q[0]
-    v_end = (q[-1] - q[-2]) / dt
-    a_end = (q[-1] - 2 * q[-2] + before) / dt**2
+    last = q.shape[0] - 1
+
+    def knot(i):  # before q_0 the motion holds q_0
+        return q[max(i, 0)]
+
+    v_end = difference(knot, last, 1, dt)  # the last step's backward differences
+    a_end = difference(knot, last - 1, 2, dt)
     zero = np.zeros(q.shape[1])
     return make_interp_spline(times, q, k=5, bc_type=([(1, zero), (2, zero)], [(1, v_end), (2, a_end)]))
 
