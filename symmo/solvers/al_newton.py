@@ -143,7 +143,7 @@ class ALNewtonSolver:
         nlp, opt = self.nlp, self.options
         start = time.perf_counter()
         self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
-        ws = Workspace(self._oracle, start + opt.time_limit, opt.damping_init)
+        ws = Workspace(self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit)
         self._start(ws, x0)
         status, message, outer = self._outer(ws)
         solve_s = time.perf_counter() - start
@@ -265,7 +265,4 @@ class ALNewtonSolver:
         if ws.total >= opt.max_total_iterations:
             ws.message = f"max_total_iterations={opt.max_total_iterations} Newton iterations reached"
             return InnerOutcome.MAX_ITERATIONS
-        if ws.past_deadline():
-            ws.message = f"time_limit={opt.time_limit:g} s reached"
-            return InnerOutcome.TIME_LIMIT
-        return None
+        return ws.time_up()

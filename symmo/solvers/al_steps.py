@@ -54,8 +54,7 @@ def damped_step(ws, opt, merit: float, grad_norm: float) -> Step | InnerOutcome:
     """A step that decreases L enough, raising the damping until one does (or an outcome)."""
     while True:
         damping = ws.damping
-        if ws.past_deadline():  # also inside the damping and line-search loops
-            ws.message = f"time_limit={opt.time_limit:g} s reached"
+        if ws.time_up():  # also inside the damping and line-search loops
             return InnerOutcome.TIME_LIMIT
         if damping > opt.damping_max:
             ws.message = (

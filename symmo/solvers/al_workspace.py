@@ -50,12 +50,13 @@ class Workspace:
         deadline: time.perf_counter() at which the run stops.
         damping: the initial Levenberg-Marquardt damping.
         record: the callback of every evaluated iterate (default a :class:`HistoryRecorder`).
+        time_limit: the run's limit in seconds (what the message says when it is reached).
     """
 
     PHASES = ("evaluation", "assembly", "factorisation", "line_search")
     COUNTS = ("evaluations", "factorisations", "merit_evaluations")
 
-    def __init__(self, oracle, deadline: float, damping: float, record=None):
+    def __init__(self, oracle, deadline: float, damping: float, record=None, time_limit: float = math.inf):
         self.oracle = oracle
         self.x, self.x_trial = oracle.x, oracle.x_trial
         self.lam, self.kappa, self.mu = oracle.lam, oracle.kappa, oracle.mu
@@ -63,7 +64,7 @@ class Workspace:
         self.grad, self.g, self.h = oracle.grad, oracle.g, oracle.h
         self.banded = oracle.banded
         self.saved = {name: np.zeros(getattr(self, name).size) for name in ("x", "grad", "g", "h")}
-        self.deadline = deadline
+        self.deadline, self.time_limit = deadline, time_limit
         self.damping = damping
         self.total = 0  # Newton iterations over all inner solves
         self.message = ""  # why the last inner solve ended, when it did not converge
@@ -83,6 +84,13 @@ class Workspace:
     def past_deadline(self) -> bool:
         """Whether the run's time is up."""
         return time.perf_counter() > self.deadline
+
+    def time_up(self) -> InnerOutcome | None:
+        """``TIME_LIMIT``, with its message, once the run's time is up; else None."""
+        if not self.past_deadline():
+            return None
+        self.message = f"time_limit={self.time_limit:g} s reached"
+        return InnerOutcome.TIME_LIMIT
 
     @contextmanager
     def timed(self, phase: str):
