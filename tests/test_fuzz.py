@@ -286,9 +286,13 @@ def test_many_random_valid_problems(problem):
 
 @pytest.mark.slow
 @pytest.mark.gcc
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=6,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(problem=a_problem())
-def test_random_valid_problems_compiled_agree_with_the_vm(problem, compiled_env):
+def test_random_valid_problems_compiled_agree_with_the_vm(problem, compiled):
     """The compiled evaluator (gcc, lane kernels) on random problems: no non-SymmoError
     exception with either solver, and where both evaluators converge, the same objective."""
     for solver in ("al-gn", "ipopt-exact"):
@@ -307,19 +311,3 @@ def test_random_valid_problems_compiled_agree_with_the_vm(problem, compiled_env)
             assert fast.evaluator == "compiled", fast.evaluator  # gcc ran: no silent VM fallback
         if fast is not None and vm is not None and fast.converged and vm.converged:
             np.testing.assert_allclose(fast.objective, vm.objective, rtol=1e-6, atol=1e-9)
-
-
-@pytest.fixture(scope="module")
-def compiled_env(tmp_path_factory):
-    """Compiled code on, in a cache of this module (hypothesis runs the test many times)."""
-    import os
-
-    saved = {k: os.environ.get(k) for k in ("SYMMO_COMPILE", "SYMMO_CACHE_DIR")}
-    os.environ["SYMMO_COMPILE"] = "1"
-    os.environ["SYMMO_CACHE_DIR"] = str(tmp_path_factory.mktemp("fuzz-compiled"))
-    yield
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
