@@ -58,3 +58,37 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "gcc" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture
+def fault_case(record_property):
+    """``fault_case(kind, runs=1, landed=None)``: count a fault this test injected, for the summary.
+
+    ``runs`` is how many times the fault was injected, ``landed`` how many of them hit the work
+    they were aimed at (default: all). A test that passes lost and changed no result.
+    """
+
+    def record(kind: str, runs: int = 1, landed: int | None = None) -> None:
+        record_property("fault_case", (kind, runs, runs if landed is None else landed))
+
+    return record
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The fault cases of the passed tests (from every xdist worker): kinds, runs, faults landed."""
+    totals: dict[str, list[int]] = {}
+    for report in terminalreporter.stats.get("passed", []):
+        for name, value in getattr(report, "user_properties", ()):
+            if name == "fault_case":
+                kind, runs, landed = value
+                tally = totals.setdefault(kind, [0, 0])
+                tally[0] += runs
+                tally[1] += landed
+    if not totals:
+        return
+    terminalreporter.section("fault cases (passed: no result lost or changed)")
+    for kind, (runs, landed) in sorted(totals.items()):
+        terminalreporter.write_line(f"{kind}: {runs} injected, {landed} landed")
+    runs = sum(r for r, _ in totals.values())
+    landed = sum(x for _, x in totals.values())
+    terminalreporter.write_line(f"all: {len(totals)} kinds, {runs} injected, {landed} landed")

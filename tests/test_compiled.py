@@ -77,7 +77,7 @@ def test_different_flags_are_different_entries(tmp_path):
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage", "sidecar"])
-def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
+def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage, fault_case):
     fn = _toy_function()
     compile_function(fn, cache_dir=tmp_path)
     so = entry_path(fn, cache_dir=tmp_path)
@@ -92,6 +92,7 @@ def test_corrupted_entry_is_detected_and_rebuilt(tmp_path, monkeypatch, damage):
     calls = _count_compiler(monkeypatch)
     rebuilt = compile_function(fn, cache_dir=tmp_path)
     assert len(calls) == 1
+    fault_case("a corrupted library or structure record")
     x = [1.0, 2.0, -3.0, 0.5]
     np.testing.assert_allclose(np.asarray(rebuilt(x)[0]), np.asarray(fn(x)[0]), atol=1e-12)
 
@@ -115,7 +116,9 @@ _RACER = textwrap.dedent(
 
 @pytest.mark.slow
 @pytest.mark.parametrize("count", [2, 4])
-def test_processes_compiling_concurrently_compile_once_and_all_get_a_working_library(tmp_path, count):
+def test_processes_compiling_concurrently_compile_once_and_all_get_a_working_library(
+    tmp_path, count, fault_case
+):
     """Two or four processes compile one function into one cache at once: the per-entry lock
     lets one compile, and every process loads that library."""
     procs = [
@@ -132,6 +135,7 @@ def test_processes_compiling_concurrently_compile_once_and_all_get_a_working_lib
     assert runs == 1  # one compile among all the processes
     assert len(list(tmp_path.glob("racer-*.so"))) == 1
     assert not list(tmp_path.glob(".build-*"))  # temporary build folders are removed
+    fault_case("processes compiling one structure at once", count)
 
 
 def test_missing_compiler_raises_compile_error(tmp_path):

@@ -84,8 +84,11 @@ def _compile_seconds(cache) -> float:
 
 @pytest.mark.gcc
 @pytest.mark.parametrize("delay", [0.0, 1.5])
-def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(tmp_path, reference, delay):
+def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(
+    tmp_path, reference, delay, fault_case
+):
     assert _kill_during_compile(tmp_path, delay), "the solve ended before the kill; nothing was tested"
+    fault_case("SIGKILL during a cold compile")
     again = _solve(_env(tmp_path))
     assert again.returncode == 0, again.stderr
     _same_answer(json.loads(again.stdout), reference)
@@ -95,7 +98,7 @@ def test_a_compile_killed_mid_way_leaves_a_cache_that_gives_the_same_answer(tmp_
 
 @pytest.mark.slow
 @pytest.mark.gcc
-def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference):
+def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference, fault_case):
     rng = np.random.default_rng(7)
     (tmp_path / "undisturbed").mkdir()
     # the kills fall inside it on any host, with room for later compiles up to 2x faster
@@ -110,17 +113,24 @@ def test_kills_at_many_random_points_never_change_the_answer(tmp_path, reference
         assert again.returncode == 0, (delay, again.stderr)
         _same_answer(json.loads(again.stdout), reference)
     print(f"{landed} of 8 kills landed during the compile; every rerun gave the reference answer")
+    fault_case("SIGKILL during a cold compile", 8, landed)
     assert landed >= 6, f"{landed} of 8 kills landed in an undisturbed compile window of {window:.1f} s"
 
 
-@pytest.mark.parametrize("where", ["/proc/symmo-cache", "a file"])
-def test_an_unusable_cache_folder_is_one_warning_and_the_vm(tmp_path, reference, where):
+@pytest.mark.parametrize("where", ["/proc/symmo-cache", "a file", "a full disk"])
+def test_an_unusable_cache_folder_is_one_warning_and_the_vm(tmp_path, reference, where, fault_case):
+    fault_case("an unusable cache folder")
+    full = where == "a full disk"
     if where == "a file":
         where = tmp_path / "cache-file"
         where.write_text("")
-    done = _solve(_env(where), "--time-limit", "60")
+    elif full:
+        where = tmp_path / "cache"  # every library is larger than the size limit
+    done = _solve(_env(where), "--time-limit", "60", preexec_fn=_disk_of(4096) if full else None)
     assert done.returncode == 0, done.stderr
     assert done.stderr.count("UserWarning") == 1 and "virtual machine" in done.stderr, done.stderr
+    if full:
+        assert f"the compile cache {str(where)!r} cannot be written" in done.stderr, done.stderr
     row = json.loads(done.stdout)
     assert row["evaluator"] == "reference"
     _same_answer(row, reference)
@@ -136,7 +146,8 @@ def _disk_of(size: int):
     return limit
 
 
-def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path):
+def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path, fault_case):
+    fault_case("a full disk while writing")
     out = tmp_path / "motion.npz"
     env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
     done = _solve(env, "-o", str(out), preexec_fn=_disk_of(2048))
@@ -162,8 +173,9 @@ def result_file(tmp_path_factory):
     ids=["export", "render"],
 )
 def test_a_full_disk_while_exporting_or_rendering_is_one_line_and_no_file(
-    tmp_path, result_file, command, name
+    tmp_path, result_file, command, name, fault_case
 ):
+    fault_case("a full disk while writing")
     """The 1 kHz table and the meshcat page are far larger than the limit: the write fails part way."""
     out = tmp_path / name
     env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
@@ -187,7 +199,8 @@ def test_a_full_disk_while_exporting_or_rendering_is_one_line_and_no_file(
     assert not out.exists() and not list(tmp_path.glob(f".{name}.*"))
 
 
-def test_a_full_disk_during_a_sweep_is_one_line_and_no_table(tmp_path):
+def test_a_full_disk_during_a_sweep_is_one_line_and_no_table(tmp_path, fault_case):
+    fault_case("a full disk while writing")
     """The run files cannot be written (their rows keep the error, counted as failed) and the
     table cannot be either: one line, exit 2, no table and no temporary file left."""
     sweep = tmp_path / "s.toml"

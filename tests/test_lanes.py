@@ -187,7 +187,7 @@ def test_bind_checks_the_buffers(cache):
         kernel.bind([np.zeros(10, dtype=np.float32)], [np.zeros(10)])
 
 
-def test_a_corrupted_library_does_not_load(cache):
+def test_a_corrupted_library_does_not_load(cache, fault_case):
     a = ca.SX.sym("a")
     name = "lanes_corrupt"
     source = lanes.lane_source(ca.Function("c", [a], [a + 1]), name)
@@ -195,6 +195,7 @@ def test_a_corrupted_library_does_not_load(cache):
     assert lanes.load_kernel(name, path, 3) is not None
     path.write_bytes(path.read_bytes() + b"\0")
     assert lanes.load_kernel(name, path, 3) is None
+    fault_case("a corrupted library or structure record")
 
 
 @pytest.mark.slow

@@ -122,12 +122,13 @@ def test_a_new_process_reuses_the_disk_cache_without_emitting(tmp_path, compiled
     assert second == {**first, "compiles": 0, "emitted": False}
 
 
-def test_a_corrupt_structure_record_is_rebuilt(tmp_path, compiled):
+def test_a_corrupt_structure_record_is_rebuilt(tmp_path, compiled, fault_case):
     _child(tmp_path)
     for record in (tmp_path / "structures").glob("*.json"):
         record.write_text("{not json")
     again = _child(tmp_path)
     assert again["converged"] and again["emitted"] and again["compiles"] == 0  # the libraries were fine
+    fault_case("a corrupted library or structure record")
 
 
 def test_an_oracle_is_compiled_only_while_compilation_is_on(compiled, monkeypatch):

@@ -128,7 +128,7 @@ def test_sweep_table_equals_serial_solves(tmp_path):
         assert stored.meta["key"] == row["key"] and stored.spec["parameters"]["goal.target"] == target
 
 
-def test_a_killed_worker_loses_no_run(tmp_path):
+def test_a_killed_worker_loses_no_run(tmp_path, fault_case):
     out, killed = tmp_path / "out", []
     with _cluster() as cluster, Client(cluster) as client:
 
@@ -150,6 +150,7 @@ def test_a_killed_worker_loses_no_run(tmp_path):
     assert len(table) == 6 and table["key"].is_unique and len(_npz(out)) == 6
     assert (table["status"] == "converged").all()
     assert table["objective"].max() - table["objective"].min() < SAME_SOLVE  # 6 repeats of one instance
+    fault_case("SIGKILL of a sweep worker")
 
 
 def test_interrupt_then_rerun_does_only_the_rest(tmp_path, scheduler):
@@ -171,7 +172,7 @@ def test_interrupt_then_rerun_does_only_the_rest(tmp_path, scheduler):
     assert len(after) == 10 and all(after[name] == mtime for name, mtime in finished.items())
 
 
-def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler):
+def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler, fault_case):
     out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
     proc = subprocess.Popen(
         [sys.executable, "-m", "symmo.cli.sweep", str(path), "--out", str(out), "--workers", "2"],
@@ -194,6 +195,56 @@ def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler):
     assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == 16
     after = _npz(out)
     assert len(after) == 16 and all(after[name] == mtime for name, mtime in finished.items())
+    fault_case("Ctrl-C during a sweep")
+
+
+#: A scheduler with two workers in a process of its own: it prints its address, then serves.
+SCHEDULER_PROCESS = (
+    "import time\n"
+    "from distributed import LocalCluster\n"
+    "from symmo.apps import sweep\n"
+    "if __name__ == '__main__':\n"
+    "    cluster = LocalCluster(n_workers=2, **sweep.LOCAL_CLUSTER)\n"
+    "    print(cluster.scheduler_address, flush=True)\n"
+    "    while True:\n"
+    "        time.sleep(1)\n"
+)
+
+
+def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, scheduler, fault_case):
+    out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
+    script = _write(tmp_path / "scheduler.py", SCHEDULER_PROCESS)
+    doomed = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    try:
+        address = doomed.stdout.readline().strip()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "symmo.cli.sweep", str(path), "--out", str(out), "--scheduler", address],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + 60
+        while not (out / "runs").exists() or len(list((out / "runs").glob("*.npz"))) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.02)
+    finally:
+        os.killpg(doomed.pid, signal.SIGKILL)  # the scheduler and its workers die at once
+        doomed.wait()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and err.count("\n") == 1, err
+    assert err.startswith("symmo: error: the dask scheduler stopped answering"), err
+    assert "run the same command again" in err
+    assert not (out / "results.parquet").exists() and not list((out / "runs").glob("*.error.json"))
+    finished = _npz(out)
+    assert 2 <= len(finished) < 16 and f"{len(finished)} of 16 runs have their result files" in err
+    table = sw.sweep(path, out, scheduler=scheduler)  # resumed on a scheduler that lives
+    assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == 16
+    assert (table["status"] == "converged").all()
+    after = _npz(out)
+    assert len(after) == 16 and all(after[name] == mtime for name, mtime in finished.items())
+    fault_case("SIGKILL of the sweep scheduler")
 
 
 def test_failing_runs_are_rows_not_fatal(tmp_path, scheduler):

@@ -15,7 +15,9 @@ completely and redoes the rest (failures included).
   worker process builds a structure once and solves instances with ``nlp.with_parameters``.
 * **Faults.** A run that raises becomes a row with status ``"error"`` and the message; a
   worker killed mid-run has its runs moved to another worker, up to :data:`MAX_RETRIES`
-  deaths per run; Ctrl-C cancels the runs, closes the cluster and keeps the finished files.
+  deaths per run; a scheduler that dies ends the sweep with a :class:`SweepError` that says how
+  many runs finished (their files are kept, and a rerun does the rest); Ctrl-C cancels the
+  runs, closes the cluster and keeps the finished files.
 
 :func:`map_solves` runs any list of solves the same way and returns their summaries in memory.
 """
@@ -70,6 +72,10 @@ class SweepError(SymmoError):
     """A scheduler that cannot be reached or used for a sweep."""
 
 
+class SchedulerLost(SweepError):
+    """The scheduler went away while runs were out (its message says so in one line)."""
+
+
 class SweepProgress(NamedTuple):
     """Where a sweep is: runs done (skipped ones included) of ``total``, ``failed``, ETA in seconds."""
 
@@ -110,8 +116,15 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
                 f"cannot reach the dask scheduler {scheduler!r} within {CONNECT_TIMEOUT_S} s ({exc}); "
                 "start it (dask scheduler) or leave out --scheduler to run a local cluster."
             ) from None
-        with contextlib.closing(client):
-            yield client
+        # the client logs a lost scheduler with tracebacks: execute() says it in one line instead
+        quiet = logging.getLogger("distributed.client")
+        level = quiet.level
+        quiet.setLevel(logging.CRITICAL)
+        try:
+            with contextlib.closing(client):
+                yield client
+        finally:
+            quiet.setLevel(level)
         return
     from symmo.codegen import compiled
 
@@ -228,6 +241,10 @@ def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, pro
             try:
                 outs = future.result()
             except Exception as exc:
+                if client.status != "running" or "scheduler-connection-lost" in str(exc):
+                    raise SchedulerLost(
+                        f"the dask scheduler stopped answering ({error_text(exc).splitlines()[0]})"
+                    ) from None
                 if on_lost is None:
                     raise
                 outs = [on_lost(tasks[p], exc) for p in what]
@@ -235,7 +252,8 @@ def execute(client, tasks: list[SolveTask], function, args=(), on_lost=None, pro
             for position, out in zip(what, outs, strict=True):
                 finished(position, out)
     except BaseException:
-        client.cancel(list(pending), force=True)
+        if client.status == "running":  # a lost scheduler has nothing left to cancel
+            client.cancel(list(pending), force=True)
         raise
     return outputs
 
@@ -288,7 +306,14 @@ def sweep(spec, out_dir, scheduler: str | None = None, workers: int | None = Non
                 _check_workers(client, runs, scheduler, created)
             timing["workers"] = 0 if client is None else len(client.nthreads())
             phase = time.perf_counter()
-            execute(client, todo, sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
+            try:
+                execute(client, todo, sweep_task, (str(runs),), _lost(runs), progress, timing["skipped"])
+            except SchedulerLost as exc:
+                done = sum(completed_row(run_paths(runs, t.key)[0], t.key) is not None for t in plan.runs)
+                raise SchedulerLost(
+                    f"{exc}; {done} of {len(plan.runs)} runs have their result files in {str(runs)!r}: "
+                    "run the same command again (with a running scheduler) to do the rest."
+                ) from None
             timing["run_phase_s"] = (closing := time.perf_counter()) - phase
         for stale in runs.glob(".*.tmp*"):  # the temporary of a worker killed while writing
             stale.unlink(missing_ok=True)

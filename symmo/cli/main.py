@@ -2,7 +2,7 @@
 
 Bad input (an unknown problem or solver, a bad spec, a missing file) is printed as
 one line on stderr, without a traceback, and exits with code 2; Ctrl-C prints
-``symmo: interrupted`` and exits with code 130.
+``symmo: interrupted`` and exits with code 130 within a second (:mod:`symmo.cli.interrupts`).
 """
 
 from __future__ import annotations
@@ -10,10 +10,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from symmo.cli.interrupts import EXIT_INTERRUPTED, GRACE_S, MESSAGE, exit_promptly
 from symmo.errors import SpecError, SymmoError
 
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
+#: Commands that close a dask cluster on Ctrl-C: they unwind at their own pace (no watchdog).
+CLOSE_CLUSTERS = ("sweep", "experiment")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,13 +77,14 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        _refuse_empty_values(args)
-        return int(args.func(args) or 0)
+        with exit_promptly(None if args.command in CLOSE_CLUSTERS else GRACE_S):
+            _refuse_empty_values(args)
+            return int(args.func(args) or 0)
     except SymmoError as exc:
         print(f"symmo: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("symmo: interrupted", file=sys.stderr)
+        print(MESSAGE, file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

@@ -12,7 +12,6 @@ import time
 from collections.abc import Callable
 
 from symmo.apps.sweep import SweepProgress, sweep
-from symmo.errors import SymmoError
 
 
 def progress_line(stream=None, every_s: float = 2.0) -> Callable[[SweepProgress], None]:
@@ -71,20 +70,10 @@ def run_sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    """``python -m symmo.apps.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
-    import argparse
+    """``python -m symmo.cli.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
+    from symmo.cli.main import main as symmo_main
 
-    parser = argparse.ArgumentParser(prog="symmo")
-    add_sweep_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["sweep", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return run_sweep(args)
-    except SymmoError as exc:
-        print(f"symmo: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("symmo: interrupted", file=sys.stderr)
-        return 130
+    return symmo_main(["sweep", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -321,7 +321,11 @@ class Structure:
         except gcc.CompileTimeout:
             raise  # a time limit's cut: nothing is kept, so a later prepare compiles these roles
         except (gcc.CompileError, OSError) as exc:
-            _warn_once(f"{exc}; evaluating with CasADi's virtual machine instead")
+            why = str(exc)
+            if not isinstance(exc, gcc.CompileError):  # a full, read-only or vanished cache folder
+                folder = self._cache_dir or _compiled.default_cache_dir()
+                why = f"the compile cache {str(folder)!r} cannot be written ({exc.strerror or exc})"
+            _warn_once(f"{why}; evaluating with CasADi's virtual machine instead")
             self.fell_back = True
             for role in missing:
                 self._functions[(role, "compiled")] = sx[role]

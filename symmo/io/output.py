@@ -108,6 +108,17 @@ def make_output_folder(path: str | os.PathLike, given=None) -> Path:
     return folder
 
 
+#: The temporaries of :func:`atomic_output` that exist now (a process cut short removes them).
+_OPEN: set[Path] = set()
+
+
+def remove_open_temporaries() -> None:
+    """Delete every temporary file that :func:`atomic_output` has not renamed or removed yet."""
+    for tmp in list(_OPEN):
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
 def _refuse_empty(path) -> None:
     if not isinstance(path, (str, os.PathLike)) or not str(os.fspath(path)).strip():
         raise OutputPathError(f"an output path must be a nonempty file or folder name; got {path!r}.")
@@ -152,6 +163,7 @@ def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterato
         ) from None
     os.close(fd)
     tmp = Path(tmp_name)
+    _OPEN.add(tmp)
     os.chmod(tmp, _FILE_MODE)
     try:
         yield tmp
@@ -165,6 +177,8 @@ def atomic_output(path: str | os.PathLike, suffix: str | None = None) -> Iterato
                 "choose another output folder."
             ) from None
         raise
+    finally:
+        _OPEN.discard(tmp)
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
