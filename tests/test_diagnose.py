@@ -16,6 +16,7 @@ from symmo.errors import SpecError
 from symmo.experiments import hessian_convergence as hc
 from symmo.experiments import kinetic_energy as ke
 from symmo.io.result_file import load_result_file, save_result_file
+from symmo.linalg import pencils
 from symmo.model.robot import load_robot
 from symmo.problem import Problem
 from symmo.solvers import solve
@@ -54,7 +55,7 @@ def test_linear_task_map_gives_unit_generalised_eigenvalues(rb, monkeypatch):
     assert report["terms"]["smooth"]["identical"] and not report["terms"]["smooth"]["flagged"]
     assert report["recommendation"]["solver"] == "al-gn"
     assert "lies in [1, 1]" in report["recommendation"]["sentence"]
-    monkeypatch.setattr(dg, "DENSE_MAX", 0)  # the ARPACK path says the same
+    monkeypatch.setattr(pencils, "DENSE_MAX", 0)  # the ARPACK path says the same
     arpack = dg.diagnose(prob, x, terms=False)["total"]
     assert arpack["min_generalised_eigenvalue"] == pytest.approx(1.0, abs=1e-8)
     assert arpack["max_generalised_eigenvalue"] == pytest.approx(1.0, abs=1e-8)
@@ -145,12 +146,12 @@ def test_banded_and_arpack_solvers_against_dense_lapack(monkeypatch):
     assert neg["most_negative"] == pytest.approx(vals[0]) and neg["largest"] == pytest.approx(vals[-1])
     l_inv = np.linalg.inv(np.linalg.cholesky(m))
     pencil = np.linalg.eigvalsh(l_inv @ a @ l_inv.T)
-    monkeypatch.setattr(dg, "DENSE_MAX", 0)
-    lo, hi, v_lo, v_hi = dg.generalised_extremes(sp.csc_matrix(a), sp.csc_matrix(m))
+    monkeypatch.setattr(pencils, "DENSE_MAX", 0)
+    lo, hi, v_lo, v_hi = pencils.generalised_extremes(sp.csc_matrix(a), sp.csc_matrix(m))
     assert (lo, hi) == (pytest.approx(pencil[0], rel=1e-8), pytest.approx(pencil[-1], rel=1e-8))
     np.testing.assert_allclose(a @ v_hi, hi * (m @ v_hi), atol=1e-6 * np.abs(a @ v_hi).max())
     with pytest.raises(np.linalg.LinAlgError):
-        dg.generalised_extremes(sp.csc_matrix(m), sp.csc_matrix(a))  # a is indefinite: no metric
+        pencils.generalised_extremes(sp.csc_matrix(m), sp.csc_matrix(a))  # a is indefinite: no metric
 
 
 def test_lift_disagreement_is_smooth_and_comes_from_the_lift_potential(lift, monkeypatch):
@@ -166,7 +167,7 @@ def test_lift_disagreement_is_smooth_and_comes_from_the_lift_potential(lift, mon
     assert report["recommendation"]["solver"] == "al-gn+exact:lift"
     assert lift_term["hybrid"]["rate"] < 0.1 and lift_term["hybrid"]["model_positive_definite"]
     assert report["terms_sum_relative_error"] < 1e-10
-    monkeypatch.setattr(dg, "DENSE_MAX", 10**6)  # the dense path agrees with ARPACK's
+    monkeypatch.setattr(pencils, "DENSE_MAX", 10**6)  # the dense path agrees with ARPACK's
     dense = dg.diagnose(nlp, r.x, terms=False)["total"]
     for key in dg.EIGEN_KEYS:
         assert dense[key] == pytest.approx(total[key], rel=1e-8)

@@ -28,7 +28,8 @@ linear in its map), so its own pencil is regularised to :math:`(H_k + \epsilon I
 \epsilon I)`, :math:`\epsilon` = :data:`REGULARISATION` :math:`\operatorname{tr}\tilde H_k / n`:
 where neither has curvature the ratio is 1; curvature GN misses entirely gives a huge ratio.
 The objective alone: the constraints' curvature C (with a solution's multipliers) is the
-separate pencil :math:`(\tilde H + C, \tilde H)`. Dense eigen-solves up to :data:`DENSE_MAX`
+separate pencil :math:`(\tilde H + C, \tilde H)`. Dense eigen-solves up to
+:data:`~symmo.linalg.pencils.DENSE_MAX`
 variables, ARPACK's ``eigsh`` on the sparse band with ``M`` = the GN Hessian beyond.
 
 At a zero-motion initial trajectory every velocity term's gradient vanishes, so its exact
@@ -41,15 +42,11 @@ import numpy as np
 import scipy.fft
 import scipy.linalg
 import scipy.sparse as sp
-from scipy.sparse.linalg import ArpackNoConvergence, eigsh
 from scipy.sparse.linalg import norm as sparse_norm
 
 from symmo.errors import SpecError
+from symmo.linalg.pencils import generalised_extremes, lower_band
 
-#: Largest n for dense generalised eigen-solves; ARPACK on the sparse band beyond (it finds the
-#: same extremes, several times faster at a trajectory's size); the frequency bands' pencils
-#: stay dense.
-DENSE_MAX = 128
 #: Relative regularisation of a term's own pencil (see the module doc).
 REGULARISATION = 1e-9
 #: GN suffices when every generalised eigenvalue has |1 - lambda| <= this: GN's local
@@ -88,47 +85,6 @@ def block_measure(h_exact, h_gn, d: int, steps: int) -> dict:
     return out
 
 
-def _lower_band(h) -> np.ndarray:
-    """LAPACK lower band storage ab[i - j, j] = h[i, j] of symmetric h (n, n), bandwidth measured."""
-    h = sp.csc_matrix(h)
-    coo = h.tocoo()
-    band = np.zeros((int(np.max(np.abs(coo.row - coo.col), initial=0)) + 1, h.shape[0]))
-    for k in range(band.shape[0]):
-        band[k, : h.shape[0] - k] = h.diagonal(-k)
-    return band
-
-
-def generalised_extremes(a, b, vectors: bool = True) -> tuple[float, float, np.ndarray, np.ndarray]:
-    r"""Smallest and largest :math:`\lambda` of :math:`A v = \lambda B v`, and their eigenvectors.
-
-    Dense (LAPACK sygvd) up to :data:`DENSE_MAX` variables; beyond, ARPACK's ``eigsh`` on the
-    sparse matrices with ``M = b``, after a banded Cholesky has checked that b is positive
-    definite (dense again if ARPACK does not converge).
-
-    Args:
-        a, b: symmetric (n, n), sparse or dense; b positive definite.
-        vectors: also return the two eigenvectors (else None, None on the dense path).
-
-    Raises:
-        numpy.linalg.LinAlgError: when b is not positive definite.
-    """
-    n = a.shape[0]
-    if n > DENSE_MAX:
-        a, b = sp.csc_matrix(a), sp.csc_matrix(b)
-        scipy.linalg.cholesky_banded(_lower_band(b), lower=True)
-        try:
-            ends = [eigsh(a, k=1, M=b, which=w, tol=1e-10, maxiter=100 * n) for w in ("SA", "LA")]
-            return float(ends[0][0][0]), float(ends[1][0][0]), ends[0][1][:, 0], ends[1][1][:, 0]
-        except ArpackNoConvergence:
-            pass
-    a, b = (m.toarray() if sp.issparse(m) else np.asarray(m, float) for m in (a, b))
-    if not vectors:
-        vals = scipy.linalg.eigh(a, b, eigvals_only=True)
-        return float(vals[0]), float(vals[-1]), None, None
-    vals, vecs = scipy.linalg.eigh(a, b)
-    return float(vals[0]), float(vals[-1]), vecs[:, 0], vecs[:, -1]
-
-
 def dct_basis(n_steps: int) -> np.ndarray:
     """Orthonormal DCT-II matrix, shape (n_steps, n_steps): row k is mode k over the steps."""
     return scipy.fft.dct(np.eye(n_steps), norm="ortho", axis=0)
@@ -163,7 +119,7 @@ def frequency_split(a, b, n_steps: int, d: int) -> list[dict]:
 
 def negative_curvature(h) -> dict:
     """Count and size of the negative eigenvalues of symmetric h (n, n), from its band (dsbevx)."""
-    band, n = _lower_band(h), h.shape[0]
+    band, n = lower_band(h), h.shape[0]
     ends = [
         scipy.linalg.eigvals_banded(band, lower=True, select="i", select_range=(i, i))[0] for i in (0, n - 1)
     ]

@@ -34,6 +34,22 @@ import numpy as np
 
 from symmo.errors import SpecError
 
+#: The prefix of a hybrid Hessian kind: ``"hybrid_3_5"`` is exact for terms 3 and 5.
+HYBRID = "hybrid"
+
+
+def hybrid_kind(exact) -> str:
+    """The Hessian kind exact for the term positions ``exact`` and Gauss-Newton for the others."""
+    return "_".join([HYBRID, *map(str, sorted({int(k) for k in exact}))])
+
+
+def exact_terms(kind: str) -> frozenset[int] | None:
+    """The term positions a hybrid ``kind`` makes exact (None: "exact" or "gauss_newton")."""
+    parts = kind.split("_")
+    if parts[0] != HYBRID:
+        return None
+    return frozenset(int(p) for p in parts[1:])
+
 
 def map_key(task_map) -> str:
     """Maps with equal specs are the same map: one key for caches."""
@@ -194,6 +210,8 @@ class StepExpressions:
         row_parts: (constraint position, [(sense, rows per step), ...]) (main rows, side rows).
         gauss_newton_rows: per row of [g; h], whether the Gauss-Newton curvature leaves it out
             (:meth:`~symmo.constraints.base.Constraint.gauss_newton_rows`).
+        pieces: term position -> (its share of ``f_ad``, or None where it supplies its own
+            derivatives; its Gauss-Newton Hessian): ``f_ad`` and ``hess_gn`` are their sums.
     """
 
     c: ca.SX
@@ -208,11 +226,27 @@ class StepExpressions:
     residual: ca.SX
     row_parts: list
     gauss_newton_rows: list
+    pieces: dict
 
     def hess_f(self, kind: str) -> ca.SX:
-        """The objective share's Hessian of ``kind`` ("gauss_newton" or "exact")."""
-        if kind == "gauss_newton":
+        """The objective share's Hessian of ``kind``: "gauss_newton", "exact", or a hybrid.
+
+        A hybrid (:func:`hybrid_kind`) sums the exact Hessian of the terms it names and the
+        Gauss-Newton Hessian of the others, from the same pieces as the other two kinds.
+        """
+        exact = exact_terms(kind)
+        if kind == "gauss_newton" or (exact is not None and not exact & self.pieces.keys()):
             return self.hess_gn
+        if exact is not None:
+            hess = ca.SX(self.c.numel(), self.c.numel())
+            for k, (f_k, gn_k) in self.pieces.items():
+                if k in exact and f_k is None:
+                    raise SpecError(
+                        f"term {k} supplies its own approximate gradient (the Cholesky kinetic energy), "
+                        "so it has no exact Hessian; leave it Gauss-Newton in the hybrid."
+                    )
+                hess = hess + (ca.hessian(f_k, self.c)[0] if k in exact else gn_k)
+            return hess
         if self.has_custom:
             raise SpecError(
                 "the problem holds a term with its own approximate gradient (the Cholesky kinetic "
@@ -223,10 +257,11 @@ class StepExpressions:
     def curvature(self, w_g: ca.SX, w_h: ca.SX, kind: str = "exact") -> ca.SX:
         r""":math:`\sum_i w_i \nabla^2 c_i` over the rows [g; h] (zero SX for linear rows).
 
-        ``kind`` "gauss_newton" leaves out the rows marked in :attr:`gauss_newton_rows`.
+        Every kind but "exact" (Gauss-Newton, a hybrid) leaves out the rows marked in
+        :attr:`gauss_newton_rows`.
         """
         rows = ca.vertcat(self.g, self.h)
-        kept = [i for i in range(rows.numel()) if kind != "gauss_newton" or not self.gauss_newton_rows[i]]
+        kept = [i for i in range(rows.numel()) if kind == "exact" or not self.gauss_newton_rows[i]]
         if not kept:
             return ca.SX(self.c.numel(), self.c.numel())
         # the weights may be expressions of c (nu = kappa + 2 mu h): differentiate at fixed weights
@@ -255,6 +290,7 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
     hess_gn = ca.SX(W * d, W * d)
     residuals = []
     has_custom = False
+    pieces = {}
     term_twins, constraint_twins = twins
     for k in grp.terms:
         term = term_twins[k]
@@ -268,7 +304,8 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
                 sel[i, j0 * d + i] = 1
             f_custom += value
             grad_custom += ca.mtimes(sel.T, grad)
-            hess_gn += ca.mtimes([sel.T, hess, sel])
+            pieces[k] = (None, ca.mtimes([sel.T, hess, sel]))
+            hess_gn += pieces[k][1]
             continue
         y = term.arguments(lambda i, term=term: ctx.z(term.task_map, i), t, dt)
         scale = term.scale(dt)
@@ -277,17 +314,18 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
         if r_sym is not None:
             r = ca.sqrt(scale) * ca.substitute(r_sym, y_sym, y)
             residuals.append(r)
-            f_ad += 0.5 * ca.sumsqr(r)
             jr = ca.jacobian(r, c)
-            hess_gn += ca.mtimes(jr.T, jr)
+            pieces[k] = (0.5 * ca.sumsqr(r), ca.mtimes(jr.T, jr))
         else:
             c_sym = term.cost(y_sym)
-            value = ca.substitute(c_sym, y_sym, y)
             hy = ca.substitute(ca.hessian(c_sym, y_sym)[0], y_sym, y)
-            f_ad += scale * value
+            gn = ca.SX(W * d, W * d)
             if not _is_zero(hy):
                 jy = ca.jacobian(y, c)
-                hess_gn += scale * ca.mtimes([jy.T, hy, jy])
+                gn = scale * ca.mtimes([jy.T, hy, jy])
+            pieces[k] = (scale * ca.substitute(c_sym, y_sym, y), gn)
+        f_ad += pieces[k][0]
+        hess_gn += pieces[k][1]
     g_parts, h_parts, row_parts, g_marks, h_marks = [], [], [], [], []
     for k in grp.constraints:
         con = constraint_twins[k]
@@ -317,88 +355,8 @@ def step_expressions(problem, grp: CliqueGroup, P: ca.SX, twins) -> StepExpressi
         residual=ca.vertcat(*residuals) if residuals else ca.SX(0, 1),
         row_parts=row_parts,
         gauss_newton_rows=[bool(m) for m in g_marks + h_marks],
+        pieces=pieces,
     )
-
-
-def row_layout(problem, groups: list[CliqueGroup], row_counts: dict) -> tuple[int, int, list, list]:
-    """Give each group its g and h row indices in problem order; returns (m_g, m_h, g_labels, h_labels).
-
-    Args:
-        problem: the problem.
-        groups: the groups (``g_index``, ``h_index``, ``m_g``, ``m_h`` set here).
-        row_counts: constraint position -> [(sense, rows per step), ...] (main rows, side rows).
-    """
-    T = problem.T
-    owner = {k: grp for grp in groups for k in grp.constraints}
-    rows_of: dict = {id(grp): {"g": {}, "h": {}} for grp in groups}
-    g_labels, h_labels = [], []
-    g_pos = h_pos = 0
-    for k, con in enumerate(problem.constraints):
-        steps = con.times.resolve(T)
-        if not steps:
-            continue
-        grp = owner[k]
-        for s, t in enumerate(steps):
-            for part, (sense, m) in enumerate(row_counts[k]):
-                if sense == "ineq":
-                    rows_of[id(grp)]["g"].setdefault(s, []).extend(range(g_pos, g_pos + m))
-                    g_pos += m
-                    names = (
-                        con.row_names(t, m)
-                        if part == 0
-                        else [f"{con.label} side[{i}] t={t}" for i in range(m)]
-                    )
-                    g_labels += names
-                else:
-                    rows_of[id(grp)]["h"].setdefault(s, []).extend(range(h_pos, h_pos + m))
-                    h_pos += m
-                    h_labels += con.row_names(t, m)
-    for grp in groups:
-        S = len(grp.steps)
-        for which in ("g", "h"):
-            rows = rows_of[id(grp)][which]
-            flat = [i for s in range(S) for i in rows.get(s, [])]
-            setattr(grp, f"{which}_index", np.asarray(flat, dtype=np.int64))
-            setattr(grp, f"m_{which}", len(flat) // S)
-    return g_pos, h_pos, g_labels, h_labels
-
-
-def clique_indices(grp: CliqueGroup, d: int, n: int, bandwidth: int) -> None:
-    """Gather indices of the clique input and scatter targets of its gradient and Hessian."""
-    W = grp.width
-    wd = W * d
-    times = grp.steps[:, None] + grp.first + np.arange(W)[None, :]  # (S, W)
-    comp = np.arange(d)
-    grp.gather = (np.maximum(times, 0)[:, :, None] * d + comp).reshape(-1)
-    pos, ok = decision_positions(grp, d)
-    grp.grad_target = np.where(ok, pos, n).reshape(-1)
-    rows, cols = tril_entries(wd)
-    gi, gj = pos[:, rows], pos[:, cols]  # (S, nnz)
-    both = ok[:, rows] & ok[:, cols]
-    if np.any((gi - gj)[both] > bandwidth) or np.any((gi - gj)[both] < 0):
-        raise SpecError(
-            f"a clique of {W} configurations does not fit the Hessian's half-bandwidth {bandwidth}; "
-            "declare block_bandwidth from the widest clique of terms and constraints."
-        )
-    size = (bandwidth + 1) * n
-    grp.hess_target = np.where(both, (gi - gj) * n + gj, size).reshape(-1)
-
-
-def decision_positions(grp: CliqueGroup, d: int) -> tuple[np.ndarray, np.ndarray]:
-    """(pos, free), shape (S, W d): each clique entry's decision index, and whether it is free (t >= 1)."""
-    W, S = grp.width, len(grp.steps)
-    times = grp.steps[:, None] + grp.first + np.arange(W)[None, :]
-    pos = ((times - 1)[:, :, None] * d + np.arange(d)).reshape(S, W * d)
-    return pos, np.repeat(times >= 1, d, axis=1)
-
-
-def tril_entries(wd: int) -> tuple[np.ndarray, np.ndarray]:
-    """(rows, cols) of the lower triangle of a (wd, wd) matrix in CasADi's column-major order."""
-    rows, cols = [], []
-    for col in range(wd):
-        rows.extend(range(col, wd))
-        cols.extend([col] * (wd - col))
-    return np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
 
 
 def tril(m: ca.SX) -> ca.SX:

@@ -31,7 +31,7 @@ from symmo.codegen.compiled import bind_buffer
 from symmo.codegen.lanes import LaneKernel, bind_mapped
 from symmo.errors import SpecError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
-from symmo.evaluators.cliques import CliqueGroup
+from symmo.evaluators.cliques import CliqueGroup, exact_terms
 from symmo.evaluators.roles import active_curvature_needed
 from symmo.linalg.banded import BandedMatrix
 
@@ -55,7 +55,8 @@ class CliqueOracle:
 
     Args:
         structure: the :class:`~symmo.evaluators.structure.Structure`.
-        hessian: the objective's Hessian kind, "gauss_newton" or "exact".
+        hessian: the objective's Hessian kind, "gauss_newton", "exact" or a hybrid
+            (:func:`~symmo.evaluators.cliques.hybrid_kind`).
         constraint_curvature: add :math:`\sum_i \nu_i \nabla^2 c_i` (always on for "exact").
         evaluator: "compiled" (gcc; the VM with a warning when compiling fails) or "reference".
         cache_dir: folder of the compiled-code cache (None: the default).
@@ -81,8 +82,8 @@ class CliqueOracle:
         evaluator: str = "compiled",
         cache_dir: str | None = None,
     ):
-        if hessian not in ("gauss_newton", "exact"):
-            raise SpecError(f"hessian must be 'gauss_newton' or 'exact'; got {hessian!r}")
+        if hessian not in ("gauss_newton", "exact") and exact_terms(hessian) is None:
+            raise SpecError(f"hessian must be 'gauss_newton', 'exact' or a hybrid kind; got {hessian!r}")
         constraint_curvature = constraint_curvature or hessian == "exact"
         self.structure = structure
         self.d, self.T, self.n = structure.d, structure.T, structure.n

@@ -4,7 +4,8 @@
 role                      per-step function
 ========================  =====================================================================
 ``first_order``           (c, P) -> (f, grad f, g, J_g, h, J_h)
-``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton" or "exact"
+``hessian:<kind>``        (c, P) -> tril H_f, kind "gauss_newton", "exact" or a hybrid
+                          (:func:`~symmo.evaluators.cliques.hybrid_kind`)
 ``curvature``             (c, P, w_g, w_h) -> tril sum_i w_i Hess c_i (None: linear rows)
 ``active_curvature:<k>``  the same, only for the groups whose curvature AL-Newton adds on
                           active steps (inequality rows only); kind "gauss_newton" leaves out
@@ -86,12 +87,29 @@ def uses_lanes(fn: ca.Function, role: str, steps: int) -> bool:
     return fn.n_instructions() <= MAX_LANE_INSTRUCTIONS
 
 
+def group_role(role: str, grp) -> str:
+    """``role`` as group ``grp`` evaluates it: a hybrid kind keeps the group's own exact terms.
+
+    A hybrid that makes none of the group's terms exact is the group's Gauss-Newton function,
+    and so is its active curvature (a hybrid's constraints keep Gauss-Newton curvature): the
+    groups a hybrid leaves alone share al-gn's functions and libraries.
+    """
+    parts = role.split(":")
+    exact = _cliques.exact_terms(parts[1]) if len(parts) > 1 else None
+    if exact is None:
+        return role
+    own = exact & set(grp.terms)
+    parts[1] = _cliques.hybrid_kind(own) if own and parts[0] != "active_curvature" else "gauss_newton"
+    return ":".join(parts)
+
+
 def function_name(key: str, index: int, role: str, grp) -> str:
     """The CasADi name of group ``index``'s function of ``role`` in structure ``key`` (the C symbol).
 
     The active curvature is the curvature's function (one function, one library) unless its
     Gauss-Newton kind leaves rows of this group out.
     """
+    role = group_role(role, grp)
     parts = role.split(":")
     if parts[0] == "active_curvature":
         role = (
@@ -102,6 +120,7 @@ def function_name(key: str, index: int, role: str, grp) -> str:
 
 def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role: str):
     """The SX function of ``role`` for one group (see the module doc), or None."""
+    role = group_role(role, grp)
     name = function_name(key, index, role, grp)
     c, P = ex.c, ex.P
     opts = {"cse": True}

@@ -36,6 +36,7 @@ from symmo.codegen import lanes as _lanes
 from symmo.codegen import libraries as _libraries
 from symmo.errors import SpecError
 from symmo.evaluators import cliques as _cliques
+from symmo.evaluators import placement as _placement
 from symmo.evaluators import roles as _roles
 from symmo.evaluators.structure_key import structure_key
 from symmo.problem.parameters import ParameterLayout
@@ -104,11 +105,11 @@ class Structure:
         layout = ParameterLayout(problem.parameter_items(include_start=False))
         expressions = _expressions(problem, groups, layout)
         counts = {k: parts for ex in expressions for k, parts in ex.row_parts}
-        m_g, m_h, g_labels, h_labels = _cliques.row_layout(problem, groups, counts)
+        m_g, m_h, g_labels, h_labels = _placement.row_layout(problem, groups, counts)
         bb = _cliques.block_bandwidth(problem)
         bandwidth = (bb + 1) * d - 1
         for grp, ex in zip(groups, expressions, strict=True):
-            _cliques.clique_indices(grp, d, n, bandwidth)
+            _placement.clique_indices(grp, d, n, bandwidth)
             rows = ca.vertcat(ex.g, ex.h)
             grp.linear_rows = bool(not rows.numel() or not ca.depends_on(ca.jacobian(rows, ex.c), ex.c))
             grp.gauss_newton_rows = not grp.linear_rows and any(ex.gauss_newton_rows)

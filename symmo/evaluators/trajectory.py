@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from symmo.codegen.compiled import bind_buffer
-from symmo.evaluators.cliques import decision_positions, tril_entries
+from symmo.evaluators.placement import decision_positions, tril_entries
 
 
 class TrajectoryEvaluator:

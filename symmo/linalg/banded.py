@@ -144,6 +144,13 @@ class BandedMatrix:
         self._ab_flat[self.index] = nonzeros
         return self.ab
 
+    def to_sparse(self):
+        """The full symmetric matrix from ``ab``, scipy CSC (n, n)."""
+        import scipy.sparse as sp
+
+        lower = sp.csc_matrix((self._ab_flat[self.index], (self.rows, self.cols)), shape=(self.n, self.n))
+        return (lower + sp.tril(lower, -1).T).tocsc()
+
     def to_dense(self) -> np.ndarray:
         """The full symmetric matrix from ``ab``, shape (n, n) (for tests and debugging)."""
         dense = np.zeros((self.n, self.n))

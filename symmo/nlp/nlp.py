@@ -213,9 +213,14 @@ class TrajectoryNLP:
         return self._trajectory_evaluator().jacobians(self.check_x(x))
 
     def hessian(self, x, kind: HessianKind = "exact") -> sp.csc_matrix:
-        """Objective Hessian of ``kind`` at x, sparse symmetric (n, n)."""
-        if kind not in ("exact", "gauss_newton"):
-            raise SpecError(f"Hessian kind must be 'exact' or 'gauss_newton'; got {kind!r}")
+        """Objective Hessian of ``kind`` at x, sparse symmetric (n, n).
+
+        ``kind``: "exact", "gauss_newton", or a hybrid (:func:`~symmo.evaluators.cliques.hybrid_kind`).
+        """
+        from symmo.evaluators.cliques import exact_terms
+
+        if kind not in ("exact", "gauss_newton") and exact_terms(kind) is None:
+            raise SpecError(f"Hessian kind must be 'exact', 'gauss_newton' or a hybrid; got {kind!r}")
         return self._trajectory_evaluator().hessian(self.check_x(x), kind)
 
     def constraint_curvature(self, x, w_g, w_h) -> sp.csc_matrix:

@@ -58,6 +58,10 @@ class Result:
         history: per-iterate lists ("objective", "violation", "step", ...).
         timings: cumulative wall times in seconds ("evaluation", "assembly", ...).
         message: free-form detail from the solver (Ipopt's return status, ...).
+        hessian: the objective curvature of the solver's steps: "gauss_newton", "exact", "lbfgs",
+            or "gauss_newton+exact:<labels>" (al-hybrid's exact terms); "" when not told.
+        term_rates: al-hybrid's in-context rate per term at the iterate where it chose
+            (:func:`symmo.solvers.al_hybrid.choose_exact_terms`); None for the other solvers.
         objective: recomputed :math:`f(x)`.
         max_violation: recomputed worst constraint violation.
         worst_constraint: label of the most violated row.
@@ -82,6 +86,8 @@ class Result:
     history: dict = field(default_factory=dict, repr=False)
     timings: dict = field(default_factory=dict, repr=False)
     message: str = ""
+    hessian: str = ""
+    term_rates: dict | None = field(default=None, repr=False)
     objective: float = field(init=False)
     max_violation: float = field(init=False)
     worst_constraint: str = field(init=False)

@@ -48,6 +48,9 @@ evaluates all of them there (one evaluation per accepted step instead of a merit
 Newton evaluation); only the backtracking steps use the cheap merit function. A rejected
 full step restores x, f, g, h and the gradient (the assembled band is untouched).
 
+**Curvature.** The objective's Hessian inside L is Gauss-Newton (al-gn), exact (al-exact), or
+per term (al-hybrid, ``hessian="auto"`` or a mapping): :mod:`symmo.solvers.al_hybrid`.
+
 **Evaluation.** L, its gradient and its banded Hessian come from the structure's per-step
 clique functions (:class:`~symmo.evaluators.oracle.CliqueOracle`), compiled by default;
 the damped system is solved by the compiled band Cholesky of :mod:`symmo.codegen.native` (LAPACK's
@@ -63,10 +66,12 @@ import numpy as np
 
 from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
+from symmo.evaluators.cliques import exact_terms, hybrid_kind
 from symmo.evaluators.oracle import CliqueOracle, oracle_roles
 from symmo.nlp.nlp import TrajectoryNLP, require_nlp
 from symmo.nlp.result import Result
 from symmo.nlp.warm_start import start_of
+from symmo.solvers import al_hybrid
 from symmo.solvers.al_options import ALNewtonOptions
 from symmo.solvers.al_steps import damped_step, decrease_damping
 from symmo.solvers.al_workspace import InnerOutcome, Workspace
@@ -91,7 +96,8 @@ class ALNewtonSolver:
 
     def __init__(self, options: ALNewtonOptions | None = None, name: str | None = None):
         self.options = options if options is not None else ALNewtonOptions()
-        self.name = name or ("al-gn" if self.options.hessian == "gauss_newton" else "al-exact")
+        names = {"gauss_newton": "al-gn", "exact": "al-exact"}
+        self.name = name or names.get(self.options.hessian, "al-hybrid")
         self.nlp: TrajectoryNLP | None = None
         self.setup_s = 0.0
 
@@ -107,25 +113,52 @@ class ALNewtonSolver:
         opt = self.options
         nlp = nlp.with_evaluator(opt.evaluator)
         self.nlp = nlp
-        curvature = opt.constraint_curvature or opt.hessian == "exact"
         if opt.hessian == "exact":
             nlp.require_exact_hessian("a Gauss-Newton solver (al-gn, ipopt-gn)")
+        self.kind = al_hybrid.resolve_hessian(nlp.problem, opt.hessian)
         # "auto": this solve runs compiled if its roles are, else in the VM while gcc builds them
         if nlp.evaluator == "auto":
-            roles = oracle_roles(nlp.structure, opt.hessian, curvature)
+            roles = oracle_roles(nlp.structure, self.kind, self._curvature(self.kind))
             nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective("auto", roles))
-        key = ("oracle", opt.hessian, curvature, nlp.structure.effective(nlp.evaluator))
-        oracle = nlp.structure.cache.get(key)
-        if oracle is None:
-            oracle = CliqueOracle(
-                nlp.structure, opt.hessian, curvature, nlp.evaluator, cache_dir=nlp.structure.cache_dir
-            )
-            nlp.structure.cache[key] = oracle
-        oracle.set_instance(nlp.q0, nlp.P)
+        oracle = self._oracle_for(self.kind)
         self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
         self.lane_groups = oracle.lane_groups  # groups evaluated four steps at a time
         self.setup_s = time.perf_counter() - start
         return self
+
+    def _curvature(self, kind: str) -> bool:
+        return self.options.constraint_curvature or kind == "exact"
+
+    def _oracle_for(self, kind: str) -> CliqueOracle:
+        """The structure's oracle of Hessian ``kind`` (built once per structure and options), set here."""
+        nlp, curvature = self.nlp, self._curvature(kind)
+        s = nlp.structure
+        key = ("oracle", kind, curvature, s.effective(nlp.evaluator))
+        oracle = s.cache.get(key)
+        if oracle is None:
+            oracle = s.cache[key] = CliqueOracle(s, kind, curvature, nlp.evaluator, cache_dir=s.cache_dir)
+        oracle.set_instance(nlp.q0, nlp.P)
+        return oracle
+
+    def _choose(self, ws: Workspace) -> bool:
+        """al-hybrid: add the terms chosen at the current iterate to the exact ones (True: it did).
+
+        It chooses at the Newton iterations of :data:`~symmo.solvers.al_hybrid.CHOOSE_AT`,
+        against the Newton matrix just assembled; a term once exact stays exact.
+        """
+        schedule = al_hybrid.CHOOSE_AT
+        due = ws.choices < len(schedule) and ws.total >= schedule[ws.choices]
+        if self.options.hessian != "auto" or not due:
+            return False
+        ws.choices += 1
+        with ws.timed("curvature_choice"):
+            exact, ws.term_rates = al_hybrid.choose_exact_terms(self.nlp, ws.x, ws.banded.to_sparse())
+            before = exact_terms(ws.kind) or frozenset()
+            if set(exact) <= before:
+                return False
+            ws.kind = hybrid_kind(before | set(exact))
+            ws.use(self._oracle_for(ws.kind))
+        return True
 
     # --- solve ---------------------------------------------------------------------------
     def solve(self, nlp: TrajectoryNLP, x0=None) -> Result:
@@ -144,6 +177,7 @@ class ALNewtonSolver:
         start = time.perf_counter()
         self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
         ws = Workspace(self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit)
+        ws.kind = self.kind
         self._start(ws, x0)
         status, message, outer = self._outer(ws)
         solve_s = time.perf_counter() - start
@@ -162,6 +196,8 @@ class ALNewtonSolver:
             history=ws.record.history,
             timings=timings,
             message=message,
+            hessian=al_hybrid.describe(nlp.problem, ws.kind),
+            term_rates=ws.term_rates,
         )
 
     def _start(self, ws: Workspace, x0) -> None:
@@ -225,6 +261,9 @@ class ALNewtonSolver:
                     ws.evaluate()
             with ws.timed("assembly"):
                 ws.oracle.assemble()
+            if self._choose(ws):
+                evaluated = False  # the chosen oracle evaluates and assembles the iterate afresh
+                continue
             ws.record_iterate(last_step, step_length)
             merit = float(ws.L[0])
             grad_norm = float(np.max(np.abs(ws.grad))) if ws.grad.size else 0.0
@@ -241,6 +280,7 @@ class ALNewtonSolver:
             last_step = step.alpha * float(np.max(np.abs(step.dx)))
             if step.alpha == 1.0:
                 decrease_damping(ws, opt, step, merit)
+
 
     def _inner_test(self, ws, merit: float, grad_norm: float, iterations: int, last_step: float):
         """The inner solve's end at the evaluated iterate, or None to take another step."""

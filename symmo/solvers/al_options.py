@@ -18,7 +18,10 @@ class ALNewtonOptions:
     """Settings of the Augmented-Lagrangian Newton solver.
 
     Attributes:
-        hessian: Hessian of the objective inside L: "gauss_newton" or "exact".
+        hessian: Hessian of the objective inside L: "gauss_newton", "exact", "auto" (al-hybrid:
+            the exact Hessian of the terms :mod:`symmo.solvers.al_hybrid` chooses, Gauss-Newton
+            for the others), or a mapping ``{label or family: "exact" | "gauss_newton"}`` (terms
+            not named: Gauss-Newton), kept as sorted (name, kind) pairs.
         constraint_curvature: add the constraints' exact curvature to the Hessian of L
             (default True; always on with "exact"); False is KOMO's pure Gauss-Newton.
         mu0: initial penalty weight.
@@ -58,7 +61,7 @@ class ALNewtonOptions:
             "compiled" unless built with ``evaluator="reference"``).
     """
 
-    hessian: Literal["exact", "gauss_newton"] = "gauss_newton"
+    hessian: Literal["exact", "gauss_newton", "auto"] | tuple = "gauss_newton"
     constraint_curvature: bool = True
     mu0: float = 10.0
     mu_increase: float = 10.0
@@ -86,10 +89,7 @@ class ALNewtonOptions:
     evaluator: Literal["compiled", "reference"] | None = None
 
     def __post_init__(self):
-        if self.hessian not in ("exact", "gauss_newton"):
-            raise SolverError(
-                f"ALNewtonOptions.hessian must be 'exact' or 'gauss_newton'; got {self.hessian!r}"
-            )
+        object.__setattr__(self, "hessian", _hessian_choice(self.hessian))
         if self.evaluator not in (None, "compiled", "reference"):
             raise SolverError(
                 f"ALNewtonOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
@@ -99,6 +99,29 @@ class ALNewtonOptions:
             checks.number(getattr(self, name), f"ALNewtonOptions.{name}", **allowed, error=SolverError)
         for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
             checks.integer(getattr(self, name), f"ALNewtonOptions.{name}", low=1, error=SolverError)
+
+
+#: The Hessian kinds a term can be given in a mapping.
+TERM_KINDS = ("exact", "gauss_newton")
+
+
+def _hessian_choice(value):
+    """A named kind, or a mapping (or its pairs) of term names to kinds as sorted pairs."""
+    if isinstance(value, str) and value in ("exact", "gauss_newton", "auto"):
+        return value
+    if isinstance(value, dict):
+        value = tuple(value.items())
+    pairs = value if isinstance(value, (tuple, list)) and value else None
+    ok = pairs is not None and all(
+        isinstance(p, (tuple, list)) and len(p) == 2 and isinstance(p[0], str) and p[1] in TERM_KINDS
+        for p in pairs
+    )
+    if not ok:
+        raise SolverError(
+            "ALNewtonOptions.hessian must be 'gauss_newton', 'exact', 'auto' or a nonempty mapping "
+            f"{{term label or family: 'exact' | 'gauss_newton'}}; got {value!r}"
+        )
+    return tuple(sorted((str(name), str(kind)) for name, kind in pairs))
 
 
 _POSITIVE = {"low": 0, "low_open": True}

@@ -53,16 +53,11 @@ class Workspace:
         time_limit: the run's limit in seconds (what the message says when it is reached).
     """
 
-    PHASES = ("evaluation", "assembly", "factorisation", "line_search")
+    PHASES = ("evaluation", "assembly", "factorisation", "line_search", "curvature_choice")
     COUNTS = ("evaluations", "factorisations", "merit_evaluations")
 
     def __init__(self, oracle, deadline: float, damping: float, record=None, time_limit: float = math.inf):
-        self.oracle = oracle
-        self.x, self.x_trial = oracle.x, oracle.x_trial
-        self.lam, self.kappa, self.mu = oracle.lam, oracle.kappa, oracle.mu
-        self.L, self.L_trial, self.f = oracle.L, oracle.L_trial, oracle.f
-        self.grad, self.g, self.h = oracle.grad, oracle.g, oracle.h
-        self.banded = oracle.banded
+        self._bind(oracle)
         self.saved = {name: np.zeros(getattr(self, name).size) for name in ("x", "grad", "g", "h")}
         self.deadline, self.time_limit = deadline, time_limit
         self.damping = damping
@@ -71,6 +66,27 @@ class Workspace:
         self.timings = dict.fromkeys(self.PHASES, 0.0)
         self.counts = dict.fromkeys(self.COUNTS, 0)
         self.record = record if record is not None else HistoryRecorder()
+        self.kind = "gauss_newton"  # the Hessian kind of the oracle in use
+        self.term_rates = None  # al-hybrid's rates per term, at its last choice
+        self.choices = 0  # how many times al-hybrid has chosen its exact terms
+
+    def _bind(self, oracle) -> None:
+        self.oracle = oracle
+        self.x, self.x_trial = oracle.x, oracle.x_trial
+        self.lam, self.kappa, self.mu = oracle.lam, oracle.kappa, oracle.mu
+        self.L, self.L_trial, self.f = oracle.L, oracle.L_trial, oracle.f
+        self.grad, self.g, self.h = oracle.grad, oracle.g, oracle.h
+        self.banded = oracle.banded
+
+    def use(self, oracle) -> None:
+        """Go on with another oracle of the same structure (another Hessian kind).
+
+        x, the multipliers and the penalty move over; f, g, h and L are evaluated there afresh.
+        """
+        state = {name: getattr(self, name).copy() for name in ("x", "lam", "kappa", "mu")}
+        self._bind(oracle)
+        for name, value in state.items():
+            getattr(self, name)[:] = value
 
     def violation(self) -> float:
         """The worst row violation at the current x: max(g) and max |h|."""

@@ -269,6 +269,7 @@ class IpoptSolver:
             history=history,
             timings=timings,
             message=return_status,
+            hessian=self.options.hessian,
         )
 
 

@@ -1,0 +1,132 @@
+r"""Per-term curvature for AL-Newton: which terms get their exact Hessian, the others Gauss-Newton.
+
+A hybrid Hessian kind (:func:`~symmo.evaluators.cliques.hybrid_kind`) makes the Newton system
+:math:`\sum_{k \in E} H_k + \sum_{k \notin E} \tilde H_k` plus the constraints' terms, from the
+same per-term pieces as the exact and the Gauss-Newton kinds. ``ALNewtonOptions.hessian``
+chooses E by name (:func:`resolve_hessian`: a mapping of labels or families to kinds), or
+``"auto"``, which is the solver al-hybrid: it starts as al-gn and adds to E the terms
+:func:`choose_exact_terms` picks, at the Newton iterations of :data:`CHOOSE_AT`.
+
+**The choice.** At that iterate x, with N the Newton matrix al-gn uses there (the Hessian of
+the augmented Lagrangian with Gauss-Newton objective curvature: the penalty's and the
+constraints' curvature included) and :math:`\Delta_k = H_k - \tilde H_k` term k's missing
+curvature, the pencil :math:`(N + \Delta_k, N)` (the diagnostic's in-context pencil,
+:mod:`symmo.apps.diagnose`, with the constraints' share) says how far the Newton model is off
+along the worst trajectory direction, owing to term k alone: its rate
+:math:`\max_i |1 - \lambda_i|`. Term k is made exact when that rate
+exceeds :data:`HYBRID_RATE`. Why again later: at a motion at rest every velocity term's exact
+and GN Hessians agree, so the start shows nothing of them (it shows the lifts' uniform
+potential, whose GN Hessian is zero); measured on the kinetic-energy reach at w=500, a choice
+after 2 Newton iterations still sees too little of the energy's missing curvature (rate 0.11),
+one after 5 sees it (1.33). Indefinite exact blocks are left to the solver's Levenberg-Marquardt
+damping (a failed factorisation raises it), as for al-exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.linalg import norm as sparse_norm
+
+from symmo.errors import SolverError
+from symmo.evaluators.cliques import exact_terms, hybrid_kind
+
+#: A term is made exact when its in-context rate max|1 - lambda| exceeds this (the diagnostic's
+#: RATE_OK: beyond it, GN's model contracts the error by less than a bit per Newton step).
+HYBRID_RATE = 0.5
+#: The Newton iteration counts at which al-hybrid chooses (again): its first assembled iterate,
+#: then ever more rarely. A term whose curvature GN misses only once the motion is under way
+#: (the kinetic energy: a motion at rest has no velocity) is found at a later choice; each
+#: choice costs the terms' Hessians and two eigenvalues per term, on CasADi's VM.
+CHOOSE_AT = (0, 2, 5, 10, 20, 40, 80, 160)
+#: Missing curvature below this (relative Frobenius norm against the GN Hessian) is none.
+NEGLIGIBLE = 1e-12
+
+
+def _custom(term) -> bool:
+    return bool(getattr(term, "custom_derivatives", False))
+
+
+def resolve_hessian(problem, choice) -> str:
+    """The Hessian kind of ``ALNewtonOptions.hessian`` for ``problem`` ("auto" starts Gauss-Newton).
+
+    Raises:
+        SolverError: a name that is no term's label or family, or a term without an exact
+            Hessian (its own approximate derivatives) named exact.
+    """
+    if choice == "auto":
+        return "gauss_newton"
+    if isinstance(choice, str):
+        return choice
+    labels = problem.parameter_labels()
+    exact = set()
+    for name, kind in choice:
+        hits = [k for k, t in enumerate(problem.terms) if labels[("term", k)] == name]
+        hits = hits or [k for k, t in enumerate(problem.terms) if t.family == name]
+        if not hits:
+            known = sorted({labels[("term", k)] for k in range(len(problem.terms))})
+            families = sorted({t.family for t in problem.terms})
+            raise SolverError(
+                f"ALNewtonOptions.hessian names {name!r}, which is no term of problem "
+                f"{problem.name!r}; its term labels are {known} and families {families}."
+            )
+        for k in hits:
+            if kind == "exact" and _custom(problem.terms[k]):
+                raise SolverError(
+                    f"term {labels[('term', k)]!r} supplies its own approximate gradient, so it has no "
+                    "exact Hessian; leave it 'gauss_newton'."
+                )
+            (exact.add if kind == "exact" else exact.discard)(k)
+    return hybrid_kind(exact) if exact else "gauss_newton"
+
+
+def describe(problem, kind: str) -> str:
+    """``"gauss_newton"``, ``"exact"``, or ``"gauss_newton+exact:<label>,..."`` for a hybrid kind."""
+    exact = exact_terms(kind)
+    if exact is None:
+        return kind
+    labels = problem.parameter_labels()
+    return "gauss_newton+exact:" + ",".join(labels[("term", k)] for k in sorted(exact))
+
+
+def choose_exact_terms(nlp, x, model=None) -> tuple[list[int], dict]:
+    """The terms whose in-context rate at ``x`` exceeds :data:`HYBRID_RATE` (see the module doc).
+
+    Args:
+        nlp: the instance.
+        x: the iterate.
+        model: the Newton matrix the solver uses there (sparse (n, n): the Hessian of L with
+            Gauss-Newton objective curvature); None, or one that is not positive definite: the
+            Gauss-Newton objective Hessian alone.
+
+    Returns:
+        (their positions, {term label: its rate, None where the model is singular}); terms
+        whose exact and GN Hessians agree, and terms with their own derivatives, are not listed.
+    """
+    from symmo.linalg.pencils import generalised_extremes
+
+    problem = nlp.problem
+    vm = nlp.with_evaluator("reference")  # these Hessians are evaluated once or twice per solve
+    gn = vm.hessian(x, "gauss_newton")
+    scale = max(float(sparse_norm(gn)), 1e-300)
+    labels = problem.parameter_labels()
+    chosen, rates = [], {}
+    for k, term in enumerate(problem.terms):
+        if _custom(term):
+            continue
+        delta = vm.hessian(x, hybrid_kind([k])) - gn
+        if sparse_norm(delta) <= NEGLIGIBLE * scale:
+            continue
+        rate = None
+        for base in (model, gn):
+            if base is None:
+                continue
+            try:
+                lo, hi, _, _ = generalised_extremes(base + delta, base, vectors=False)
+            except np.linalg.LinAlgError:  # not positive definite: no model to compare with
+                continue
+            rate = float(max(hi - 1.0, 1.0 - lo))
+            break
+        rates[labels[("term", k)]] = rate
+        if rate is not None and rate > HYBRID_RATE:
+            chosen.append(k)
+    return chosen, rates
