@@ -76,7 +76,7 @@ def test_setup_is_cached_per_options():
 
 
 def test_registry_and_option_errors():
-    assert solver_names() == ["al-gn", "al-exact", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs"]
+    assert solver_names() == ["al-gn", "al-exact", "al-hybrid", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs"]
     assert SOLVERS["ipopt-gn"][1].hessian == "gauss_newton"
     with pytest.raises(UnknownNameError, match='Unknown solver "ipopt-gm".*Did you mean: ipopt-gn'):
         solve(chain_nlp(T=3), "ipopt-gm")

@@ -233,12 +233,13 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
         os.killpg(doomed.pid, signal.SIGKILL)  # the scheduler and its workers die at once
         doomed.wait()
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 2 and err.count("\n") == 1, err
-    assert err.startswith("symmo: error: the dask scheduler stopped answering"), err
+    last = err.strip().splitlines()[-1]  # after the progress lines of the runs that finished
+    assert proc.returncode == 2 and "Traceback" not in err and err.count("symmo: error") == 1, err
+    assert last.startswith("symmo: error: the dask scheduler stopped answering"), err
     assert "run the same command again" in err
     assert not (out / "results.parquet").exists() and not list((out / "runs").glob("*.error.json"))
     finished = _npz(out)
-    assert 2 <= len(finished) < 16 and f"{len(finished)} of 16 runs have their result files" in err
+    assert 2 <= len(finished) < 16 and f"{len(finished)} of 16 runs have their result files" in last
     table = sw.sweep(path, out, scheduler=scheduler)  # resumed on a scheduler that lives
     assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == 16
     assert (table["status"] == "converged").all()

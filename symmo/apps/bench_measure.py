@@ -23,7 +23,7 @@ INSTANCE_MOVES = {
 }
 
 #: Per-iteration splits, from ``Result.timings``.
-SPLITS = ("evaluation", "assembly", "factorisation", "line_search")
+SPLITS = ("evaluation", "assembly", "factorisation", "line_search", "curvature_choice")
 
 
 def _proc_status_mb(field: str) -> float | None:

@@ -23,7 +23,7 @@ from symmo.solvers import make_solver, setup_within, solver_names
 EFFORT_RATE = 1000.0
 
 #: Solvers ``symmo compare`` runs when none are named.
-DEFAULT_SOLVERS = ("al-gn", "al-exact", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs")
+DEFAULT_SOLVERS = ("al-gn", "al-exact", "al-hybrid", "ipopt-exact", "ipopt-gn", "ipopt-lbfgs")
 
 
 @dataclass
@@ -110,10 +110,11 @@ def compare(nlp, solvers, repeat: int = 1, progress=None, options=None, time_lim
 
 
 def format_table(rows: list[Comparison], problem_name: str) -> str:
-    """An aligned text table: solver, status, iterations, setup s, solve s, objective, max violation."""
+    """An aligned text table: solver, curvature, status, iterations, setup s, solve s, objective, ..."""
     header = [
         "solver",
         "evaluator",
+        "hessian",
         "status",
         "converged",
         "iterations",
@@ -127,6 +128,7 @@ def format_table(rows: list[Comparison], problem_name: str) -> str:
         [
             r.solver,
             r.result.evaluator,
+            r.result.hessian or "-",
             r.result.status,
             "yes" if r.result.converged else "no",
             str(r.result.iterations),

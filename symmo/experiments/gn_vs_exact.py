@@ -13,8 +13,9 @@ case is solved by the variants of :data:`VARIANTS`, each isolating one cause:
   least 0.75 and stays otherwise) - an emulation, not a trust-region solver;
 * **constraint curvature**: ``al-gn no-cc`` drops the constraints' exact curvature
   (``constraint_curvature=False``, KOMO's pure Gauss-Newton);
-* **hybrid** (GN plus the exact curvature of flagged terms): the solver support is the
-  lead's; :func:`symmo.apps.diagnose.diagnose` at al-exact's solution predicts it instead.
+* **hybrid** (GN plus the exact curvature of the terms whose missing curvature matters):
+  ``al-hybrid`` (:mod:`symmo.solvers.al_hybrid`) chooses them during the solve, and
+  :func:`symmo.apps.diagnose.diagnose` at al-exact's solution predicts the same.
 
 Each row of the table is formulation x variant (the Hessian) x weight over the trials:
 median and max Newton iterations, the median of model evaluations, the fraction converged by
@@ -56,6 +57,7 @@ TR_LIKE = {
 VARIANTS = {
     "al-gn": ("al-gn", None, 1),
     "al-exact": ("al-exact", None, 1),
+    "al-hybrid": ("al-hybrid", None, 1),
     "al-gn tr-like": ("al-gn", TR_LIKE, 1),
     "al-gn no-cc": ("al-gn", {"constraint_curvature": False}, 1),
     "al-gn dt/2": ("al-gn", None, 2),

@@ -57,3 +57,34 @@ def generalised_extremes(a, b, vectors: bool = True) -> tuple[float, float, np.n
         return float(vals[0]), float(vals[-1]), None, None
     vals, vecs = scipy.linalg.eigh(a, b)
     return float(vals[0]), float(vals[-1]), vecs[:, 0], vecs[:, -1]
+
+
+def relative_spread(base, delta, iterations: int = 30, seed: int = 0) -> float:
+    r""":math:`\max_i |1 - \lambda_i|` of the pencil :math:`(B + \Delta, B)`, by power iteration.
+
+    It is the spectral radius of :math:`B^{-1}\Delta`, self-adjoint in the B inner product; each
+    iteration is one sparse product and one banded Cholesky solve, so it costs a millisecond
+    where ARPACK's two extreme eigenvalues cost tens. From below: it never overstates the spread.
+
+    Args:
+        base: symmetric positive definite B, sparse (n, n), banded.
+        delta: symmetric sparse (n, n).
+        iterations: power iterations.
+        seed: the start vector's seed (the estimate is deterministic).
+
+    Raises:
+        numpy.linalg.LinAlgError: when B is not positive definite.
+    """
+    factor = scipy.linalg.cholesky_banded(lower_band(base), lower=True)
+    v = np.random.default_rng(seed).standard_normal(base.shape[0])
+    delta = sp.csr_matrix(delta)
+    estimate = 0.0
+    for _ in range(iterations):
+        w = scipy.linalg.cho_solve_banded((factor, True), delta @ v)
+        norm_b = float(np.sqrt(max(v @ (base @ v), 1e-300)))
+        estimate = abs(float(v @ (delta @ v))) / norm_b**2  # |Rayleigh quotient| in the B metric
+        size = float(np.sqrt(max(w @ (base @ w), 0.0)))
+        if size == 0.0:
+            return 0.0
+        v = w / size
+    return estimate

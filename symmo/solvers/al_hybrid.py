@@ -13,13 +13,19 @@ constraints' curvature included) and :math:`\Delta_k = H_k - \tilde H_k` term k'
 curvature, the pencil :math:`(N + \Delta_k, N)` (the diagnostic's in-context pencil,
 :mod:`symmo.apps.diagnose`, with the constraints' share) says how far the Newton model is off
 along the worst trajectory direction, owing to term k alone: its rate
-:math:`\max_i |1 - \lambda_i|`. Term k is made exact when that rate
-exceeds :data:`HYBRID_RATE`. Why again later: at a motion at rest every velocity term's exact
-and GN Hessians agree, so the start shows nothing of them (it shows the lifts' uniform
-potential, whose GN Hessian is zero); measured on the kinetic-energy reach at w=500, a choice
-after 2 Newton iterations still sees too little of the energy's missing curvature (rate 0.11),
-one after 5 sees it (1.33). Indefinite exact blocks are left to the solver's Levenberg-Marquardt
-damping (a failed factorisation raises it), as for al-exact.
+:math:`\max_i |1 - \lambda_i|`, the spectral radius of :math:`N^{-1}\Delta_k`
+(:func:`~symmo.linalg.pencils.relative_spread`: power iteration on N's band Cholesky).
+Term k is made exact when that rate exceeds :data:`HYBRID_RATE`.
+
+**Why again later.** At a motion at rest every velocity term's exact and GN Hessians agree,
+so the start shows nothing of them (it shows the lifts' uniform potential, whose GN Hessian is
+zero). Measured on the kinetic-energy reach at w=500, a choice after 2 Newton iterations still
+sees too little of the energy's missing curvature (rate 0.11), one after 5 sees it (1.33). A
+term whose Hessians agree once the motion is under way (a squared linear residual, a
+quadratic potential) is not measured again.
+
+Indefinite exact blocks are left to the solver's Levenberg-Marquardt damping (a failed
+factorisation raises it), as for al-exact.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ HYBRID_RATE = 0.5
 #: then ever more rarely. A term whose curvature GN misses only once the motion is under way
 #: (the kinetic energy: a motion at rest has no velocity) is found at a later choice; each
 #: choice costs the terms' Hessians and two eigenvalues per term, on CasADi's VM.
-CHOOSE_AT = (0, 2, 5, 10, 20, 40, 80, 160)
+CHOOSE_AT = (0, 5, 20, 80)
 #: Missing curvature below this (relative Frobenius norm against the GN Hessian) is none.
 NEGLIGIBLE = 1e-12
 
@@ -88,7 +94,7 @@ def describe(problem, kind: str) -> str:
     return "gauss_newton+exact:" + ",".join(labels[("term", k)] for k in sorted(exact))
 
 
-def choose_exact_terms(nlp, x, model=None) -> tuple[list[int], dict]:
+def choose_exact_terms(nlp, x, model=None, skip=()) -> tuple[list[int], dict, set]:
     """The terms whose in-context rate at ``x`` exceeds :data:`HYBRID_RATE` (see the module doc).
 
     Args:
@@ -97,36 +103,36 @@ def choose_exact_terms(nlp, x, model=None) -> tuple[list[int], dict]:
         model: the Newton matrix the solver uses there (sparse (n, n): the Hessian of L with
             Gauss-Newton objective curvature); None, or one that is not positive definite: the
             Gauss-Newton objective Hessian alone.
+        skip: term positions already exact (not measured again).
 
     Returns:
-        (their positions, {term label: its rate, None where the model is singular}); terms
-        whose exact and GN Hessians agree, and terms with their own derivatives, are not listed.
+        (their positions, {term label: its rate, None where the model is singular}, the
+        positions of the terms whose exact and GN Hessians agree at x); terms with their own
+        derivatives, and those that agree, have no rate.
     """
-    from symmo.linalg.pencils import generalised_extremes
+    from symmo.linalg.pencils import relative_spread
 
     problem = nlp.problem
-    vm = nlp.with_evaluator("reference")  # these Hessians are evaluated once or twice per solve
+    vm = nlp.with_evaluator("reference")  # these Hessians are evaluated a few times per solve
     gn = vm.hessian(x, "gauss_newton")
     scale = max(float(sparse_norm(gn)), 1e-300)
     labels = problem.parameter_labels()
-    chosen, rates = [], {}
+    chosen, rates, agree = [], {}, set()
+    bases = [b for b in (model, gn) if b is not None]
     for k, term in enumerate(problem.terms):
-        if _custom(term):
+        if _custom(term) or k in skip:
             continue
         delta = vm.hessian(x, hybrid_kind([k])) - gn
         if sparse_norm(delta) <= NEGLIGIBLE * scale:
+            agree.add(k)
             continue
         rate = None
-        for base in (model, gn):
-            if base is None:
-                continue
+        while bases and rate is None:
             try:
-                lo, hi, _, _ = generalised_extremes(base + delta, base, vectors=False)
+                rate = relative_spread(bases[0], delta)
             except np.linalg.LinAlgError:  # not positive definite: no model to compare with
-                continue
-            rate = float(max(hi - 1.0, 1.0 - lo))
-            break
+                bases.pop(0)
         rates[labels[("term", k)]] = rate
         if rate is not None and rate > HYBRID_RATE:
             chosen.append(k)
-    return chosen, rates
+    return chosen, rates, agree

@@ -152,8 +152,13 @@ class ALNewtonSolver:
             return False
         ws.choices += 1
         with ws.timed("curvature_choice"):
-            exact, ws.term_rates = al_hybrid.choose_exact_terms(self.nlp, ws.x, ws.banded.to_sparse())
             before = exact_terms(ws.kind) or frozenset()
+            model = ws.banded.to_sparse()
+            skip = before | ws.agreeing
+            exact, rates, agree = al_hybrid.choose_exact_terms(self.nlp, ws.x, model, skip=skip)
+            ws.term_rates = {**(ws.term_rates or {}), **rates}
+            if ws.total > 0:  # under way: a term whose Hessians agree now agrees by its form
+                ws.agreeing |= agree
             if set(exact) <= before:
                 return False
             ws.kind = hybrid_kind(before | set(exact))
@@ -280,7 +285,6 @@ class ALNewtonSolver:
             last_step = step.alpha * float(np.max(np.abs(step.dx)))
             if step.alpha == 1.0:
                 decrease_damping(ws, opt, step, merit)
-
 
     def _inner_test(self, ws, merit: float, grad_norm: float, iterations: int, last_step: float):
         """The inner solve's end at the evaluated iterate, or None to take another step."""

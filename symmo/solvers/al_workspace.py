@@ -69,6 +69,7 @@ class Workspace:
         self.kind = "gauss_newton"  # the Hessian kind of the oracle in use
         self.term_rates = None  # al-hybrid's rates per term, at its last choice
         self.choices = 0  # how many times al-hybrid has chosen its exact terms
+        self.agreeing = frozenset()  # terms al-hybrid found with equal exact and GN Hessians
 
     def _bind(self, oracle) -> None:
         self.oracle = oracle
