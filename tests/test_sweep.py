@@ -8,6 +8,7 @@ structure compiles once for all workers.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -239,7 +240,9 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
     assert "run the same command again" in err
     assert not (out / "results.parquet").exists() and not list((out / "runs").glob("*.error.json"))
     finished = _npz(out)
-    assert 2 <= len(finished) < 16 and f"{len(finished)} of 16 runs have their result files" in last
+    said = int(re.search(r"(\d+) of 16 runs have their result files", last).group(1))
+    # a worker may still finish its run after its scheduler died: it writes that file whole
+    assert 2 <= said <= len(finished) < 16, (said, len(finished), last)
     table = sw.sweep(path, out, scheduler=scheduler)  # resumed on a scheduler that lives
     assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == 16
     assert (table["status"] == "converged").all()
