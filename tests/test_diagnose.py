@@ -79,10 +79,10 @@ def _sine_block_measure(rb, k: int, dt: float):
 def test_block_measure_matches_the_hessian_convergence_experiment(rb, name):
     k, dt = hc.ORDERS[name], 0.05
     times, per_step = _sine_block_measure(rb, k, dt)
-    blocks, _, w = hc.local_hessian_functions(rb.position(hc.FRAME), k)
+    blocks, _, w = hc.nlp_blocks(rb, k, dt)
     scale = hc.scale_factor(k, dt)
-    for s in range(w + 1, len(times) - 1 - w):  # steps whose cliques lie inside the horizon
-        he, hg = (scale * np.asarray(b) for b in blocks(hc._neighbours(times[s], dt, w, rb.nq), dt))
+    for s in range(w, len(times) - w):  # steps whose cliques lie inside the horizon
+        he, hg = (scale * b for b in blocks(times[s]))
         assert per_step[s - 1] == pytest.approx(np.linalg.norm(he - hg) / np.linalg.norm(he), rel=1e-8)
     _, half = _sine_block_measure(rb, k, dt / 2)
     same_times = np.linspace(0.2, 0.8, 7)

@@ -1,4 +1,5 @@
-"""The Hessian-convergence experiment: slopes 2 and 4, FD and NLP cross-checks of the blocks."""
+"""The Hessian-convergence experiment: slopes 2 and 4 from the NLP's own blocks, checked against
+finite differences of its gradient and, in the limit, against J^T J of the task map."""
 
 import numpy as np
 
@@ -8,16 +9,15 @@ from symmo.model.robot import load_robot
 
 def test_slopes_match_theory_on_a_reduced_grid():
     rb = load_robot("apollo")
-    task_map = rb.position(hc.FRAME)
     dts = np.geomspace(0.03, 0.002, 5)
     times = np.linspace(0.05, 0.95, 5)
     for k in (1, 2):
-        blocks, _, w = hc.local_hessian_functions(task_map, k)
         errs = []
         for dt in dts:
+            blocks, _, _ = hc.nlp_blocks(rb, k, dt)
             e = []
             for t in times:
-                he, hg = (np.asarray(b) for b in blocks(hc._neighbours(t, dt, w, rb.nq), dt))
+                he, hg = blocks(t)
                 e.append(np.linalg.norm(he - hg) / np.linalg.norm(he))
             errs.append(np.mean(e))
         slope = hc.fit_slope(dts, errs, dt_max=1.0)
@@ -28,19 +28,31 @@ def test_exact_block_matches_finite_differences_and_scaled_limit_is_jtj():
     rb = load_robot("apollo")
     task_map = rb.position(hc.FRAME)
     for k in (1, 2):
-        blocks, grad, w = hc.local_hessian_functions(task_map, k)
-        assert hc.finite_difference_check(blocks, grad, w, rb.nq, [0.2, 0.7], dt=0.05) < 1e-6
+        blocks, gradient, _ = hc.nlp_blocks(rb, k, 0.05)
+        assert hc.finite_difference_check(blocks, gradient, rb.nq, [0.2, 0.7]) < 1e-6
         dt, t = 1e-3, 0.4
-        he, hg = (hc.scale_factor(k, dt) * np.asarray(b) for b in blocks(hc._neighbours(t, dt, w, rb.nq), dt))
+        blocks, _, _ = hc.nlp_blocks(rb, k, dt)
+        he, hg = (hc.scale_factor(k, dt) * b for b in blocks(t))
         jac = task_map.jacobian(hc.joint_trajectory(t)[0])
         np.testing.assert_allclose(hg, jac.T @ jac, rtol=0, atol=1e-4 * np.linalg.norm(jac.T @ jac))
         assert np.linalg.norm(he - hg) / np.linalg.norm(hg) < 1e-3
 
 
-def test_local_blocks_equal_the_emitted_nlp_blocks():
+def test_the_block_is_the_same_in_a_longer_horizon():
+    """The short problem's block s equals an interior block of a problem over [0, 1]."""
     rb = load_robot("apollo")
+    from symmo.problem.problem import Problem
+    from symmo.terms.derivatives import SquaredDerivative
+
+    dt, T = 0.1, 10
+    times = dt * np.arange(T + 2)
+    q = hc.joint_trajectory(times, rb.nq)
     for k in (1, 2):
-        blocks, _, w = hc.local_hessian_functions(rb.position(hc.FRAME), k)
-        check = hc.nlp_cross_check(rb, k, blocks, w, dt=0.1)
-        assert check["steps_checked"] >= 5
-        assert max(check["max_relative_difference"].values()) < 1e-10
+        term = SquaredDerivative(rb.position(hc.FRAME), (k,), 1.0, label="fk")
+        long = Problem(rb, T, dt, q[0], terms=[term], name="long").build(evaluator="reference")
+        full = {kind: long.hessian(q[1:].reshape(-1), kind).toarray() for kind in ("exact", "gauss_newton")}
+        blocks, _, s = hc.nlp_blocks(rb, k, dt)
+        for step in range(s, T + 1 - s):  # whose cliques all lie inside the long horizon
+            sl = slice((step - 1) * rb.nq, step * rb.nq)
+            for kind, block in zip(("exact", "gauss_newton"), blocks(times[step]), strict=True):
+                np.testing.assert_allclose(block, full[kind][sl, sl], rtol=1e-10, atol=1e-10)

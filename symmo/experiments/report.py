@@ -199,17 +199,14 @@ def markdown(results: dict) -> str:
     if results.get("quick"):
         lines += ["*Quick mode: reduced grids and trial sets; numbers are indicative.*", ""]
     lines += ["## Hessian convergence (paper: slopes 2 and 4)", "", "![](hessian_convergence.png)", ""]
-    lines += [
-        "| term | fitted slope | theory | scaled-norm rel. diff. at smallest dt | FD check | NLP check |"
-    ]
-    lines += ["|---|---|---|---|---|---|"]
+    lines += ["| term | fitted slope | theory | scaled-norm rel. diff. at smallest dt | FD check |"]
+    lines += ["|---|---|---|---|---|"]
     for name in ("velocity", "acceleration"):
         r = hc[name]
-        nlp = max(r["nlp_check"]["max_relative_difference"].values())
         lines.append(
             f"| {name} | {_f(r['slope'], 4)} | {r['theory_slope']} | "
             f"{_f(r['scaled_norm_relative_difference_smallest_dt'])} | "
-            f"{_f(r['finite_difference_check_max_relative'])} | {_f(nlp)} |"
+            f"{_f(r['finite_difference_check_max_relative'])} |"
         )
     lines += _kinetic_energy_lines(ke)
     lines += [
