@@ -21,16 +21,16 @@ TOL = {
 def al_inputs(nlp, seed):
     rng = np.random.default_rng(seed)
     x = nlp.x0 + 0.1 * rng.standard_normal(nlp.n)
-    lam = np.abs(rng.standard_normal(nlp.m_g))
-    kappa = rng.standard_normal(nlp.m_h)
-    return x, lam, kappa, 7.0
+    lam_g = np.abs(rng.standard_normal(nlp.m_g))
+    lam_h = rng.standard_normal(nlp.m_h)
+    return x, lam_g, lam_h, 7.0
 
 
-def reference_al(nlp, x, lam, kappa, mu):
+def reference_al(nlp, x, lam_g, lam_h, mu):
     """Textbook PHR augmented Lagrangian in NumPy."""
     g, h = nlp.constraints(x)
-    pen = mu * np.maximum(0.0, g + lam / (2 * mu)) ** 2 - lam**2 / (4 * mu)
-    return nlp.objective(x) + pen.sum() + kappa @ h + mu * h @ h
+    pen = mu * np.maximum(0.0, g + lam_g / (2 * mu)) ** 2 - lam_g**2 / (4 * mu)
+    return nlp.objective(x) + pen.sum() + lam_h @ h + mu * h @ h
 
 
 def oracle_of(nlp, solver="al-exact", **options):
@@ -38,8 +38,8 @@ def oracle_of(nlp, solver="al-exact", **options):
     return make_solver(solver, options or None).setup(nlp)._oracle
 
 
-def hessian_at(oracle, x, lam, kappa, mu):
-    oracle(x, lam, kappa, mu)
+def hessian_at(oracle, x, lam_g, lam_h, mu):
+    oracle(x, lam_g, lam_h, mu)
     return oracle.hessian_dense()
 
 
@@ -47,22 +47,25 @@ def hessian_at(oracle, x, lam, kappa, mu):
 def test_merit_gradient_and_exact_hessian_match_references(seed):
     nlp = chain_nlp(T=6, upper=1.05)
     oracle = oracle_of(nlp)
-    x, lam, kappa, mu = al_inputs(nlp, seed)
-    out = oracle(x, lam, kappa, mu)
+    x, lam_g, lam_h, mu = al_inputs(nlp, seed)
+    out = oracle(x, lam_g, lam_h, mu)
     L, grad, hess = out["L"], out["grad"], oracle.hessian_dense()
-    assert float(L) == pytest.approx(reference_al(nlp, x, lam, kappa, mu), abs=1e-12)
-    assert oracle.merit_at(x, lam, kappa, mu) == pytest.approx(float(L), abs=1e-14)
+    assert float(L) == pytest.approx(reference_al(nlp, x, lam_g, lam_h, mu), abs=1e-12)
+    assert oracle.merit_at(x, lam_g, lam_h, mu) == pytest.approx(float(L), abs=1e-14)
     # central differences of the merit for the gradient, of the gradient for the Hessian
     eps = 1e-6
     grad_fd = np.array(
         [
-            (reference_al(nlp, x + eps * e, lam, kappa, mu) - reference_al(nlp, x - eps * e, lam, kappa, mu))
+            (
+                reference_al(nlp, x + eps * e, lam_g, lam_h, mu)
+                - reference_al(nlp, x - eps * e, lam_g, lam_h, mu)
+            )
             / (2 * eps)
             for e in np.eye(nlp.n)
         ]
     )
     np.testing.assert_allclose(np.asarray(grad).ravel(), grad_fd, atol=TOL["derivative"])
-    grad_fn = lambda z: oracle(z, lam, kappa, mu)["grad"]  # noqa: E731
+    grad_fn = lambda z: oracle(z, lam_g, lam_h, mu)["grad"]  # noqa: E731
     hess_fd = np.array([(grad_fn(x + eps * e) - grad_fn(x - eps * e)) / (2 * eps) for e in np.eye(nlp.n)])
     np.testing.assert_allclose(hess, 0.5 * (hess_fd + hess_fd.T), atol=1e-5)
 
@@ -70,11 +73,11 @@ def test_merit_gradient_and_exact_hessian_match_references(seed):
 def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
     nlp = chain_nlp(T=6, upper=1.05)
     oracle = oracle_of(nlp, "al-gn", constraint_curvature=False)
-    x, lam, kappa, mu = al_inputs(nlp, 3)
-    hess = hessian_at(oracle, x, lam, kappa, mu)
+    x, lam_g, lam_h, mu = al_inputs(nlp, 3)
+    hess = hessian_at(oracle, x, lam_g, lam_h, mu)
     g, _ = nlp.constraints(x)
     jg, jh = (j.toarray() for j in nlp.constraint_jacobians(x))
-    active = (lam + 2 * mu * g > 0).astype(float)
+    active = (lam_g + 2 * mu * g > 0).astype(float)
     assert 0 < active.sum() < active.size  # both branches of the activity are exercised
     ref = nlp.hessian(x, "gauss_newton").toarray() + 2 * mu * (jg.T * active) @ jg + 2 * mu * jh.T @ jh
     np.testing.assert_allclose(hess, ref, atol=1e-10)
@@ -84,10 +87,10 @@ def test_gauss_newton_hessian_is_objective_gn_plus_active_penalty():
 def test_gauss_newton_with_constraint_curvature_differs_from_exact_by_objective_term():
     """GN objective + exact constraint curvature: H_L^GN - H_L^exact == H_f^GN - H_f^exact."""
     nlp = chain_nlp(T=6, upper=1.05)
-    x, lam, kappa, mu = al_inputs(nlp, 4)
+    x, lam_g, lam_h, mu = al_inputs(nlp, 4)
 
-    gn = hessian_at(oracle_of(nlp, "al-gn", constraint_curvature=True), x, lam, kappa, mu)
-    exact = hessian_at(oracle_of(nlp, "al-exact"), x, lam, kappa, mu)
+    gn = hessian_at(oracle_of(nlp, "al-gn", constraint_curvature=True), x, lam_g, lam_h, mu)
+    exact = hessian_at(oracle_of(nlp, "al-exact"), x, lam_g, lam_h, mu)
     ref = nlp.hessian(x, "gauss_newton").toarray() - nlp.hessian(x, "exact").toarray()
     assert np.abs(ref).max() > 1e-3  # the objective's GN and exact Hessians really differ here
     np.testing.assert_allclose(gn - exact, ref, atol=1e-10)
@@ -192,8 +195,8 @@ def test_rejected_full_step_restores_the_evaluated_state(problem):
     ws = Workspace(solver._oracle, math.inf, 1.0)
     rng = np.random.default_rng(0)
     ws.x[:] = nlp.x0 + 0.05 * rng.standard_normal(nlp.n)
-    ws.lam[:] = np.abs(rng.standard_normal(nlp.m_g))
-    ws.kappa[:] = rng.standard_normal(nlp.m_h)
+    ws.lam_g[:] = np.abs(rng.standard_normal(nlp.m_g))
+    ws.lam_h[:] = rng.standard_normal(nlp.m_h)
     ws.mu[0] = 3.0
     ws.evaluate()
     ws.oracle.assemble()

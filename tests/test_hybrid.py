@@ -29,8 +29,8 @@ def lift():
 def _point(nlp, seed: int):
     rng = np.random.default_rng(seed)
     x = nlp.x0 + 0.2 * rng.standard_normal(nlp.n)
-    lam = np.abs(rng.standard_normal(nlp.m_g)) * (rng.random(nlp.m_g) < 0.5)
-    return x, lam, rng.standard_normal(nlp.m_h), float(rng.uniform(1.0, 100.0))
+    lam_g = np.abs(rng.standard_normal(nlp.m_g)) * (rng.random(nlp.m_g) < 0.5)
+    return x, lam_g, rng.standard_normal(nlp.m_h), float(rng.uniform(1.0, 100.0))
 
 
 def _missing_curvature(nlp, k: int, x):
@@ -50,10 +50,10 @@ def test_the_hybrid_newton_system_is_exact_blocks_plus_gauss_newton_blocks(lift,
     for oracle in (gn, hybrid):
         oracle.set_instance(lift.q0, lift.P)
     for seed in (0, 1):
-        x, lam, kappa, mu = _point(lift, seed)
-        gn(x, lam, kappa, mu)
+        x, lam_g, lam_h, mu = _point(lift, seed)
+        gn(x, lam_g, lam_h, mu)
         base = gn.hessian_dense()
-        got = hybrid(x, lam, kappa, mu)
+        got = hybrid(x, lam_g, lam_h, mu)
         want = base + sum(_missing_curvature(lift, k, x) for k in exact)
         scale = max(1.0, np.abs(want).max())
         assert np.abs(hybrid.hessian_dense() - want).max() <= SAME * scale, (exact, seed)
@@ -61,7 +61,9 @@ def test_the_hybrid_newton_system_is_exact_blocks_plus_gauss_newton_blocks(lift,
             _missing_curvature(lift, k, x) for k in exact
         )
         assert np.abs(lift.hessian(x, kind).toarray() - objective).max() <= SAME * scale
-        np.testing.assert_allclose(got["grad"], gn(x, lam, kappa, mu)["grad"], rtol=0, atol=0)  # one gradient
+        np.testing.assert_allclose(
+            got["grad"], gn(x, lam_g, lam_h, mu)["grad"], rtol=0, atol=0
+        )  # one gradient
 
 
 def test_all_terms_exact_is_the_exact_hessian(lift):

@@ -46,19 +46,19 @@ def _rel(a, b) -> float:
 def _random_point(nlp, seed):
     rng = np.random.default_rng(seed)
     x = nlp.x0 + 0.2 * rng.standard_normal(nlp.n)
-    lam = np.abs(rng.standard_normal(nlp.m_g)) * (rng.random(nlp.m_g) < 0.5)  # some rows inactive
-    return x, lam, rng.standard_normal(nlp.m_h), float(rng.uniform(1.0, 100.0))
+    lam_g = np.abs(rng.standard_normal(nlp.m_g)) * (rng.random(nlp.m_g) < 0.5)  # some rows inactive
+    return x, lam_g, rng.standard_normal(nlp.m_h), float(rng.uniform(1.0, 100.0))
 
 
-def _reference(nlp, kind, curvature, x, lam, kappa, mu):
+def _reference(nlp, kind, curvature, x, lam_g, lam_h, mu):
     """The textbook PHR augmented Lagrangian from whole-trajectory values and sparse matrices."""
     g, h = nlp.constraints(x)
     jg, jh = (j.toarray() for j in nlp.constraint_jacobians(x))
-    nu = np.maximum(0.0, lam + 2 * mu * g)
-    nu_h = kappa + 2 * mu * h
-    L = nlp.objective(x) + (nu @ nu - lam @ lam) / (4 * mu) + kappa @ h + mu * h @ h
+    nu = np.maximum(0.0, lam_g + 2 * mu * g)
+    nu_h = lam_h + 2 * mu * h
+    L = nlp.objective(x) + (nu @ nu - lam_g @ lam_g) / (4 * mu) + lam_h @ h + mu * h @ h
     grad = nlp.gradient(x) + jg.T @ nu + jh.T @ nu_h
-    active = (lam + 2 * mu * g > 0).astype(float)
+    active = (lam_g + 2 * mu * g > 0).astype(float)
     H = nlp.hessian(x, kind).toarray() + 2 * mu * (jg.T * active) @ jg + 2 * mu * jh.T @ jh
     if curvature or kind == "exact":
         H += nlp.constraint_curvature(x, nu, nu_h).toarray()
@@ -75,11 +75,11 @@ def _check_against_reference(problem, kind, curvature=True, seeds=(0, 1)):
     oracle.set_instance(nlp.q0, nlp.P)
     assert (oracle.n, oracle.m_g, oracle.m_h, oracle.bandwidth) == (nlp.n, nlp.m_g, nlp.m_h, nlp.bandwidth)
     for seed in seeds:
-        x, lam, kappa, mu = _random_point(nlp, seed)
-        ref = _reference(nlp, kind, curvature, x, lam, kappa, mu)
-        got = oracle(x, lam, kappa, mu)
+        x, lam_g, lam_h, mu = _random_point(nlp, seed)
+        ref = _reference(nlp, kind, curvature, x, lam_g, lam_h, mu)
+        got = oracle(x, lam_g, lam_h, mu)
         got["H"] = oracle.hessian_dense()
-        got["merit"] = oracle.merit_at(x, lam, kappa, mu)
+        got["merit"] = oracle.merit_at(x, lam_g, lam_h, mu)
         for key in ("L", "grad", "H", "f", "g", "h", "merit"):
             assert _rel(got[key], ref[key]) <= TOLERANCES["oracle"], (problem.name, kind, seed, key)
 
@@ -137,11 +137,13 @@ def test_compiled_equals_vm(problems, compiled):
     assert fast.compiled and not vm.compiled
     for oracle in (vm, fast):
         oracle.set_instance(nlp.q0, nlp.P)
-    x, lam, kappa, mu = _random_point(nlp, 4)
-    a, b = vm(x, lam, kappa, mu), fast(x, lam, kappa, mu)
+    x, lam_g, lam_h, mu = _random_point(nlp, 4)
+    a, b = vm(x, lam_g, lam_h, mu), fast(x, lam_g, lam_h, mu)
     for key in ("L", "grad", "ab", "f", "g", "h"):
         assert _rel(b[key], a[key]) <= TOLERANCES["compiled"], key
-    assert _rel(fast.merit_at(x, lam, kappa, mu), vm.merit_at(x, lam, kappa, mu)) <= TOLERANCES["compiled"]
+    assert (
+        _rel(fast.merit_at(x, lam_g, lam_h, mu), vm.merit_at(x, lam_g, lam_h, mu)) <= TOLERANCES["compiled"]
+    )
 
 
 def test_evaluator_option_is_checked():
@@ -163,10 +165,10 @@ def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
     rows = grp.g_index.reshape(S, -1)
     assert np.all(oracle.g[rows] < 0)  # zero motion clears the obstacles: nothing active by itself
     chosen = np.arange(S) if n_active == "all" else np.linspace(0, S - 1, n_active).astype(int)
-    lam = np.zeros(nlp.m_g)
-    lam[rows[chosen, 0]] = 50.0  # one row of each chosen step active
-    ref = _reference(nlp, "gauss_newton", True, x, lam, np.zeros(nlp.m_h), mu)
-    oracle(x, lam, np.zeros(nlp.m_h), mu)
+    lam_g = np.zeros(nlp.m_g)
+    lam_g[rows[chosen, 0]] = 50.0  # one row of each chosen step active
+    ref = _reference(nlp, "gauss_newton", True, x, lam_g, np.zeros(nlp.m_h), mu)
+    oracle(x, lam_g, np.zeros(nlp.m_h), mu)
     assert _rel(oracle.hessian_dense(), ref["H"]) <= TOLERANCES["oracle"]
     sizes = set(oracle._calls[k][2]._sizes)
     expected = {min(1 << (len(chosen) - 1).bit_length(), S)} if len(chosen) else set()
@@ -174,7 +176,7 @@ def test_curvature_on_active_steps_only_equals_reference(problems, n_active):
     if len(chosen):  # the curvature is really added: without it the Hessian differs
         flat = _oracle(problem, "gauss_newton", curvature=False)
         flat.set_instance(nlp.q0, nlp.P)
-        flat(x, lam, np.zeros(nlp.m_h), mu)
+        flat(x, lam_g, np.zeros(nlp.m_h), mu)
         assert _rel(flat.hessian_dense(), ref["H"]) > 1e-6
 
 
@@ -191,8 +193,8 @@ def test_compiled_active_curvature_equals_vm(problems, compiled):
     grp = fast.groups[k]
     rows = grp.g_index.reshape(len(grp.steps), -1)
     for chosen in ([3], [0, 7, 20], list(range(0, len(grp.steps), 2))):
-        lam = np.zeros(nlp.m_g)
-        lam[rows[chosen, 0]] = 30.0
-        a, b = vm(nlp.x0, lam, np.zeros(nlp.m_h), 2.0), fast(nlp.x0, lam, np.zeros(nlp.m_h), 2.0)
+        lam_g = np.zeros(nlp.m_g)
+        lam_g[rows[chosen, 0]] = 30.0
+        a, b = vm(nlp.x0, lam_g, np.zeros(nlp.m_h), 2.0), fast(nlp.x0, lam_g, np.zeros(nlp.m_h), 2.0)
         for key in ("L", "grad", "ab", "f", "g", "h"):
             assert _rel(b[key], a[key]) <= TOLERANCES["compiled"], (chosen, key)

@@ -7,12 +7,12 @@ augmented Lagrangian
 .. math::
 
     L(x) = f(x) + \sum_i \Big[\mu \max\big(0, g_i + \tfrac{\lambda_i}{2\mu}\big)^2
-           - \tfrac{\lambda_i^2}{4\mu}\Big] + \sum_j \big[\kappa_j h_j + \mu h_j^2\big]
-         = f + \frac{\|\nu\|^2 - \|\lambda\|^2}{4\mu} + \kappa^T h + \mu \|h\|^2,
-    \qquad \nu = \max(0, \lambda + 2\mu g),\quad \nu_h = \kappa + 2\mu h,
+           - \tfrac{\lambda_i^2}{4\mu}\Big] + \sum_j \big[\lambda_{h,j} h_j + \mu h_j^2\big]
+         = f + \frac{\|\nu\|^2 - \|\lambda\|^2}{4\mu} + \lambda_h^T h + \mu \|h\|^2,
+    \qquad \nu = \max(0, \lambda + 2\mu g),\quad \nu_h = \lambda_h + 2\mu h,
 
 with :math:`\nabla L = \nabla f + J_g^T \nu + J_h^T \nu_h`, then updates
-:math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \nu_h`. Row i is *active* when
+:math:`\lambda \leftarrow \nu`, :math:`\lambda_h \leftarrow \nu_h`. Row i is *active* when
 :math:`\lambda_i + 2\mu g_i > 0`. The Hessian of L is
 
 .. math::
@@ -37,18 +37,18 @@ import casadi as ca
 import numpy as np
 
 
-def shifted_multipliers(lam, kappa, mu, g, h, fmax=np.maximum):
-    r""":math:`(\nu, \nu_h) = (\max(0, \lambda + 2\mu g),\ \kappa + 2\mu h)`; ``fmax=ca.fmax`` for SX."""
-    return fmax(0, lam + 2 * mu * g), kappa + 2 * mu * h
+def shifted_multipliers(lam_g, lam_h, mu, g, h, fmax=np.maximum):
+    r""":math:`(\nu, \nu_h) = (\max(0, \lambda + 2\mu g),\ \lambda_h + 2\mu h)`; ``fmax=ca.fmax`` for SX."""
+    return fmax(0, lam_g + 2 * mu * g), lam_h + 2 * mu * h
 
 
-def augmented_lagrangian(f, g, h, lam, kappa, mu):
-    """The value L (SX), with ``f`` scalar, ``g``/``lam`` and ``h``/``kappa`` columns, ``mu`` scalar."""
-    nu_g, _ = shifted_multipliers(lam, kappa, mu, g, h, ca.fmax)
-    return f + (ca.sumsqr(nu_g) - ca.sumsqr(lam)) / (4 * mu) + ca.dot(kappa, h) + mu * ca.sumsqr(h)
+def augmented_lagrangian(f, g, h, lam_g, lam_h, mu):
+    """The value L (SX), with ``f`` scalar, ``g``/``lam_g`` and ``h``/``lam_h`` columns, ``mu`` scalar."""
+    nu_g, _ = shifted_multipliers(lam_g, lam_h, mu, g, h, ca.fmax)
+    return f + (ca.sumsqr(nu_g) - ca.sumsqr(lam_g)) / (4 * mu) + ca.dot(lam_h, h) + mu * ca.sumsqr(h)
 
 
-def augmented_lagrangian_derivatives(grad_f, hess_f, g, jac_g, h, jac_h, lam, kappa, mu, curvature=None):
+def augmented_lagrangian_derivatives(grad_f, hess_f, g, jac_g, h, jac_h, lam_g, lam_h, mu, curvature=None):
     r"""(grad L, H_L) as SX.
 
     Args:
@@ -56,13 +56,13 @@ def augmented_lagrangian_derivatives(grad_f, hess_f, g, jac_g, h, jac_h, lam, ka
         hess_f: the objective's Hessian of the chosen kind, (n, n).
         g, jac_g: inequality rows (m_g, 1) and their Jacobian (m_g, n).
         h, jac_h: equality rows and Jacobian.
-        lam, kappa, mu: multipliers and penalty.
+        lam_g, lam_h, mu: multipliers and penalty.
         curvature: ``curvature(nu_g, nu_h)`` -> :math:`\sum \nu_i \nabla^2 c_i` (n, n), or
             None to leave the constraints' curvature out (the caller adds it where active).
     """
-    nu_g, nu_h = shifted_multipliers(lam, kappa, mu, g, h, ca.fmax)
+    nu_g, nu_h = shifted_multipliers(lam_g, lam_h, mu, g, h, ca.fmax)
     grad = grad_f + ca.mtimes(jac_g.T, nu_g) + ca.mtimes(jac_h.T, nu_h)
-    active = ca.if_else(lam + 2 * mu * g > 0, 2 * mu, 0)
+    active = ca.if_else(lam_g + 2 * mu * g > 0, 2 * mu, 0)
     hess = hess_f + ca.mtimes([jac_g.T, ca.diag(active), jac_g]) + 2 * mu * ca.mtimes(jac_h.T, jac_h)
     if curvature is not None:
         hess = hess + curvature(nu_g, nu_h)

@@ -264,7 +264,7 @@ class StepExpressions:
         kept = [i for i in range(rows.numel()) if kind == "exact" or not self.gauss_newton_rows[i]]
         if not kept:
             return ca.SX(self.c.numel(), self.c.numel())
-        # the weights may be expressions of c (nu = kappa + 2 mu h): differentiate at fixed weights
+        # the weights may be expressions of c (nu = lam_h + 2 mu h): differentiate at fixed weights
         w = ca.SX.sym("w", rows.numel())
         hess = ca.hessian(ca.dot(w[kept], rows[kept]), self.c)[0]
         return ca.substitute(hess, w, ca.vertcat(w_g, w_h))

@@ -49,7 +49,7 @@ class CliqueOracle:
     r"""L, grad L and the band of H_L of the augmented Lagrangian from per-step clique functions.
 
     The arrays it evaluates into are its attributes, so a solver binds them once:
-    set ``x``, ``lam``, ``kappa``, ``mu`` and call :meth:`evaluate` (fills ``L``, ``f``,
+    set ``x``, ``lam_g``, ``lam_h``, ``mu`` and call :meth:`evaluate` (fills ``L``, ``f``,
     ``g``, ``h``) then :meth:`assemble` (fills ``grad`` and ``banded.ab``); set ``x_trial``
     and call :meth:`merit` for ``L_trial``.
 
@@ -69,7 +69,7 @@ class CliqueOracle:
         compiled: whether the per-step functions run as compiled C.
         lane_groups: how many groups' Newton functions run as lane kernels.
         x, x_trial: decision vectors, shape (n,).
-        lam, kappa: multipliers, shapes (m_g,), (m_h,); mu: shape (1,).
+        lam_g, lam_h: multipliers, shapes (m_g,), (m_h,); mu: shape (1,).
         L, L_trial, f: shape (1,); g, h: shapes (m_g,), (m_h,); grad: shape (n,).
         banded: the :class:`~symmo.linalg.banded.BandedMatrix` whose ``ab`` holds H_L.
     """
@@ -113,7 +113,7 @@ class CliqueOracle:
         self._Q = np.zeros(n + d)
         self._Q_trial = self._Q.copy()
         self.x, self.x_trial = self._Q[d:], self._Q_trial[d:]
-        self.lam, self.kappa, self.mu = np.zeros(self.m_g), np.zeros(self.m_h), np.ones(1)
+        self.lam_g, self.lam_h, self.mu = np.zeros(self.m_g), np.zeros(self.m_h), np.ones(1)
         self.L, self.L_trial, self.f = np.zeros(1), np.zeros(1), np.zeros(1)
         self.g, self.h, self.grad = np.zeros(self.m_g), np.zeros(self.m_h), np.zeros(n)
         self.banded = BandedMatrix(band_sparsity(n, b), b, native=self.compiled, cache_dir=self._cache_dir)
@@ -143,9 +143,9 @@ class CliqueOracle:
         self._qc, qc = _joined_views(qc_n)  # mapped clique inputs at x
         self._qc_trial, qc_trial = _joined_views(qc_n)  # ... and at x_trial
         self._P, P = _joined_views([n_p * s for s in steps_n])
-        self._lam, lam = _joined_views(g_n)  # lam gathered per group
+        self._lam_g, lam_g = _joined_views(g_n)  # lam_g gathered per group
         self._g_out, g_out = _joined_views(g_n)  # g rows per group (self.g in row order)
-        self._kappa, kappa = _joined_views(h_n)
+        self._lam_h, lam_h = _joined_views(h_n)
         self._h_out, h_out = _joined_views(h_n)
         self._grad_all, grad_all = _joined_views(grad_n)  # per-step gradients
         self._hess_all, hess_all = _joined_views(hess_n)  # per-step lower Hessian triangles
@@ -157,17 +157,17 @@ class CliqueOracle:
         for k, grp in enumerate(groups):
             newton_buf, newton_call = bind_mapped(
                 newton[k],
-                [qc[k], P[k], lam[k], kappa[k], mu[k]],
+                [qc[k], P[k], lam_g[k], lam_h[k], mu[k]],
                 [L[k], f[k], g_out[k], h_out[k], grad_all[k], hess_all[k]],
             )
             merit_buf, merit_call = bind_mapped(
-                merit[k], [qc_trial[k], P[k], lam[k], kappa[k], mu[k]], [L_trial[k]]
+                merit[k], [qc_trial[k], P[k], lam_g[k], lam_h[k], mu[k]], [L_trial[k]]
             )
             self._buffers += [newton_buf, merit_buf]  # the callables need their buffers alive
             active = None
             if curvature_groups[k]:
                 active = _ActiveCurvature(
-                    grp, curvature[k], qc[k], P[k], lam[k], g_out[k], hess_all[k], self.mu
+                    grp, curvature[k], qc[k], P[k], lam_g[k], g_out[k], hess_all[k], self.mu
                 )
             self._calls.append((newton_call, merit_call, active))
         lib = native_kernels.load(self._cache_dir) if self.compiled else None
@@ -188,9 +188,9 @@ class CliqueOracle:
     # --- hot path ----------------------------------------------------------------------------
     def _multipliers(self) -> None:
         if self.m_g:
-            np.take(self.lam, self._g_index, out=self._lam)
+            np.take(self.lam_g, self._g_index, out=self._lam_g)
         if self.m_h:
-            np.take(self.kappa, self._h_index, out=self._kappa)
+            np.take(self.lam_h, self._h_index, out=self._lam_h)
         self._mu.fill(self.mu[0])
 
     def evaluate(self) -> None:
@@ -218,7 +218,7 @@ class CliqueOracle:
         ab[:] = np.bincount(self._hess_target, weights=self._hess_all, minlength=ab.size + 1)[: ab.size]
 
     def merit(self) -> None:
-        """L at ``x_trial`` (into ``L_trial``) with the current ``lam``, ``kappa``, ``mu``."""
+        """L at ``x_trial`` (into ``L_trial``) with the current ``lam_g``, ``lam_h``, ``mu``."""
         np.take(self._Q_trial, self._gather, out=self._qc_trial)
         self._multipliers()
         for _, merit, _ in self._calls:
@@ -226,9 +226,9 @@ class CliqueOracle:
         self.L_trial[0] = self._L_trial.sum()
 
     # --- conveniences (tests, not hot loops) ------------------------------------------------
-    def __call__(self, x, lam, kappa, mu: float) -> dict:
+    def __call__(self, x, lam_g, lam_h, mu: float) -> dict:
         """Evaluate and assemble at the given point; returns copies of L, grad, ab, f, g, h."""
-        self.x[:], self.lam[:], self.kappa[:], self.mu[0] = x, lam, kappa, mu
+        self.x[:], self.lam_g[:], self.lam_h[:], self.mu[0] = x, lam_g, lam_h, mu
         self.evaluate()
         self.assemble()
         return {
@@ -240,9 +240,9 @@ class CliqueOracle:
             "h": self.h.copy(),
         }
 
-    def merit_at(self, x, lam, kappa, mu: float) -> float:
+    def merit_at(self, x, lam_g, lam_h, mu: float) -> float:
         """L at x with the given multipliers and penalty."""
-        self.x_trial[:], self.lam[:], self.kappa[:], self.mu[0] = x, lam, kappa, mu
+        self.x_trial[:], self.lam_g[:], self.lam_h[:], self.mu[0] = x, lam_g, lam_h, mu
         self.merit()
         return float(self.L_trial[0])
 
@@ -274,17 +274,17 @@ class _ActiveCurvature:
         fn: its per-step curvature function (c, P, w_g, w_h) -> tril sum_i w_i Hess g_i.
         qc: the group's mapped clique input, shape (S W d,).
         P: its parameters repeated per step, shape (S n_p,).
-        lam: its multipliers, shape (S m,).
+        lam_g: its multipliers, shape (S m,).
         g: its rows, shape (S m,).
         hess: its lower Hessian triangles, shape (S W d (W d + 1) / 2,).
         mu: the oracle's penalty array, shape (1,).
     """
 
-    def __init__(self, grp: CliqueGroup, fn, qc, P, lam, g, hess, mu):
+    def __init__(self, grp: CliqueGroup, fn, qc, P, lam_g, g, hess, mu):
         S = len(grp.steps)
         self._fn, self._S = fn, S
         self._lanes = isinstance(fn, LaneKernel)
-        self._qc, self._lam, self._g, self._mu = qc.reshape(S, -1), lam, g, mu
+        self._qc, self._lam_g, self._g, self._mu = qc.reshape(S, -1), lam_g, g, mu
         self._P = P.reshape(S, -1)
         self._hess = hess.reshape(S, -1)
         self._nu = np.zeros(g.size)
@@ -308,7 +308,7 @@ class _ActiveCurvature:
     def add(self) -> None:
         """Evaluate on the active steps (after the group's Newton call) and add into its Hessians."""
         nu = self._nu
-        nu[:] = shifted_multipliers(self._lam, 0.0, self._mu[0], self._g, 0.0)[0]
+        nu[:] = shifted_multipliers(self._lam_g, 0.0, self._mu[0], self._g, 0.0)[0]
         if not nu.any():  # most iterations: no obstacle row is active
             return
         active = np.flatnonzero(self._nu_steps.any(axis=1))

@@ -10,10 +10,10 @@ role                      per-step function
 ``active_curvature:<k>``  the same, only for the groups whose curvature AL-Newton adds on
                           active steps (inequality rows only); kind "gauss_newton" leaves out
                           the rows a Gauss-Newton model drops (``Constraint.gauss_newton_rows``)
-``newton:<kind>:<0|1>``   (c, P, lam, kappa, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
+``newton:<kind>:<0|1>``   (c, P, lam_g, lam_h, mu) -> (L, f, g, h, grad L, tril H_L); 1 adds the
                           constraints' curvature of ``kind`` inline where the group has
                           equality rows
-``merit``                 (c, P, lam, kappa, mu) -> L
+``merit``                 (c, P, lam_g, lam_h, mu) -> L
 ``residual``              (c, P) -> (r, J_r), the weighted residuals (tests)
 ========================  =====================================================================
 """
@@ -146,9 +146,9 @@ def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role:
         return ca.Function(
             name, [c, P, w_g, w_h], [curv], ["clique", "P", "w_g", "w_h"], ["tril_curvature"], opts
         )
-    lam, kappa, mu = ca.SX.sym("lam", ex.g.numel()), ca.SX.sym("kappa", ex.h.numel()), ca.SX.sym("mu")
-    inputs, in_names = [c, P, lam, kappa, mu], ["clique", "P", "lam", "kappa", "mu"]
-    value = augmented_lagrangian(ex.f, ex.g, ex.h, lam, kappa, mu)
+    lam_g, lam_h, mu = ca.SX.sym("lam_g", ex.g.numel()), ca.SX.sym("lam_h", ex.h.numel()), ca.SX.sym("mu")
+    inputs, in_names = [c, P, lam_g, lam_h, mu], ["clique", "P", "lam_g", "lam_h", "mu"]
+    value = augmented_lagrangian(ex.f, ex.g, ex.h, lam_g, lam_h, mu)
     if parts[0] == "merit":
         return ca.Function(name, inputs, [value], in_names, ["L"], opts)
     if parts[0] != "newton":
@@ -162,8 +162,8 @@ def step_function(key: str, ex: _cliques.StepExpressions, grp, index: int, role:
         ca.jacobian(ex.g, c),
         ex.h,
         ca.jacobian(ex.h, c),
-        lam,
-        kappa,
+        lam_g,
+        lam_h,
         mu,
         curvature=(lambda w_g, w_h: ex.curvature(w_g, w_h, kind)) if inline else None,
     )

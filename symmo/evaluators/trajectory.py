@@ -92,7 +92,7 @@ class TrajectoryEvaluator:
         return {"f": f, "grad_f": grad, "g": g, "h": h}
 
     def transposed_jacobian_product(self, lam_g, lam_h) -> np.ndarray:
-        r""":math:`J_g^T \lambda + J_h^T \kappa` at the point of the last :meth:`first_order`, shape (n,)."""
+        r""":math:`J_g^T \lambda + J_h^T \lambda_h` at the last :meth:`first_order` point, shape (n,)."""
         parts = []
         for grp, arrays, _, _ in self._first:
             S, wd = len(grp.steps), grp.width * self.d

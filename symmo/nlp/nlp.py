@@ -186,7 +186,7 @@ class TrajectoryNLP:
         return ev
 
     def kkt(self, x, lam_g=None, lam_h=None) -> dict:
-        r"""f, grad f, g, h and, given multipliers, :math:`\nabla f + J_g^T \lambda + J_h^T \kappa`."""
+        r"""f, grad f, g, h and, given multipliers, :math:`\nabla f + J_g^T \lambda + J_h^T \lambda_h`."""
         ev = self._trajectory_evaluator()
         out = ev.first_order(self.check_x(x))
         if lam_g is not None or lam_h is not None:
@@ -250,7 +250,7 @@ class TrajectoryNLP:
         return worst_label(self.violations(x), self.g_labels, self.h_labels)
 
     def lagrangian_gradient(self, x, lam_g, lam_h) -> np.ndarray:
-        r""":math:`\nabla f + J_g^T \lambda + J_h^T \kappa` at x, shape (n,)."""
+        r""":math:`\nabla f + J_g^T \lambda + J_h^T \lambda_h` at x, shape (n,)."""
         return self.kkt(x, lam_g, lam_h)["grad_lagrangian"]
 
 

@@ -5,7 +5,7 @@ given the NLP, the primal point :math:`x` and the multipliers, it recomputes
 
 * the objective :math:`f(x)`;
 * the worst violation :math:`\max(\max_i g_i^+, \max_j |h_j|)` and its label;
-* the stationarity :math:`\|\nabla f + J_g^T \lambda^+ + J_h^T \kappa\|_\infty /
+* the stationarity :math:`\|\nabla f + J_g^T \lambda^+ + J_h^T \lambda_h\|_\infty /
   \max(1, \|\nabla f\|_\infty)` with :math:`\lambda^+ = \max(\lambda, 0)`;
 * the complementarity :math:`\max_i |\min(\lambda_i^+, -g_i)|` (the natural
   residual: zero exactly when :math:`\lambda_i \ge 0`, :math:`g_i \le 0` and one of

@@ -2,7 +2,7 @@ r"""Augmented-Lagrangian Newton, in the style of KOMO's AuLa (Toussaint).
 
 Each outer iteration minimises the augmented Lagrangian L of
 :mod:`symmo.evaluators.augmented_lagrangian` at fixed multipliers and penalty, then updates
-:math:`\lambda \leftarrow \nu`, :math:`\kappa \leftarrow \kappa + 2\mu h`.
+:math:`\lambda \leftarrow \nu`, :math:`\lambda_h \leftarrow \lambda_h + 2\mu h`.
 
 Inner solver: damped Newton :math:`(H + \delta I)\Delta = -\nabla L` by banded
 Cholesky (:mod:`symmo.linalg.banded`), backtracking Armijo line search on L, and
@@ -192,8 +192,8 @@ class ALNewtonSolver:
             solver=self.name,
             status=status,
             x=ws.x.copy(),
-            lam_g=ws.lam.copy(),
-            lam_h=ws.kappa.copy(),
+            lam_g=ws.lam_g.copy(),
+            lam_h=ws.lam_h.copy(),
             iterations=ws.total,
             outer_iterations=outer,
             setup_s=self.setup_s,
@@ -212,9 +212,9 @@ class ALNewtonSolver:
         ws.x[:] = nlp.check_x(nlp.x0 if x0 is None else x0)
         multipliers = None if warm is None else warm.multipliers_for(nlp.m_g, nlp.m_h)
         if multipliers is None:
-            ws.lam[:], ws.kappa[:], ws.mu[0] = 0.0, 0.0, opt.mu0
+            ws.lam_g[:], ws.lam_h[:], ws.mu[0] = 0.0, 0.0, opt.mu0
         else:  # a warm start: the previous multipliers and penalty (symmo.nlp.warm_start)
-            ws.lam[:], ws.kappa[:] = np.maximum(multipliers[0], 0.0), multipliers[1]
+            ws.lam_g[:], ws.lam_h[:] = np.maximum(multipliers[0], 0.0), multipliers[1]
             ws.mu[0] = min(max(multipliers[2], opt.mu0), opt.mu_max)
 
     def _outer(self, ws: Workspace) -> tuple[str, str, int]:
@@ -224,9 +224,9 @@ class ALNewtonSolver:
         for outer in range(1, opt.max_outer + 1):
             inner = self._inner(ws)
             violation = ws.violation()
-            # nu = max(0, lam + 2 mu g): grad L at the old multipliers is the Lagrangian gradient at nu
+            # nu = max(0, lam_g + 2 mu g): grad L at the old multipliers is the Lagrangian gradient at nu
             mu = ws.mu[0]
-            ws.lam[:], ws.kappa[:] = shifted_multipliers(ws.lam, ws.kappa, mu, ws.g, ws.h)
+            ws.lam_g[:], ws.lam_h[:] = shifted_multipliers(ws.lam_g, ws.lam_h, mu, ws.g, ws.h)
             feasible = violation <= opt.violation_tolerance
             if inner is InnerOutcome.CONVERGED and feasible:
                 return "converged", f"violation {violation:.2e} and inner solve converged", outer
@@ -256,7 +256,7 @@ class ALNewtonSolver:
         return "max_iterations", f"max_outer={opt.max_outer} outer iterations reached", opt.max_outer
 
     def _inner(self, ws: Workspace) -> InnerOutcome:
-        """Damped Newton on L at fixed (lam, kappa, mu); leaves f, g, h evaluated at the final x."""
+        """Damped Newton on L at fixed (lam_g, lam_h, mu); leaves f, g, h evaluated at the final x."""
         opt = self.options
         last_step, step_length, iterations = math.inf, 0.0, 0
         evaluated = False  # True when the accepted full step already evaluated everything at x

@@ -74,7 +74,7 @@ class Workspace:
     def _bind(self, oracle) -> None:
         self.oracle = oracle
         self.x, self.x_trial = oracle.x, oracle.x_trial
-        self.lam, self.kappa, self.mu = oracle.lam, oracle.kappa, oracle.mu
+        self.lam_g, self.lam_h, self.mu = oracle.lam_g, oracle.lam_h, oracle.mu
         self.L, self.L_trial, self.f = oracle.L, oracle.L_trial, oracle.f
         self.grad, self.g, self.h = oracle.grad, oracle.g, oracle.h
         self.banded = oracle.banded
@@ -84,7 +84,7 @@ class Workspace:
 
         x, the multipliers and the penalty move over; f, g, h and L are evaluated there afresh.
         """
-        state = {name: getattr(self, name).copy() for name in ("x", "lam", "kappa", "mu")}
+        state = {name: getattr(self, name).copy() for name in ("x", "lam_g", "lam_h", "mu")}
         self._bind(oracle)
         for name, value in state.items():
             getattr(self, name)[:] = value
