@@ -44,6 +44,7 @@ from filelock import FileLock
 
 from symmo.codegen import gcc
 from symmo.codegen.gcc import CompileError
+from symmo.codegen.progress import CompileProgress, describe
 
 #: gcc flags of :func:`compile_function` (see the module doc).
 DEFAULT_FLAGS = ("-O1",)
@@ -160,7 +161,16 @@ def compile_batch(
         folder.mkdir(parents=True, exist_ok=True)
         gcc.remove_orphan_builds(folder)
         missing.sort(key=lambda item: len(item[0]), reverse=True)
-        gcc.map_within_deadline(lambda item: _build_locked(*item[:3], compiler, item[3]), missing, jobs)
+        progress = CompileProgress(describe([so.name.split("-")[0] for _, so, _, _ in missing]), len(missing))
+
+        def build(item):
+            _build_locked(*item[:3], compiler, item[3])
+            progress.finished_one()
+
+        try:
+            gcc.map_within_deadline(build, missing, jobs)
+        finally:
+            progress.close()
     out = []
     for (fn, _, so, _), done in zip(entries, loaded, strict=True):
         done = done if done is not None else _load_verified(fn, so)
