@@ -213,7 +213,7 @@ def test_unknown_experiment_exits_2(capsys, tmp_path):
 def test_compare_compiled_default_matches_the_reference_path(capsys, compiled):
     argv = ["compare", "reach", "--solvers", "al-gn,ipopt-exact", "--json"]
     fast = [json.loads(line) for line in run(capsys, *argv)[1].splitlines()]
-    ref = [json.loads(line) for line in run(capsys, *argv, "--reference")[1].splitlines()]
+    ref = [json.loads(line) for line in run(capsys, *argv, "--evaluator", "reference")[1].splitlines()]
     for a, b in zip(fast, ref, strict=True):
         assert a["converged"] and a["iterations"] == b["iterations"]
         assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
@@ -230,7 +230,8 @@ def test_time_limit_reaches_every_solver_and_bad_values_exit_2(capsys):
         "--time-limit",
         "0.05",
         "--json",
-        "--reference",
+        "--evaluator",
+        "reference",
     )
     assert code == 0 and json.loads(out)["status"] == "time_limit"
     code, out, _ = run(
@@ -242,7 +243,8 @@ def test_time_limit_reaches_every_solver_and_bad_values_exit_2(capsys):
         "--time-limit",
         "0.001",
         "--json",
-        "--reference",
+        "--evaluator",
+        "reference",
     )
     assert code == 0 and json.loads(out)["status"] == "time_limit"
     code, _, err = run(capsys, "solve", "reach", "--time-limit", "-1")

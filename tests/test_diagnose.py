@@ -207,7 +207,7 @@ def run_cli(capsys):
 @pytest.fixture(scope="module")
 def result_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("diag") / "grasp.npz"
-    assert cli.main(["solve", "grasp_cylinder", "--reference", "-o", str(path)]) == 0
+    assert cli.main(["solve", "grasp_cylinder", "--evaluator", "reference", "-o", str(path)]) == 0
     return path
 
 

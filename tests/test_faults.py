@@ -35,7 +35,7 @@ def _solve(env, *args, timeout=300, preexec_fn=None) -> subprocess.CompletedProc
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The undisturbed answer: CasADi's VM, nothing compiled."""
-    done = _solve(_env(tmp_path_factory.mktemp("vm")), "--reference")
+    done = _solve(_env(tmp_path_factory.mktemp("vm")), "--evaluator", "reference")
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 

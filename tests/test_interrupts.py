@@ -70,7 +70,17 @@ def _long_ipopt_run(tmp_path, seed: int, delay: float):
     out = tmp_path / f"out{seed}"
     out.mkdir()
     child = subprocess.Popen(
-        [sys.executable, "-c", ANNOUNCED, "solve", str(spec), "--solver", "ipopt-exact", "--reference"]
+        [
+            sys.executable,
+            "-c",
+            ANNOUNCED,
+            "solve",
+            str(spec),
+            "--solver",
+            "ipopt-exact",
+            "--evaluator",
+            "reference",
+        ]
         + ["-o", str(out / "motion.npz")],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,

@@ -67,7 +67,7 @@ def test_bad_steps_and_shift(grasp_nlp, steps, shift):
 def test_cli_replan_json_and_page(capsys, tmp_path):
     page = tmp_path / "motion.html"
     argv = ["replan", "reach", "--steps", "3", "--move", "goal.target=0.01,0,0", "--json", "-o", str(page)]
-    code = main([*argv, "--reference"])
+    code = main([*argv, "--evaluator", "reference"])
     out, err = capsys.readouterr()
     assert code == 0, err
     row = json.loads(out.splitlines()[0])
@@ -77,7 +77,7 @@ def test_cli_replan_json_and_page(capsys, tmp_path):
 
 def test_cli_replan_bad_label_is_one_line_and_exit_2(capsys, tmp_path):
     page = tmp_path / "motion.html"
-    code = main(["replan", "reach", "--move", "nope=1", "-o", str(page), "--reference"])
+    code = main(["replan", "reach", "--move", "nope=1", "-o", str(page), "--evaluator", "reference"])
     _, err = capsys.readouterr()
     assert code == 2 and err.count("\n") == 1 and "unknown parameter label" in err
     assert not page.exists()

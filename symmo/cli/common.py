@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-#: The help of ``--reference``.
-REFERENCE_HELP = "evaluate with CasADi's VM (the reference path) instead of compiled code"
+#: The help of ``--evaluator``.
+EVALUATOR_HELP = (
+    "what evaluates the NLP: compiled (gcc, the default) or reference (CasADi's VM, the path "
+    "every compiled function is checked against)"
+)
 
 
 def load_problem(name: str):
@@ -14,8 +17,8 @@ def load_problem(name: str):
 
 
 def evaluation_options(p) -> None:
-    """``--reference`` and ``--time-limit``, shared by the commands that solve."""
-    p.add_argument("--reference", action="store_true", help=REFERENCE_HELP)
+    """``--evaluator`` and ``--time-limit``, shared by the commands that solve."""
+    p.add_argument("--evaluator", choices=("compiled", "reference"), default="compiled", help=EVALUATOR_HELP)
     p.add_argument(
         "--time-limit",
         type=float,
@@ -32,8 +35,8 @@ def time_limit(solver: str, args) -> dict | None:
 
 
 def evaluator(args) -> str:
-    """The evaluator of ``--reference``: "reference", else "compiled"."""
-    return "reference" if getattr(args, "reference", False) else "compiled"
+    """The evaluator of ``--evaluator`` ("compiled" without the flag)."""
+    return getattr(args, "evaluator", None) or "compiled"
 
 
 def check_output(args) -> None:
