@@ -17,12 +17,12 @@ import pytest
 import symmo
 from problems import apollo_table, panda_shelf
 from symmo.codegen import gcc
-from symmo.io.export import knot_spline
 from symmo.io.spec import problem_from_dict
 from symmo.maps.geometry import Box, HalfSpace
 from symmo.model.collision import geometry_model
 from symmo.model.descriptions import example_robot_data_robots
 from symmo.model.robot import ROBOTS, Robot
+from symmo.motion.executed import knot_spline
 
 TOLERANCE = 1e-3  # metres of penetration allowed by the checks
 

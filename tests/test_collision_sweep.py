@@ -2,7 +2,7 @@
 
 A Panda hand moves from one side of a thin wall to the other in 8 steps. With rows at the
 knots alone the solver's knots are clear but the 1 kHz quintic spline through them
-(symmo.io.export.knot_spline, the motion ``symmo export`` writes) cuts through the wall;
+(symmo.motion.executed.knot_spline, the motion ``symmo export`` writes) cuts through the wall;
 with the swept rows (the default) every 1 kHz sample keeps every link clear of the wall by
 coal's signed distance on the URDF's own meshes (their convex hulls).
 """
@@ -16,9 +16,9 @@ import symmo
 from symmo.constraints.collision import Collision
 from symmo.constraints.goals import PointGoal
 from symmo.constraints.joint_limits import JointLimits
-from symmo.io.export import knot_spline
 from symmo.maps.geometry import Box
 from symmo.model.robot import load_robot
+from symmo.motion.executed import knot_spline
 from symmo.problem import Problem
 from symmo.terms.derivatives import SquaredDerivative
 

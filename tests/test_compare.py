@@ -58,7 +58,7 @@ def test_repeat_must_be_positive():
 
 
 def test_effort_ratio_is_the_exported_motions(rows):
-    from symmo.io.export import MotionLimits, knot_spline, limit_ratios, sample
+    from symmo.motion.executed import MotionLimits, knot_spline, limit_ratios, sample
 
     row = rows[0]
     robot = row.result.nlp.problem.robot

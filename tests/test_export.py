@@ -8,19 +8,11 @@ from scipy.interpolate import BSpline, PPoly
 
 from symmo.cli.main import main
 from symmo.errors import ExportError
-from symmo.io.export import (
-    MotionLimits,
-    check_format,
-    check_rate,
-    export_result,
-    knot_spline,
-    limit_ratios,
-    retime,
-    sample,
-)
+from symmo.io.export import check_format, export_result
 from symmo.io.result_file import load_result_file, save_result_file
 from symmo.model.dynamics import inverse_dynamics
 from symmo.model.robot import Robot, load_robot
+from symmo.motion.executed import MotionLimits, check_rate, knot_spline, limit_ratios, retime, sample
 
 #: Tolerances, one table.
 TOL = {"knots": 1e-12, "c2": 1e-9, "torque": 1e-10, "shortest": 1e-5}

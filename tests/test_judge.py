@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 
 from symmo.errors import SpecError
-from symmo.io.export import knot_spline
 from symmo.maps.geometry import Box, Capsule, Cylinder, HalfSpace, Sphere
 from symmo.model.collision import geometry_model
 from symmo.model.descriptions import example_robot_data_robots
 from symmo.model.robot import ROBOTS, Robot
+from symmo.motion.executed import knot_spline
 from symmo.planning.judge import judge
 from symmo.scene.panda import panda_hand_pose
 from symmo.scene.scene import Obstacle, Scene, axis_angle_quaternion, rotation_matrix

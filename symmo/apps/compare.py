@@ -45,9 +45,9 @@ class Comparison:
         """The largest |tau| / effort limit over the executed motion, None without effort limits.
 
         The motion is the export's: the quintic spline through the knots sampled at 1 kHz, with
-        tau from Pinocchio's RNEA (:mod:`symmo.io.export`).
+        tau from Pinocchio's RNEA (:mod:`symmo.motion.executed`).
         """
-        from symmo.io.export import MotionLimits, knot_spline, limit_ratios, sample
+        from symmo.motion.executed import MotionLimits, knot_spline, limit_ratios, sample
 
         robot = self.result.nlp.problem.robot
         limits = MotionLimits.of(robot)

@@ -11,7 +11,8 @@ import json
 from pathlib import Path
 
 from symmo.errors import ExportError
-from symmo.io.export import DEFAULT_RATE, check_format, check_rate, export_result, write_motion
+from symmo.io.export import check_format, export_result, write_motion
+from symmo.motion.executed import DEFAULT_RATE, check_rate
 
 #: Figure formats matplotlib writes without extra packages.
 PLOT_FORMATS = (".png", ".pdf", ".svg")

@@ -10,7 +10,7 @@ accelerate into it.
 
 URDFs carry no acceleration limits, so :math:`\bar a` is given (one number for every joint,
 or one per joint, in rad/s² or m/s²). The executed motion is the quintic spline through the
-knots (:mod:`symmo.io.export`), which starts at rest; without this bound a first step at
+knots (:mod:`symmo.motion.executed`), which starts at rest; without this bound a first step at
 full speed makes the spline overshoot the velocity and effort limits just after the start.
 """
 

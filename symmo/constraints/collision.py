@@ -44,7 +44,7 @@ S: the sphere swept along the straight path of its centre between the two knots 
 capsule) keeps the margin :math:`\epsilon`. On steps 1..T+1 (the default ``times``) that
 covers q_0 to q_{T+1} and every segment between. :math:`\eta` (:data:`SWEEP_SMOOTHING`)
 keeps the row smooth at rest and only adds clearance (:math:`\eta/2` at rest).
-*Assumption:* the executed motion (the quintic spline of :mod:`symmo.io.export`) moves each
+*Assumption:* the executed motion (the quintic spline of :mod:`symmo.motion.executed`) moves each
 centre along a path close to those segments; its deviation is second order in the step's
 joint displacement and is what the margin :math:`\epsilon` must absorb. The tests measure it
 with coal on the meshes at the 1 kHz samples. ``swept=False`` checks the knots alone:

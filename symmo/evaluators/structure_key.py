@@ -22,6 +22,7 @@ _NOT_EMISSION = (
     "cli",
     "io",
     "linalg",
+    "motion",
     "apps",
     "experiments",
     "solvers",

@@ -4,5 +4,6 @@
 * :mod:`symmo.io.result_file`: result files (``.npz``);
 * :mod:`symmo.io.spec`: problems back from their JSON records;
 * :mod:`symmo.io.sweep_table`: a sweep's run files and its one table;
-* :mod:`symmo.io.export`: the quintic spline sampled at a controller's rate, with torques.
+* :mod:`symmo.io.export`: ``symmo export``, the executed motion (:mod:`symmo.motion.executed`)
+  written as CSV or NPZ.
 """

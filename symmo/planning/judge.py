@@ -2,7 +2,7 @@ r"""The independent judge of a planned motion: is what the robot executes safe, 
 
 The judge knows nothing of symmo's sphere model or constraint rows. It checks the motion
 the robot runs, the quintic spline through the knots sampled at ``rate`` Hz exactly as
-``symmo export`` writes it (:func:`symmo.io.export.knot_spline`, :func:`symmo.io.export.sample`),
+``symmo export`` writes it (:func:`symmo.motion.executed.knot_spline`, :func:`symmo.motion.executed.sample`),
 against the URDF's own collision geometry:
 
 * **Obstacles.** :math:`\min_{i,g,o} d_{g,o}(t_i) \ge` ``clearance``: coal's distance at each
@@ -14,7 +14,7 @@ against the URDF's own collision geometry:
   (links joined by fixed joints are one body) that are not adjacent (one moved by the
   parent joint of the other's) and whose links the SRDF does not disable
   (``robot.disabled_collision_pairs``); ``self_distance_m`` is required :math:`\ge 0`.
-* **Limits.** :func:`symmo.io.export.limit_ratios` of the samples (:math:`|q - c|/h`,
+* **Limits.** :func:`symmo.motion.executed.limit_ratios` of the samples (:math:`|q - c|/h`,
   :math:`|\dot q|/\bar v`, :math:`|\tau|/\bar\tau` with RNEA torques), the largest over the
   joints, each required :math:`\le 1 + 10^{-6}`.
 * **Goal**, at the last knot :math:`q_{N-1}` (Pinocchio's forward kinematics): for a frame
@@ -37,10 +37,10 @@ import pinocchio as pin
 
 from symmo import checks
 from symmo.errors import ExportError, SpecError, UnknownNameError
-from symmo.io.export import Motion, MotionLimits, knot_spline, limit_ratios, sample
 from symmo.maps.geometry import rotation_matrix_value
 from symmo.model.collision import geometry_model
 from symmo.model.robot import require_robot
+from symmo.motion.executed import Motion, MotionLimits, knot_spline, limit_ratios, sample
 from symmo.scene.scene import Obstacle, Scene
 
 LIMIT_KINDS = ("position", "velocity", "effort")
