@@ -280,3 +280,17 @@ def test_a_compile_removes_the_build_folders_that_killed_compiles_left(tmp_path)
     os.utime(old, (day_ago, day_ago))
     compiled.compile_function(_toy_function("toy_orphans"), cache_dir=tmp_path)
     assert not old.exists() and fresh.is_dir()
+
+
+def test_background_compiles_run_the_compiler_at_a_lower_priority():
+    """The first solve of a new structure runs on the VM beside gcc: gcc yields it the CPU."""
+    from symmo.codegen import gcc
+
+    base = int(gcc.run_compiler(["nice"]).stdout)
+    seen = []
+    with gcc.background_priority():
+        seen.append(int(gcc.run_compiler(["nice"]).stdout))
+        gcc.map_within_deadline(lambda _: seen.append(int(gcc.run_compiler(["nice"]).stdout)), [0, 1], 2)
+    seen.append(int(gcc.run_compiler(["nice"]).stdout))
+    want = min(base + gcc.BACKGROUND_NICENESS, 19)
+    assert seen == [want, want, want, base]  # the pool's threads too; none after the block

@@ -73,6 +73,26 @@ def compile_deadline(seconds: float | None):
         _DEADLINE.at = previous
 
 
+#: The niceness of compiler runs started by a background compile: the solve on CasADi's VM that
+#: runs meanwhile keeps the cores it needs.
+BACKGROUND_NICENESS = 15
+
+
+@contextmanager
+def background_priority():
+    """Within this block (and the pools it starts), compiler runs yield the CPU to the solve."""
+    previous = getattr(_DEADLINE, "nice", 0)
+    _DEADLINE.nice = BACKGROUND_NICENESS
+    try:
+        yield
+    finally:
+        _DEADLINE.nice = previous
+
+
+def _lower_priority(niceness: int):
+    return (lambda: os.nice(niceness)) if niceness else None
+
+
 def run_compiler(command: list[str]) -> subprocess.CompletedProcess:
     """Run the C compiler (one place, so tests can count or forbid calls), until the deadline."""
     deadline = getattr(_DEADLINE, "at", None)
@@ -81,7 +101,14 @@ def run_compiler(command: list[str]) -> subprocess.CompletedProcess:
         raise CompileTimeout("the time limit was reached before the C compiler could run")
     _COMPILER_RUNS[0] += 1
     try:
-        return subprocess.run(command, capture_output=True, text=True, check=False, timeout=timeout)
+        return subprocess.run(
+            command,
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=timeout,
+            preexec_fn=_lower_priority(getattr(_DEADLINE, "nice", 0)),
+        )
     except subprocess.TimeoutExpired as exc:
         raise CompileTimeout(f"the C compiler was stopped at the time limit ({timeout:.2f} s left)") from exc
 
@@ -97,12 +124,12 @@ def usable_cpus() -> int:
 def map_within_deadline(work, items, jobs: int | None = None) -> None:
     """``work`` on each item in a pool of ``jobs`` threads (default: the usable CPUs).
 
-    Each worker keeps the calling thread's :func:`compile_deadline`.
+    Each worker keeps the calling thread's :func:`compile_deadline` and :func:`background_priority`.
     """
-    deadline = getattr(_DEADLINE, "at", None)
+    deadline, nice = getattr(_DEADLINE, "at", None), getattr(_DEADLINE, "nice", 0)
 
     def run(item):
-        _DEADLINE.at = deadline
+        _DEADLINE.at, _DEADLINE.nice = deadline, nice
         work(item)
 
     with ThreadPoolExecutor(max_workers=jobs or usable_cpus()) as pool:

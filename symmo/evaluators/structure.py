@@ -235,7 +235,8 @@ class Structure:
 
     def _compile_quietly(self, roles) -> None:
         try:
-            self.prepare(roles, "compiled")  # a failed compile leaves the VM, with one warning
+            with gcc.background_priority():  # the solve on the VM meanwhile keeps its cores
+                self.prepare(roles, "compiled")  # a failed compile leaves the VM, with one warning
         except Exception as exc:  # noqa: BLE001 - a daemon thread's error must not vanish
             _warn_once(f"the background compile of {roles} failed ({exc}); they stay in the VM")
             for role in roles:
