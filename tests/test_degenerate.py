@@ -9,6 +9,7 @@ import itertools
 
 import numpy as np
 import pytest
+from evaluator_agreement import assert_evaluators_agree
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from meshes import arm_urdf
@@ -151,25 +152,9 @@ def test_any_small_problem_solves_to_a_status_its_residuals_support(arguments):
 )
 @given(arguments=a_small_problem())
 def test_small_problems_compiled_agree_with_the_vm(arguments, compiled):
-    """1-3 joints and T of 1-3 through gcc: no non-SymmoError exception with either solver,
-    no silent VM fallback, and where both evaluators converge, the same objective."""
+    """1-3 joints and T of 1-3 through gcc (:func:`assert_evaluators_agree`)."""
     try:
         problem = symmo.Problem(**arguments)
     except SymmoError:
         return
-    for solver in ("al-gn", "ipopt-exact"):
-        results = {}
-        for evaluator in ("compiled", "reference"):
-            try:
-                result = symmo.solve(problem.build(evaluator=evaluator), solver)
-            except SymmoError:
-                continue
-            assert np.all(np.isfinite(result.q)) and result.status in symmo.nlp.result.STATUSES
-            assert result.evaluator == evaluator, (solver, result.evaluator)
-            results[evaluator] = result
-        if all(
-            evaluator in results and results[evaluator].converged for evaluator in ("compiled", "reference")
-        ):
-            np.testing.assert_allclose(
-                results["compiled"].objective, results["reference"].objective, rtol=1e-6, atol=1e-9
-            )
+    assert_evaluators_agree(problem)

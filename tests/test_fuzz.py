@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from evaluator_agreement import assert_evaluators_agree
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -293,21 +294,5 @@ def test_many_random_valid_problems(problem):
 )
 @given(problem=a_problem())
 def test_random_valid_problems_compiled_agree_with_the_vm(problem, compiled):
-    """The compiled evaluator (gcc, lane kernels) on random problems: no non-SymmoError
-    exception with either solver, and where both evaluators converge, the same objective."""
-    for solver in ("al-gn", "ipopt-exact"):
-        options = {"max_total_iterations": 200} if solver.startswith("al") else {"max_iter": 200}
-        results = {}
-        for evaluator in ("compiled", "reference"):
-            try:
-                results[evaluator] = symmo.solve(problem.build(evaluator=evaluator), solver, options)
-            except SymmoError:
-                results[evaluator] = None
-        for res in results.values():
-            if res is not None:
-                _check_result(res)
-        fast, vm = results["compiled"], results["reference"]
-        if fast is not None:
-            assert fast.evaluator == "compiled", fast.evaluator  # gcc ran: no silent VM fallback
-        if fast is not None and vm is not None and fast.converged and vm.converged:
-            np.testing.assert_allclose(fast.objective, vm.objective, rtol=1e-6, atol=1e-9)
+    """The compiled evaluator (gcc, lane kernels) on random problems (:func:`assert_evaluators_agree`)."""
+    assert_evaluators_agree(problem)
