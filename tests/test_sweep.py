@@ -199,6 +199,8 @@ def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler, fault_case):
     fault_case("Ctrl-C during a sweep")
 
 
+#: Runs of the killed-scheduler test: enough that the sweep is still running when it is killed.
+RUNS = 48
 #: A scheduler with two workers in a process of its own: it prints its address, then serves.
 SCHEDULER_PROCESS = (
     "import time\n"
@@ -213,7 +215,7 @@ SCHEDULER_PROCESS = (
 
 
 def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, scheduler, fault_case):
-    out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
+    out, path = tmp_path / "out", _obstacle_sweep(tmp_path, RUNS)
     script = _write(tmp_path / "scheduler.py", SCHEDULER_PROCESS)
     doomed = subprocess.Popen(
         [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True
@@ -226,7 +228,7 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
             stderr=subprocess.PIPE,
             text=True,
         )
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         while not (out / "runs").exists() or len(list((out / "runs").glob("*.npz"))) < 2:
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.02)
@@ -240,14 +242,14 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
     assert "run the same command again" in err
     assert not (out / "results.parquet").exists() and not list((out / "runs").glob("*.error.json"))
     finished = _npz(out)
-    said = int(re.search(r"(\d+) of 16 runs have their result files", last).group(1))
+    said = int(re.search(rf"(\d+) of {RUNS} runs have their result files", last).group(1))
     # a worker may still finish its run after its scheduler died: it writes that file whole
-    assert 2 <= said <= len(finished) < 16, (said, len(finished), last)
+    assert 2 <= said <= len(finished) < RUNS, (said, len(finished), last)
     table = sw.sweep(path, out, scheduler=scheduler)  # resumed on a scheduler that lives
-    assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == 16
+    assert table.attrs["sweep"]["skipped"] == len(finished) and len(table) == RUNS
     assert (table["status"] == "converged").all()
     after = _npz(out)
-    assert len(after) == 16 and all(after[name] == mtime for name, mtime in finished.items())
+    assert len(after) == RUNS and all(after[name] == mtime for name, mtime in finished.items())
     fault_case("SIGKILL of the sweep scheduler")
 
 
