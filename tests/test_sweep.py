@@ -25,7 +25,7 @@ import symmo
 from problems import build_problem
 from symmo.apps import sweep as sw
 from symmo.apps.sweep_file import load_sweep, parse_sweep
-from symmo.cli import sweep as sweep_cli
+from symmo.cli.main import main as symmo_main
 from symmo.errors import SpecError
 from symmo.io.result_file import load_result_file
 
@@ -176,7 +176,7 @@ def test_interrupt_then_rerun_does_only_the_rest(tmp_path, scheduler):
 def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler, fault_case):
     out, path = tmp_path / "out", _obstacle_sweep(tmp_path, 16)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "symmo.cli.sweep", str(path), "--out", str(out), "--workers", "2"],
+        [sys.executable, "-m", "symmo.cli.main", "sweep", str(path), "--out", str(out), "--workers", "2"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -223,7 +223,17 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
     try:
         address = doomed.stdout.readline().strip()
         proc = subprocess.Popen(
-            [sys.executable, "-m", "symmo.cli.sweep", str(path), "--out", str(out), "--scheduler", address],
+            [
+                sys.executable,
+                "-m",
+                "symmo.cli.main",
+                "sweep",
+                str(path),
+                "--out",
+                str(out),
+                "--scheduler",
+                address,
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -275,8 +285,9 @@ def test_failing_runs_are_rows_not_fatal(tmp_path, scheduler):
 
 def test_scheduler_flag_of_the_command_line(tmp_path, scheduler, capsys):
     out = tmp_path / "out"
-    code = sweep_cli.main(
+    code = symmo_main(
         [
+            "sweep",
             str(_reach_sweep(tmp_path, solvers='["al-gn"]')),
             "--out",
             str(out),
@@ -316,7 +327,7 @@ BAD_INPUT = {
 @pytest.mark.parametrize("case", sorted(BAD_INPUT))
 def test_bad_sweep_files_are_one_line_and_exit_2(tmp_path, capsys, case):
     text, message = BAD_INPUT[case]
-    code = sweep_cli.main([str(_write(tmp_path / "bad.toml", text)), "--out", str(tmp_path / "out")])
+    code = symmo_main(["sweep", str(_write(tmp_path / "bad.toml", text)), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and err.startswith("symmo: error:") and message in err, err
     assert not (tmp_path / "out").exists()
@@ -325,12 +336,14 @@ def test_bad_sweep_files_are_one_line_and_exit_2(tmp_path, capsys, case):
 def test_unreachable_scheduler_and_bad_output_folder(tmp_path, capsys):
     path = _reach_sweep(tmp_path, solvers='["al-gn"]')
     start = time.monotonic()
-    code = sweep_cli.main([str(path), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
+    code = symmo_main(
+        ["sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"]
+    )
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "cannot reach the dask scheduler" in err, err
     assert time.monotonic() - start < 15 and not (tmp_path / "out").exists()
     a_file = _write(tmp_path / "a_file", "keep")
-    code = sweep_cli.main([str(path), "--out", str(a_file)])
+    code = symmo_main(["sweep", str(path), "--out", str(a_file)])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "it is a file" in err and a_file.read_text() == "keep"
 

@@ -1,7 +1,7 @@
 """``symmo sweep SWEEP.toml --out DIR [--scheduler ADDRESS] [--workers N] [--json]``: the command.
 
 The machinery is :mod:`symmo.apps.sweep` (runs, cluster, resume) and :mod:`symmo.apps.sweep_file`
-(the file format, run keys, the table). ``python -m symmo.cli.sweep`` is the same command.
+(the file format, run keys, the table).
 """
 
 from __future__ import annotations
@@ -67,14 +67,3 @@ def run_sweep(args) -> int:
             f"table {info['table']}"
         )
     return 0
-
-
-def main(argv=None) -> int:
-    """``python -m symmo.cli.sweep`` (the same as ``symmo sweep``): bad input exits 2, Ctrl-C 130."""
-    from symmo.cli.main import main as symmo_main
-
-    return symmo_main(["sweep", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    sys.exit(main())
