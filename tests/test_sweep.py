@@ -77,7 +77,9 @@ def _obstacle_sweep(tmp_path, repeat: int) -> Path:
 
 
 def _npz(out: Path) -> dict[str, float]:
-    return {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.npz")}
+    """The finished result files (a temporary of a write under way, ``.<name>.*.tmp.npz``, is none)."""
+    runs = (out / "runs").glob("*.npz")
+    return {p.name: p.stat().st_mtime_ns for p in runs if not p.name.startswith(".")}
 
 
 def test_sweep_file_grid_runs_and_keys(tmp_path):
@@ -183,7 +185,7 @@ def test_sigint_on_the_command_line_then_rerun(tmp_path, scheduler, fault_case):
         start_new_session=True,  # its own process group, as in a terminal
     )
     deadline = time.monotonic() + 60
-    while not (out / "runs").exists() or not list((out / "runs").glob("*.npz")):
+    while not (out / "runs").exists() or not _npz(out):
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the workers too: they must stay quiet
@@ -239,7 +241,7 @@ def test_a_killed_scheduler_is_one_error_line_and_a_rerun_resumes(tmp_path, sche
             text=True,
         )
         deadline = time.monotonic() + 120
-        while not (out / "runs").exists() or len(list((out / "runs").glob("*.npz"))) < 2:
+        while not (out / "runs").exists() or len(_npz(out)) < 2:
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.02)
     finally:
