@@ -76,13 +76,14 @@ def relative_spread(base, delta, iterations: int = 30, seed: int = 0) -> float:
         numpy.linalg.LinAlgError: when B is not positive definite.
     """
     factor = scipy.linalg.cholesky_banded(lower_band(base), lower=True)
+    base, delta = sp.csr_matrix(base), sp.csr_matrix(delta)
     v = np.random.default_rng(seed).standard_normal(base.shape[0])
-    delta = sp.csr_matrix(delta)
+    v /= np.sqrt(v @ (base @ v))  # unit length in the B metric, as every iterate after it
     estimate = 0.0
     for _ in range(iterations):
-        w = scipy.linalg.cho_solve_banded((factor, True), delta @ v)
-        norm_b = float(np.sqrt(max(v @ (base @ v), 1e-300)))
-        estimate = abs(float(v @ (delta @ v))) / norm_b**2  # |Rayleigh quotient| in the B metric
+        dv = delta @ v
+        estimate = abs(float(v @ dv))  # |Rayleigh quotient| of the B-unit iterate
+        w = scipy.linalg.cho_solve_banded((factor, True), dv)
         size = float(np.sqrt(max(w @ (base @ w), 0.0)))
         if size == 0.0:
             return 0.0
