@@ -6,7 +6,7 @@ every :data:`EVERY_S` seconds, and a last line with its total::
 
     symmo: compiling 6 libraries of s68f9ebc16ea (newton, merit, first_order, ...): 0/6 done
     symmo: compiling 6 libraries of s68f9ebc16ea (newton, merit, first_order, ...): 2/6 done, 6 s
-    symmo: compiled 6 libraries of s68f9ebc16ea in 12.3 s
+    symmo: compiled 6 libraries of s68f9ebc16ea (newton, merit, first_order, ...) in 12.3 s
 
 Short compiles say nothing. ``SYMMO_PROGRESS=0`` silences every line (logs of batch jobs).
 """

@@ -234,8 +234,8 @@ class StepExpressions:
         A hybrid (:func:`hybrid_kind`) sums the exact Hessian of the terms it names and the
         Gauss-Newton Hessian of the others, from the same pieces as the other two kinds.
         """
-        exact = exact_terms(kind)
-        if kind == "gauss_newton" or (exact is not None and not exact & self.pieces.keys()):
+        exact = exact_terms(kind)  # a group's own terms (roles.group_role), never an empty set
+        if kind == "gauss_newton":
             return self.hess_gn
         if exact is not None:
             hess = ca.SX(self.c.numel(), self.c.numel())

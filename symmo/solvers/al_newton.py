@@ -161,8 +161,8 @@ class ALNewtonSolver:
                 ws.agreeing |= agree
             if set(exact) <= before:
                 return False
-            ws.kind = hybrid_kind(before | set(exact))
-            ws.use(self._oracle_for(ws.kind))
+            kind = hybrid_kind(before | set(exact))
+            ws.use(self._oracle_for(kind), kind)
         return True
 
     # --- solve ---------------------------------------------------------------------------
@@ -181,8 +181,9 @@ class ALNewtonSolver:
         nlp, opt = self.nlp, self.options
         start = time.perf_counter()
         self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
-        ws = Workspace(self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit)
-        ws.kind = self.kind
+        ws = Workspace(
+            self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit, kind=self.kind
+        )
         self._start(ws, x0)
         status, message, outer = self._outer(ws)
         solve_s = time.perf_counter() - start

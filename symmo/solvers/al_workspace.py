@@ -51,12 +51,21 @@ class Workspace:
         damping: the initial Levenberg-Marquardt damping.
         record: the callback of every evaluated iterate (default a :class:`HistoryRecorder`).
         time_limit: the run's limit in seconds (what the message says when it is reached).
+        kind: the Hessian kind of ``oracle`` (:meth:`use` changes both).
     """
 
     PHASES = ("evaluation", "assembly", "factorisation", "line_search", "curvature_choice")
     COUNTS = ("evaluations", "factorisations", "merit_evaluations")
 
-    def __init__(self, oracle, deadline: float, damping: float, record=None, time_limit: float = math.inf):
+    def __init__(
+        self,
+        oracle,
+        deadline: float,
+        damping: float,
+        record=None,
+        time_limit: float = math.inf,
+        kind: str = "gauss_newton",
+    ):
         self._bind(oracle)
         self.saved = {name: np.zeros(getattr(self, name).size) for name in ("x", "grad", "g", "h")}
         self.deadline, self.time_limit = deadline, time_limit
@@ -66,7 +75,7 @@ class Workspace:
         self.timings = dict.fromkeys(self.PHASES, 0.0)
         self.counts = dict.fromkeys(self.COUNTS, 0)
         self.record = record if record is not None else HistoryRecorder()
-        self.kind = "gauss_newton"  # the Hessian kind of the oracle in use
+        self.kind = kind  # the Hessian kind of the oracle in use
         self.term_rates = None  # al-hybrid's rates per term, at its last choice
         self.choices = 0  # how many times al-hybrid has chosen its exact terms
         self.agreeing = frozenset()  # terms al-hybrid found with equal exact and GN Hessians
@@ -79,13 +88,14 @@ class Workspace:
         self.grad, self.g, self.h = oracle.grad, oracle.g, oracle.h
         self.banded = oracle.banded
 
-    def use(self, oracle) -> None:
-        """Go on with another oracle of the same structure (another Hessian kind).
+    def use(self, oracle, kind: str) -> None:
+        """Go on with another oracle of the same structure, of Hessian ``kind``.
 
         x, the multipliers and the penalty move over; f, g, h and L are evaluated there afresh.
         """
         state = {name: getattr(self, name).copy() for name in ("x", "lam_g", "lam_h", "mu")}
         self._bind(oracle)
+        self.kind = kind
         for name, value in state.items():
             getattr(self, name)[:] = value
 
