@@ -33,6 +33,16 @@ def test_violations_and_worst_constraint(nlp):
     np.testing.assert_array_equal(nlp.full_trajectory(x)[1:].ravel(), x)
 
 
+def test_row_steps_are_the_steps_the_labels_name(nlp):
+    import re
+
+    for labels, steps in ((nlp.g_labels, nlp.g_steps), (nlp.h_labels, nlp.h_steps)):
+        named = [int(re.search(r"t=(\d+)", label).group(1)) for label in labels]
+        assert len(steps) == len(labels)
+        np.testing.assert_array_equal(steps, named)
+    assert len(set(nlp.g_steps)) > 1
+
+
 def test_lagrangian_gradient_and_hessian_against_finite_differences(nlp):
     x = _x(nlp, 1)
     rng = np.random.default_rng(2)

@@ -13,7 +13,7 @@ from symmo.errors import SpecError
 from symmo.planning.goal import JointTarget, PoseTarget
 from symmo.planning.ik import ik
 from symmo.planning.judge import judge
-from symmo.planning.plan import SEED_KINDS, plan
+from symmo.planning.plan import SEED_KINDS, SUCCESSES, plan
 from symmo.planning.structure import PlanSettings
 from symmo.scene.scene import Obstacle, Scene
 
@@ -138,3 +138,69 @@ def test_the_retreat_seed_backs_the_hand_off_along_its_own_axis(panda, goal):
     path = retreat(HOME, GOAL_Q, None, q, 22)
     assert path.shape == (22, panda.nq) and np.allclose(path[0], HOME) and np.allclose(path[-1], GOAL_Q)
     assert retreat(HOME, GOAL_Q, None, None, 22) is None
+
+
+def test_a_goal_set_member_the_model_refuses_is_blocked_and_the_plan_ends_at_another(panda):
+    """A joint goal set whose nearer member has the hand inside a block. The attempt toward it
+    fails at the goal end (``_failed_at_goal``), the seed order then skips it, and the plan
+    ends at the other member: each attempt of a goal set is constrained to its own member."""
+    from symmo.planning import plan as plan_module
+    from symmo.planning.seeds import in_order, straight
+    from symmo.planning.structure import family_structure
+    from symmo.scene.panda import hand_placement
+    from symmo.solvers import make_solver
+
+    blocked_q = GOAL_Q
+    other = GOAL_Q + np.array([-2.8, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # farther from HOME: tried second
+    block = Obstacle("block", "box", tuple(hand_placement(blocked_q).translation), size=(0.12, 0.12, 0.3))
+    scene = Scene((block,))
+    assert not judge(panda, scene, np.vstack([blocked_q, blocked_q]), 0.1).success
+    result = plan(panda, scene, HOME, np.array([other, blocked_q]), time_limit=60, settings=SETTINGS)
+    assert result.success, result.summary()
+    rows = result.goal_configurations
+    toward = [a for a in result.attempts if np.allclose(rows[a.goal], blocked_q)]
+    assert len(toward) == 1 and toward[0].status not in SUCCESSES, result.summary()
+    np.testing.assert_allclose(result.q[-1], other, atol=1e-4)
+    verdict = judge(panda, scene, result.q, result.dt, goal=JointTarget(other[None]).judge_goal(result.q[-1]))
+    assert verdict.success, verdict.failures
+
+    target = JointTarget(blocked_q[None])
+    structure = family_structure(panda, scene, HOME, target, settings=SETTINGS)
+    motion = structure.motion.with_parameters(
+        {**structure.parameters(scene, HOME, target), "goal.target": blocked_q}
+    )
+    engine = make_solver("al-gn", plan_module.MOTION_OPTIONS).setup(motion)
+    refused = engine.run(straight(HOME, blocked_q, SETTINGS.T + 2)[1:])
+    assert not refused.feasible and plan_module._failed_at_goal(engine.nlp, refused)
+    goals = np.array([blocked_q, other])
+    args = (structure, motion, HOME, goals, np.random.default_rng(0), 0, 2, lambda: 10.0, ("straight", "via"))
+    every = [goal for _, _, goal in in_order(*args, 1, None, set())]  # skip 1: goal 0's line was tried
+    kept = [goal for _, _, goal in in_order(*args, 1, None, {0})]
+    assert 0 in every and 1 in kept and 0 not in kept
+
+
+def test_a_motion_feasible_short_of_stationarity_is_returned_as_feasible(panda, goal, monkeypatch):
+    """The plan returns the first motion its residuals call feasible, labelled "feasible" when
+    it is not yet stationary: a planner's user needs a motion that holds."""
+    from symmo.planning import plan as plan_module
+    from symmo.planning.seeds import straight
+    from symmo.planning.structure import family_structure
+    from symmo.solvers import make_solver
+
+    scene = _scene()
+    target = JointTarget(GOAL_Q[None])
+    structure = family_structure(panda, scene, HOME, target, settings=SETTINGS)
+    motion = structure.motion.with_parameters(structure.parameters(scene, HOME, target))
+    seed = straight(HOME, GOAL_Q, SETTINGS.T + 2)[1:]
+
+    def stopped_after(cap):
+        options = {**plan_module.MOTION_OPTIONS, "max_total_iterations": cap}
+        return options, make_solver("al-gn", options).setup(motion).run(seed)
+
+    cap = next((c for c in range(1, 60) if (r := stopped_after(c)[1]).feasible and not r.converged), None)
+    assert cap is not None, "no iteration cap stops this solve feasible but not stationary"
+    monkeypatch.setattr(plan_module, "MOTION_OPTIONS", stopped_after(cap)[0])
+    result = plan(panda, scene, HOME, GOAL_Q, time_limit=60, settings=SETTINGS, kinds=("straight",))
+    assert result.success and result.status == "success"
+    assert [a.status for a in result.attempts] == ["feasible"] and result.winner == "straight"
+    assert not result.result.converged and result.result.feasible

@@ -30,6 +30,23 @@ def test_structure_key_ignores_values_and_sees_structure():
     assert key(build_problem("reach")) != key(a)
 
 
+def test_the_code_version_reads_the_emitting_modules_only():
+    from pathlib import Path
+
+    from symmo.evaluators.structure_key import _outside_emission
+
+    for kept in (
+        "evaluators/roles.py",
+        "planning/structure.py",
+        "planning/goal.py",
+        "constraints/collision.py",
+    ):
+        assert not _outside_emission(Path(kept)), kept
+    for left in ("cli/main.py", "solvers/al_newton.py", "planning/plan.py", "planning/judge.py"):
+        assert _outside_emission(Path(left)), left
+    assert not _outside_emission(Path("planning/planner.py"))  # a name that only starts alike
+
+
 def test_parameter_changes_run_no_compiler(compiled):
     nlp = build_problem("grasp_cylinder").build()
     first = symmo.solve(nlp, "al-gn")

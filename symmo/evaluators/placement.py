@@ -57,6 +57,17 @@ def row_layout(problem, groups: list[CliqueGroup], row_counts: dict) -> tuple[in
     return g_pos, h_pos, g_labels, h_labels
 
 
+def row_steps(groups: list[CliqueGroup], m_g: int, m_h: int) -> tuple[np.ndarray, np.ndarray]:
+    """The step t of every row of g and of h (shapes (m_g,), (m_h,)), from the groups' row indices."""
+    out = {"g": np.zeros(m_g, dtype=np.int64), "h": np.zeros(m_h, dtype=np.int64)}
+    for grp in groups:
+        for which in ("g", "h"):
+            index = getattr(grp, f"{which}_index")
+            if index is not None and len(index):
+                out[which][index] = np.repeat(np.asarray(grp.steps), getattr(grp, f"m_{which}"))
+    return out["g"], out["h"]
+
+
 def clique_indices(grp: CliqueGroup, d: int, n: int, bandwidth: int) -> None:
     """Gather indices of the clique input and scatter targets of its gradient and Hessian."""
     W = grp.width

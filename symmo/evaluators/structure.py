@@ -70,6 +70,7 @@ class Structure:
         groups: the :class:`~symmo.evaluators.cliques.CliqueGroup` list.
         layout: the :class:`~symmo.problem.parameters.ParameterLayout` of P.
         g_labels, h_labels: one label per row.
+        g_steps, h_steps: the step t of each row.
         has_exact_hessian: False when a term supplies its own approximate gradient.
     """
 
@@ -81,6 +82,7 @@ class Structure:
         self.groups = [_cliques.CliqueGroup.from_dict(g) for g in meta["groups"]]
         self.layout = ParameterLayout({k: np.zeros(v) for k, v in meta["layout"].items()})
         self.g_labels, self.h_labels = meta["g_labels"], meta["h_labels"]
+        self.g_steps, self.h_steps = _placement.row_steps(self.groups, self.m_g, self.m_h)
         self.has_exact_hessian = meta["has_exact_hessian"]
         self.libraries: dict = meta.get("libraries", {})
         self._meta = meta

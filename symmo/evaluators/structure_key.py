@@ -16,8 +16,10 @@ from pathlib import Path
 
 import casadi as ca
 
-#: Modules that cannot change what a structure emits (front ends, solvers, results, I/O):
-#: editing them keeps the compiled structures; any other symmo source is part of the key.
+#: Packages and modules (paths under symmo/, without ".py") that cannot change what a
+#: structure emits (front ends, solvers, results, I/O, the planner's search around its
+#: structures): editing them keeps the compiled structures; any other symmo source is part
+#: of the key. ``planning/structure`` builds the family problems, so it stays in the key.
 _NOT_EMISSION = (
     "cli",
     "io",
@@ -26,6 +28,13 @@ _NOT_EMISSION = (
     "apps",
     "experiments",
     "solvers",
+    "planning/ik",
+    "planning/judge",
+    "planning/plan",
+    "planning/problems",
+    "planning/sampling",
+    "planning/seeds",
+    "planning/validity",
 )
 
 
@@ -35,11 +44,17 @@ def code_version() -> str:
     root = Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
-        if path.relative_to(root).parts[0].removesuffix(".py").startswith(_NOT_EMISSION):
+        if _outside_emission(path.relative_to(root)):
             continue
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()
+
+
+def _outside_emission(relative: Path) -> bool:
+    """Whether the source file ``relative`` (to symmo/) is in :data:`_NOT_EMISSION`."""
+    name = relative.with_suffix("").as_posix()
+    return any(name == entry or name.startswith(entry + "/") for entry in _NOT_EMISSION)
 
 
 def structure_record(problem) -> dict:

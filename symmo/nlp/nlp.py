@@ -127,6 +127,8 @@ class TrajectoryNLP:
     )
     g_labels = property(lambda self: self.structure.g_labels, doc="One label per row of g.")
     h_labels = property(lambda self: self.structure.h_labels, doc="One label per row of h.")
+    g_steps = property(lambda self: self.structure.g_steps, doc="The step t of each row of g.")
+    h_steps = property(lambda self: self.structure.h_steps, doc="The step t of each row of h.")
     has_exact_hessian = property(
         lambda self: self.structure.has_exact_hessian,
         doc="False when a term supplies its own approximate gradient (no exact Hessian exists).",

@@ -12,9 +12,13 @@ problem of a known family runs with no compile. A plan
    an OMPL RRT-Connect path to the goal
    set, valid by the model, which is the seed that converges most often once the straight
    line has failed; then straight lines to the other goal configurations, nearest first;
-   lines through via points; and more RRT-Connect paths;
-3. returns the converged :class:`~symmo.nlp.result.Result` (judged by its own recomputed
-   residuals) and every attempt with its seed kind, status and time.
+   lines through via points; and more RRT-Connect paths. When every seed has failed and time
+   is left, new IK seeds give new goal configurations, and their seeds are tried in turn
+   (:data:`GOAL_ROUNDS` rounds at most);
+3. returns the first :class:`~symmo.nlp.result.Result` that is feasible by its own
+   recomputed residuals (converged, or stopped feasible short of stationarity) and every
+   attempt with its seed kind, status and time. A goal configuration whose attempt failed at
+   the goal end (:func:`_failed_at_goal`) gets no more seeds.
 
 It is deterministic for a given ``seed`` (the IK seeds, via points and the RRT's random
 numbers all derive from it) unless the time limit cuts it short.
@@ -29,22 +33,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from symmo import checks
+from symmo.nlp.result import TOLERANCES
 from symmo.planning import seeds as _seeds
 from symmo.planning.goal import JointTarget, PoseTarget, as_goal
-from symmo.planning.ik import distinct_rows, solve_ik
+from symmo.planning.ik import distinct_rows, is_new, solve_ik
 from symmo.planning.structure import PlanSettings, family_structure
-from symmo.planning.validity import Validity
 from symmo.scene.scene import Scene
 from symmo.solvers import make_solver
 
 #: The seed kinds.
 SEED_KINDS = ("straight", "retreat", "via", "rrt")
+#: The statuses of an attempt whose motion the plan returns: optimal by its residuals, or
+#: feasible by them (within the violation tolerance, not yet stationary). A planner's user
+#: needs a motion that holds; the judge then checks it on the meshes.
+SUCCESSES = ("converged", "feasible")
 #: The most of the plan's time limit one optimization may take (the rest is for the other seeds).
 ATTEMPT_SHARE = 0.6
-#: Goal configurations a ``retreat`` seed is made for, at most.
-RETREAT_GOALS = 2
-#: RRT-Connect paths tried at most per plan, and the planning time of each, s.
-RRT_PATHS, RRT_BUDGET_S = 3, 1.0
+#: An unconverged attempt failed at the goal when its worst row at the last two knots is at
+#: least this share of its worst row anywhere, and at least this violation (m or rad; a
+#: near miss may still be mended by another seed) (:func:`_failed_at_goal`).
+GOAL_END_SHARE, GOAL_END_VIOLATION = 0.5, 1e-3
+#: Rounds of new IK seeds (new goal configurations) once every seed has failed with time left.
+GOAL_ROUNDS = 3
 #: AL-Newton options of a motion attempt (the time limit is set per attempt). The Hessian is
 #: Gauss-Newton all through, KOMO's choice: the collision rows' curvature (second derivatives
 #: of the kinematics on every active step) costs more than the iterations it saves on scenes,
@@ -54,11 +64,17 @@ MOTION_OPTIONS = {"max_total_iterations": 300, "constraint_curvature": False}
 
 @dataclass(frozen=True)
 class Attempt:
-    """One optimization of the plan: its seed kind, the outcome and the time it took.
+    """One optimization of the plan: its seed kind, the outcome, the time it took, and the goal.
 
-    ``status`` is "converged" when the result's own residuals say so
-    (:attr:`~symmo.nlp.result.Result.converged`), whatever the solver claimed, and the
-    solver's status otherwise: the plan keeps the first such result, and the winner is its kind.
+    ``goal`` is the row of :attr:`Plan.goal_configurations` the seed headed for; for a joint
+    goal set, the attempt's motion is constrained to end there. ``iterations``: the solver's
+    Newton iterations.
+
+    ``status`` is "converged" when the result's own residuals say it is optimal
+    (:attr:`~symmo.nlp.result.Result.converged`), "feasible" when they say it holds every
+    constraint (:attr:`~symmo.nlp.result.Result.feasible`) but is not stationary, whatever the
+    solver claimed, and the solver's status otherwise. The plan keeps the first result of a
+    status in :data:`SUCCESSES`, and the winner is its kind.
     """
 
     kind: str
@@ -66,6 +82,8 @@ class Attempt:
     solve_s: float
     max_violation: float
     objective: float
+    goal: int = 0
+    iterations: int = 0
 
     def to_dict(self) -> dict:
         """JSON-able fields."""
@@ -77,14 +95,14 @@ class Plan:
     """What :func:`plan` returns.
 
     Attributes:
-        result: the converged motion (:class:`~symmo.nlp.result.Result`), or None.
+        result: the motion (:class:`~symmo.nlp.result.Result`, feasible by its residuals), or None.
         attempts: every optimization, in order.
         goal: the goal (:class:`~symmo.planning.goal.PoseTarget` or ``JointTarget``).
         goal_configurations: (k, nq) the goal configurations the seeds headed for.
         plan_s: wall time of the whole plan, s (IK and every attempt).
         ik_s: of which the IK, s.
         time_limit: the plan's wall-time budget, s.
-        status: "success" (a converged motion), "no_goal_configuration" (no collision-free
+        status: "success" (a feasible motion), "no_goal_configuration" (no collision-free
             IK solution was found), "infeasible" (every attempt ended without converging) or
             "time_limit" (the time ran out first).
     """
@@ -101,13 +119,13 @@ class Plan:
 
     @property
     def success(self) -> bool:
-        """Whether a motion converged (by its residuals)."""
+        """Whether a motion was found that is feasible by its residuals."""
         return self.result is not None
 
     @property
     def winner(self) -> str | None:
         """The seed kind of the motion returned."""
-        return next((a.kind for a in reversed(self.attempts) if a.status == "converged"), None)
+        return next((a.kind for a in reversed(self.attempts) if a.status in SUCCESSES), None)
 
     @property
     def q(self) -> np.ndarray | None:
@@ -189,14 +207,14 @@ def plan(
     out = Plan(
         None, [], target, np.zeros((0, robot.nq)), 0.0, 0.0, "no_goal_configuration", settings.dt, time_limit
     )
+    lift = _lift(structure, params, target, seed, left) if isinstance(target, PoseTarget) else None
+    search = _Search(out, engine, structure, start, rng, seed, vias, left, kinds, lift)
     if isinstance(target, PoseTarget):
         # One IK solution first, and its straight line: most problems end there. Then more.
         first = solve_ik(structure, params, ik_seeds, 1, seed, [*known_goals, start], 0.3 * left(), 0.05)
         out.ik_s, out.goal_configurations = first.solve_s, first.configurations
         if len(first) and "straight" in kinds:
-            out.status = _optimize(
-                out, engine, structure, start, first.configurations, rng, seed, 0, left, ("straight",)
-            )
+            out.status = search.optimize(first.configurations, ("straight",))
         if out.success or left() <= 0:
             out.plan_s = time.perf_counter() - began
             return out
@@ -211,8 +229,23 @@ def plan(
     if len(goals):
         goals = np.vstack([goals[:skip], _nearest_first(goals[skip:], start)])
         out.goal_configurations = goals
-        lift = _lift(structure, params, target, seed, left) if isinstance(target, PoseTarget) else None
-        out.status = _optimize(out, engine, structure, start, goals, rng, seed, vias, left, kinds, skip, lift)
+        out.status = search.optimize(goals, skip=skip)
+        rounds = 0
+        while isinstance(target, PoseTarget) and out.status == "infeasible" and rounds < GOAL_ROUNDS:
+            # every seed ended without a motion and time is left: goal configurations from new IK seeds
+            rounds += 1
+            more = solve_ik(
+                structure, params, ik_seeds, goal_configurations, seed + 1 + rounds, (), 0.3 * left(), 0.05
+            )
+            out.ik_s += more.solve_s
+            new = [q for q in more.configurations if is_new(q, goals, 0.05)]
+            if not new or left() <= 0:
+                continue
+            fresh, goals = len(goals), np.vstack([goals, _nearest_first(np.array(new), start)])
+            out.goal_configurations = goals
+            out.status = search.optimize(goals, skip=fresh, fresh=fresh)
+        if out.status == "infeasible" and left() <= 0:
+            out.status = "time_limit"
     out.plan_s = time.perf_counter() - began
     return out
 
@@ -240,69 +273,80 @@ def _check_kinds(kinds) -> tuple[str, ...]:
     return kinds
 
 
-def _seed_trajectories(structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift):
-    """Yield (kind, knots (T+2, nq)) in the module doc's order; via and RRT seeds are built when reached.
+def _failed_at_goal(nlp, result) -> bool:
+    """Whether an unconverged attempt's worst rows are at its last two knots (the goal's).
 
-    The straight lines to the first ``skip`` goals were tried already.
+    There the goal configuration itself, or its approach, is what the model refuses (a hand
+    that cannot slide into its grasp): other seeds to the same goal end the same way.
     """
-    knots = structure.settings.T + 2
-    lines = (
-        [("straight", _seeds.straight(start, g, knots)) for g in goals[skip:]] if "straight" in kinds else []
-    )
-    if lines and not skip:
-        yield lines.pop(0)
-    if lift is not None and "retreat" in kinds:
-        start_up = lift(start)
-        for g in goals[:RETREAT_GOALS]:
-            if (path := _seeds.retreat(start, g, start_up, lift(g), knots)) is not None:
-                yield "retreat", path
-    if "via" not in kinds and "rrt" not in kinds:
-        yield from lines
-        return
-    validity = Validity(motion.problem)
-    lower = np.asarray(structure.robot.lower_limits, float)
-    upper = np.asarray(structure.robot.upper_limits, float)
-
-    def sampled(k):
-        budget = min(RRT_BUDGET_S, 0.5 * left())
-        if budget > 0.01 and "rrt" in kinds:
-            path = _seeds.sampled(start, goals, validity, lower, upper, knots, budget, seed + k)
-            if path is not None:
-                yield "rrt", path
-
-    yield from sampled(0)
-    yield from lines
-    if "via" in kinds:
-        for g in goals:
-            for via in _seeds.via_points(start, g, validity, rng, vias, lower, upper):
-                yield "via", _seeds.through(start, via, g, knots)
-    for k in range(1, RRT_PATHS):
-        yield from sampled(k)
+    v = nlp.violations(result.x)
+    if not v.size or not np.all(np.isfinite(v)) or v.max() <= TOLERANCES["violation"]:
+        return False
+    steps = np.concatenate([nlp.g_steps, nlp.h_steps])
+    at_goal = v[steps >= nlp.structure.T].max(initial=0.0)
+    return bool(at_goal >= GOAL_END_SHARE * v.max() and at_goal >= GOAL_END_VIOLATION)
 
 
-def _optimize(
-    out: Plan, engine, structure, start, goals, rng, seed, vias, left, kinds, skip=0, lift=None
-) -> str:
-    trajectories = _seed_trajectories(
-        structure, engine.nlp, start, goals, rng, seed, vias, left, kinds, skip, lift
-    )
-    for kind, knots in trajectories:
-        if left() <= 0:
-            return "time_limit"
-        budget = min(left(), ATTEMPT_SHARE * out.time_limit)
-        engine.options = dataclasses.replace(engine.options, time_limit=max(1e-3, budget))
-        began = time.perf_counter()
-        result = engine.run(knots[1:])
-        out.attempts.append(
-            Attempt(
-                kind,
-                "converged" if result.converged else result.status,
-                time.perf_counter() - began,
-                result.max_violation,
-                result.objective,
-            )
+@dataclass
+class _Search:
+    """The plan's attempts: the engine, the seeds' context, and the goals blocked so far."""
+
+    out: Plan
+    engine: object
+    structure: object
+    start: np.ndarray
+    rng: np.random.Generator
+    seed: int
+    vias: int
+    left: object
+    kinds: tuple
+    lift: object = None
+    blocked: set = dataclasses.field(default_factory=set)
+
+    def optimize(self, goals, kinds=None, skip: int = 0, fresh: int = 0) -> str:
+        """Optimize from the seeds toward ``goals`` until a motion is feasible; the plan's status.
+
+        ``skip`` and ``fresh``: see :func:`~symmo.planning.seeds.in_order`.
+        """
+        out, engine, left = self.out, self.engine, self.left
+        kinds = self.kinds if kinds is None else kinds
+        motion = engine.nlp
+        trajectories = _seeds.in_order(
+            self.structure,
+            motion,
+            self.start,
+            goals,
+            self.rng,
+            self.seed,
+            self.vias,
+            left,
+            kinds,
+            skip,
+            self.lift,
+            self.blocked,
+            fresh,
         )
-        if result.converged:
-            out.result = result
-            return "success"
-    return "time_limit" if left() <= 0 else "infeasible"
+        target = next(
+            (f"{c.label}.target" for c in motion.problem.constraints if c.family == "joint_goal"), None
+        )
+        for kind, knots, goal in trajectories:
+            if left() <= 0:
+                return "time_limit"
+            budget = min(left(), ATTEMPT_SHARE * out.time_limit)
+            engine.options = dataclasses.replace(engine.options, time_limit=max(1e-3, budget))
+            began = time.perf_counter()
+            if target is not None:  # a joint goal (set): this attempt ends at its own member
+                engine.setup(motion.with_parameters({target: goals[goal]}))
+            result = engine.run(knots[1:])
+            status = "converged" if result.converged else "feasible" if result.feasible else result.status
+            out.attempts.append(
+                Attempt(
+                    kind, status, time.perf_counter() - began, result.max_violation, result.objective, goal
+                )
+            )
+            if result.feasible:
+                out.result = result
+                return "success"
+            if _failed_at_goal(engine.nlp, result):
+                self.blocked.add(goal)
+        return "time_limit" if left() <= 0 else "infeasible"

@@ -46,12 +46,15 @@ def benchmark_settings(name: str) -> PlanSettings:
 
     The fingers close in on the objects the benchmark's hands reach for (a can in a box has
     them 1 cm away on the meshes), and slide down along the walls, so their swept rows take
-    the tangent plane (``sliding_links``); the coarse cover of the other links is the default.
+    the tangent plane (``sliding_links``); so does the hand, whose coarse spheres pass the
+    neighbours of the object it grasps within millimetres (with the ball's charge, such a
+    grasp is reached only by ever shorter steps). The coarse cover of the other links is the
+    default.
     """
     benchmark_robot(name)
-    from symmo.scene.panda import FINGERS
+    from symmo.scene.panda import FINGERS, HAND_FRAME
 
-    return PlanSettings(fine_links=FINGERS, sliding_links=FINGERS)
+    return PlanSettings(fine_links=FINGERS, sliding_links=(*FINGERS, HAND_FRAME))
 
 
 def problem_goal(problem, kind: str) -> PoseTarget | JointTarget:
@@ -105,6 +108,7 @@ class ProblemRun:
             "attempts": len(self.plan.attempts),
             "winner": self.plan.winner,
             "seeds": [a.kind for a in self.plan.attempts],
+            "tried": [a.to_dict() for a in self.plan.attempts],
             "min_distance_m": value("min_distance_m"),
             "self_distance_m": value("self_distance_m"),
             "goal_position_error_m": value("goal_position_error_m"),

@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from symmo.planning.ik import solve_ik
 from symmo.planning.sampling import resample, rrt_connect
+from symmo.planning.validity import Validity
 
 #: Added to the midpoint for the retract via point (shoulder and elbow back, the wrist up), rad.
 RETRACT_OFFSET = np.array([0.0, -0.6, 0.0, 0.6, 0.0, 0.4, 0.0])
@@ -30,6 +31,10 @@ RETRACT_OFFSET = np.array([0.0, -0.6, 0.0, 0.6, 0.0, 0.4, 0.0])
 RETREAT_DISTANCE = 0.12
 #: Spread of the random via points around the midpoint, rad.
 VIA_SPREAD = 0.6
+#: Goal configurations a ``retreat`` seed is made for, at most.
+RETREAT_GOALS = 2
+#: RRT-Connect paths tried at most per plan, and the planning time of each, s.
+RRT_PATHS, RRT_BUDGET_S = 3, 1.0
 
 
 def straight(start, goal, knots: int) -> np.ndarray:
@@ -98,3 +103,60 @@ def retreat(start, goal, start_up, goal_up, knots: int) -> np.ndarray | None:
     """Start, its backed-off configuration, the goal's, the goal (those found); None if neither was."""
     ups = [q for q in (start_up, goal_up) if q is not None]
     return resample(np.vstack([start, *ups, goal]), knots) if ups else None
+
+
+def in_order(structure, motion, start, goals, rng, seed, vias, left, kinds, skip, lift, blocked, fresh=0):
+    """Yield (kind, knots (T+2, nq), goal index) in :func:`~symmo.planning.plan.plan`'s order, when reached.
+
+    ``left()`` is the plan's time left (it bounds the RRT's); ``lift`` backs a configuration's
+    frame off (the retreat seeds; None: none); ``kinds`` the seed kinds to yield.
+
+    The straight lines to the first ``skip`` goals were tried already, and every seed but the
+    RRT's (which heads for any open goal) to the first ``fresh``. Goals in ``blocked``
+    (an attempt toward them failed at the goal end) get no more seeds;
+    the set grows while the generator runs.
+    """
+    knots = structure.settings.T + 2
+
+    def open_goals() -> list[int]:
+        return [i for i in range(len(goals)) if i not in blocked]
+
+    lines = list(range(skip, len(goals))) if "straight" in kinds else []
+    if lines and not skip:
+        i = lines.pop(0)
+        yield "straight", straight(start, goals[i], knots), i
+    if lift is not None and "retreat" in kinds:
+        start_up = lift(start)
+        for i in [i for i in open_goals() if i >= fresh][:RETREAT_GOALS]:
+            if (path := retreat(start, goals[i], start_up, lift(goals[i]), knots)) is not None:
+                yield "retreat", path, i
+
+    def straight_lines():
+        for i in lines:
+            if i not in blocked:
+                yield "straight", straight(start, goals[i], knots), i
+
+    if "via" not in kinds and "rrt" not in kinds:
+        yield from straight_lines()
+        return
+    validity = Validity(motion.problem)
+    lower = np.asarray(structure.robot.lower_limits, float)
+    upper = np.asarray(structure.robot.upper_limits, float)
+
+    def rrt(k):
+        budget = min(RRT_BUDGET_S, 0.5 * left())
+        live = open_goals()
+        if budget > 0.01 and "rrt" in kinds and live:
+            path = sampled(start, goals[live], validity, lower, upper, knots, budget, seed + k)
+            if path is not None:
+                yield "rrt", path, live[int(np.argmin(np.abs(goals[live] - path[-1]).max(axis=1)))]
+
+    yield from rrt(0)
+    yield from straight_lines()
+    if "via" in kinds:
+        for i in range(fresh, len(goals)):
+            for via in via_points(start, goals[i], validity, rng, vias, lower, upper):
+                if i not in blocked:
+                    yield "via", through(start, via, goals[i], knots), i
+    for k in range(1, RRT_PATHS):
+        yield from rrt(k)
