@@ -42,6 +42,7 @@ nav:
       - Sweeps on Dask: tutorials/sweeps.md
       - Gauss-Newton against exact: tutorials/diagnose.md
       - Exporting to a controller: tutorials/export.md
+      - Adding a term or constraint family: tutorials/new-family.md
   - The paper's experiments: measurements/experiments/report.md
   - Reference:
       - The problem record: spec-schema.md

@@ -1,7 +1,7 @@
 """Test-suite configuration: the evaluator, and tests marked ``gcc`` that need a C compiler.
 
 symmo compiles every new problem structure by default (seconds of gcc each); the suite
-builds a few hundred structures, so it evaluates with CasADi's VM (``SYMMO_COMPILE=0``)
+builds a few hundred structures, so it evaluates with CasADi's VM (``SYMMO_EVALUATOR=reference``)
 unless a test asks for compiled code with the ``compiled`` fixture (its tests carry the
 ``gcc`` marker). Outside CI those skip, with the reason, when gcc is absent; with CI=true
 they run and fail, since `.ci/run` installs gcc. Tests marked ``robot_data`` need
@@ -15,13 +15,13 @@ import shutil
 
 import pytest
 
-os.environ.setdefault("SYMMO_COMPILE", "0")
+os.environ.setdefault("SYMMO_EVALUATOR", "reference")
 
 
 @pytest.fixture
 def compiled(monkeypatch, tmp_path_factory):
     """Compiled per-step functions for this test, in a cache folder shared by the session."""
-    monkeypatch.setenv("SYMMO_COMPILE", "1")
+    monkeypatch.setenv("SYMMO_EVALUATOR", "compiled")
     monkeypatch.setenv("SYMMO_CACHE_DIR", str(_session_cache(tmp_path_factory)))
 
 

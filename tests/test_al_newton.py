@@ -96,12 +96,45 @@ def test_gauss_newton_with_constraint_curvature_differs_from_exact_by_objective_
     np.testing.assert_allclose(gn - exact, ref, atol=1e-10)
 
 
-def test_the_oracle_is_built_once_per_structure_and_options():
+def test_the_oracle_is_built_once_per_structure_options_and_thread():
+    import threading
+
     nlp = chain_nlp(T=5)
     first = make_solver("al-gn").setup(nlp)
     again = make_solver("al-gn").setup(nlp.with_parameters({"velocity.weight": 0.5}))
     assert first._oracle is again._oracle
     assert make_solver("al-exact").setup(nlp)._oracle is not first._oracle
+    other = []
+    thread = threading.Thread(target=lambda: other.append(make_solver("al-gn").setup(nlp)._oracle))
+    thread.start()
+    thread.join()
+    assert other[0] is not first._oracle  # another thread: its own buffers
+
+
+def test_two_solvers_on_one_structure_run_side_by_side_in_threads():
+    """Each solver object has its own buffers: solves of different instances in two threads at
+    once give exactly the serial results (a shared buffer would mix the instances)."""
+    import threading
+
+    nlp = chain_nlp(T=30, phi_freq=1.0)
+    instances = [nlp.with_parameters({"velocity.weight": w}) for w in (0.3, 3.0)]
+    serial = [make_solver("al-exact").solve(inst).x for inst in instances]
+    solvers = [make_solver("al-exact").setup(inst) for inst in instances]
+    out, barrier = [None, None], threading.Barrier(2)
+
+    def run(k):
+        barrier.wait()
+        out[k] = [solvers[k].run().x for _ in range(3)]
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for k in range(2):
+        for x in out[k]:
+            np.testing.assert_array_equal(x, serial[k])
+    assert not np.allclose(serial[0], serial[1])
 
 
 PROBLEMS = {

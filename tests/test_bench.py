@@ -23,7 +23,7 @@ ROW_KEYS = {
 @pytest.fixture(scope="module")
 def rows():
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SYMMO_COMPILE", "1")  # the children measure the default (compiled) path
+        mp.setenv("SYMMO_EVALUATOR", "compiled")  # the children measure the default (compiled) path
         block = [bench.run_row("reach", s, 2, T=5) for s in ("al-gn", "ipopt-exact")]
         bench.set_ratios(block)
         return block

@@ -146,21 +146,21 @@ def test_missing_compiler_raises_compile_error(tmp_path):
 def test_solver_falls_back_to_vm_with_a_warning(tmp_path, monkeypatch):
     from symmo.evaluators import structure
 
-    monkeypatch.setenv("SYMMO_COMPILE", "1")
+    monkeypatch.setenv("SYMMO_EVALUATOR", "compiled")
     monkeypatch.setattr(gcc.shutil, "which", lambda name: None)
     monkeypatch.setattr(structure, "_WARNED", set())
     nlp = build_problem("reach", T=4).build(cache_dir=tmp_path / "fallback")
     solver = make_solver("al-gn")
     with pytest.warns(UserWarning, match="virtual machine"):
         solver.setup(nlp)
-    assert solver.compiled is False
+    assert solver.evaluator == "reference"
     vm = make_solver("al-gn", {"evaluator": "reference"}).solve(nlp)
     assert solver.run().objective == pytest.approx(vm.objective, rel=1e-12)
 
 
 def test_compiled_solver_matches_vm_solver(reach_nlp, compiled):
     fast = make_solver("al-gn").setup(reach_nlp)
-    assert fast.compiled is True
+    assert fast.evaluator == "compiled"
     a = fast.run()
     b = make_solver("al-gn", {"evaluator": "reference"}).solve(reach_nlp)
     assert a.status == b.status == "converged"

@@ -23,7 +23,7 @@ SOLVE = [sys.executable, "-m", "symmo.cli.main", "solve", "reach_obstacles", "--
 
 
 def _env(cache, **extra) -> dict:
-    return {**os.environ, "SYMMO_CACHE_DIR": str(cache), "SYMMO_COMPILE": "1", **extra}
+    return {**os.environ, "SYMMO_CACHE_DIR": str(cache), "SYMMO_EVALUATOR": "compiled", **extra}
 
 
 def _solve(env, *args, timeout=300, preexec_fn=None) -> subprocess.CompletedProcess:
@@ -149,7 +149,7 @@ def _disk_of(size: int):
 def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path, fault_case):
     fault_case("a full disk while writing")
     out = tmp_path / "motion.npz"
-    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    env = _env(tmp_path / "cache", SYMMO_EVALUATOR="reference")
     done = _solve(env, "-o", str(out), preexec_fn=_disk_of(2048))
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
@@ -162,7 +162,7 @@ def test_a_full_disk_while_writing_the_result_is_one_line_and_no_file(tmp_path, 
 def result_file(tmp_path_factory):
     """A solved reach_obstacles result, on CasADi's VM."""
     folder = tmp_path_factory.mktemp("result")
-    done = _solve(_env(folder / "cache", SYMMO_COMPILE="0"), "-o", str(folder / "motion.npz"))
+    done = _solve(_env(folder / "cache", SYMMO_EVALUATOR="reference"), "-o", str(folder / "motion.npz"))
     assert done.returncode == 0, done.stderr
     return folder / "motion.npz"
 
@@ -178,7 +178,7 @@ def test_a_full_disk_while_exporting_or_rendering_is_one_line_and_no_file(
     fault_case("a full disk while writing")
     """The 1 kHz table and the meshcat page are far larger than the limit: the write fails part way."""
     out = tmp_path / name
-    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    env = _env(tmp_path / "cache", SYMMO_EVALUATOR="reference")
     argv = [
         sys.executable,
         "-m",
@@ -220,7 +220,7 @@ def test_a_full_disk_during_a_sweep_is_one_line_and_no_table(tmp_path, fault_cas
         "--workers",
         "0",
     ]
-    env = _env(tmp_path / "cache", SYMMO_COMPILE="0")
+    env = _env(tmp_path / "cache", SYMMO_EVALUATOR="reference")
     done = subprocess.run(
         command, capture_output=True, text=True, env=env, timeout=300, preexec_fn=_disk_of(4096)
     )
@@ -228,6 +228,6 @@ def test_a_full_disk_during_a_sweep_is_one_line_and_no_table(tmp_path, fault_cas
     lines = done.stderr.strip().splitlines()
     assert lines[-1].startswith("symmo: error: Cannot write") and "results.parquet" in lines[-1]
     assert "Traceback" not in done.stderr
-    assert "2/2 runs (2 failed" in done.stderr  # the runs whose result files failed
+    assert "sweep: 2/2, failed 2" in done.stderr  # the runs whose result files failed
     assert not (out / "results.parquet").exists() and not list(out.glob(".results.parquet*"))
     assert not list((out / "runs").glob("*.npz"))  # no partial result file

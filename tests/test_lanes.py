@@ -204,7 +204,7 @@ def test_the_grasp_evaluates_its_long_groups_by_lanes(compiled):
     one-step groups CasADi's C."""
     nlp = build_problem("grasp_cylinder").build()
     oracle = CliqueOracle(nlp.structure, "gauss_newton", True, "compiled")
-    assert oracle.compiled
+    assert oracle.evaluator == "compiled"
     groups = nlp.structure.groups
     for role in ("newton:gauss_newton:1", "merit"):
         fns = nlp.structure.functions(role, "compiled")

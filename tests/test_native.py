@@ -23,8 +23,8 @@ TOLERANCES = {
 
 @pytest.fixture(scope="module", autouse=True)
 def _compilation_on():
-    with pytest.MonkeyPatch.context() as mp:  # the suite runs with SYMMO_COMPILE=0 by default
-        mp.setenv("SYMMO_COMPILE", "1")
+    with pytest.MonkeyPatch.context() as mp:  # the suite runs with SYMMO_EVALUATOR=reference by default
+        mp.setenv("SYMMO_EVALUATOR", "compiled")
         yield
 
 
@@ -95,9 +95,9 @@ def test_banded_matrix_native_equals_lapack(lib, native_cache, seed):
     dense = random_banded_spd(n, b, seed)
     low = casadi_lower(dense)
     nz = np.asarray(low.nonzeros())
-    fast = BandedMatrix(low.sparsity(), b, native=True, cache_dir=native_cache)
+    fast = BandedMatrix(low.sparsity(), b, "compiled", cache_dir=native_cache)
     ref = BandedMatrix(low.sparsity(), b)
-    assert fast.native and not ref.native
+    assert fast.evaluator == "compiled" and ref.evaluator == "reference"
     fast.assemble(nz)
     ref.assemble(nz)
     rhs = np.random.default_rng(seed).standard_normal(n)
@@ -144,10 +144,10 @@ def test_load_falls_back_to_none_with_a_warning(monkeypatch, tmp_path):
         with pytest.warns(UserWarning, match="LAPACK and NumPy"):
             assert native.load(str(tmp_path)) is None
         assert (
-            BandedMatrix(casadi_lower(np.eye(3)).sparsity(), 0, native=True, cache_dir=str(tmp_path)).native
-            is False
+            BandedMatrix(casadi_lower(np.eye(3)).sparsity(), 0, "compiled", cache_dir=str(tmp_path)).evaluator
+            == "reference"
         )
-        monkeypatch.setenv("SYMMO_COMPILE", "0")
+        monkeypatch.setenv("SYMMO_EVALUATOR", "reference")
         native.load.cache_clear()
         assert native.load(str(tmp_path / "other")) is None
     finally:

@@ -134,7 +134,7 @@ def test_compiled_equals_vm(problems, compiled):
     problem = _problem(problems, "reach_orientation")
     nlp = problem.build()
     vm, fast = _oracle(problem, "exact"), _oracle(problem, "exact", evaluator="compiled")
-    assert fast.compiled and not vm.compiled
+    assert fast.evaluator == "compiled" and vm.evaluator == "reference"
     for oracle in (vm, fast):
         oracle.set_instance(nlp.q0, nlp.P)
     x, lam_g, lam_h, mu = _random_point(nlp, 4)
@@ -189,7 +189,7 @@ def test_compiled_active_curvature_equals_vm(problems, compiled):
     for oracle in (vm, fast):
         oracle.set_instance(nlp.q0, nlp.P)
     k = next(k for k, call in enumerate(fast._calls) if call[2] is not None)
-    assert fast.compiled
+    assert fast.evaluator == "compiled"
     grp = fast.groups[k]
     rows = grp.g_index.reshape(len(grp.steps), -1)
     for chosen in ([3], [0, 7, 20], list(range(0, len(grp.steps), 2))):

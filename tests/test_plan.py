@@ -174,9 +174,12 @@ def test_a_goal_set_member_the_model_refuses_is_blocked_and_the_plan_ends_at_ano
     assert not refused.feasible and plan_module._failed_at_goal(engine.nlp, refused)
     goals = np.array([blocked_q, other])
     args = (structure, motion, HOME, goals, np.random.default_rng(0), 0, 2, lambda: 10.0, ("straight", "via"))
-    every = [goal for _, _, goal in in_order(*args, 1, None, set())]  # skip 1: goal 0's line was tried
-    kept = [goal for _, _, goal in in_order(*args, 1, None, {0})]
-    assert 0 in every and 1 in kept and 0 not in kept
+    every = [(kind, goal) for kind, _, goal in in_order(*args, 1, None, set())]  # skip 1: 0's line was tried
+    kept = [(kind, goal) for kind, _, goal in in_order(*args, 1, None, {0})]
+    assert ("via", 0) in every and every.index(("via", 0)) < every.index(("via", 1))
+    toward_blocked = [k for k, (kind, goal) in enumerate(kept) if goal == 0]
+    assert toward_blocked and all(kept[k][0] == "via" for k in toward_blocked)  # via seeds only, ...
+    assert min(toward_blocked) > max(k for k, (_, goal) in enumerate(kept) if goal == 1)  # ... and last
 
 
 def test_a_motion_feasible_short_of_stationarity_is_returned_as_feasible(panda, goal, monkeypatch):

@@ -54,7 +54,7 @@ def test_a_short_batch_says_nothing_and_the_switch_silences_a_long_one(monkeypat
 
 @pytest.mark.gcc
 def test_a_cold_solve_says_what_it_compiles(tmp_path):
-    env = {**os.environ, "SYMMO_CACHE_DIR": str(tmp_path), "SYMMO_COMPILE": "1"}
+    env = {**os.environ, "SYMMO_CACHE_DIR": str(tmp_path), "SYMMO_EVALUATOR": "compiled"}
     done = subprocess.run(
         [sys.executable, "-m", "symmo.cli.main", "solve", "reach_obstacles", "--json"],
         env=env,
@@ -69,3 +69,38 @@ def test_a_cold_solve_says_what_it_compiles(tmp_path):
     assert lines[-1].startswith("symmo: compiled ") and "Traceback" not in done.stderr, lines
     again = subprocess.run(done.args, env=env, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and again.stderr == ""  # warm: nothing to say
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_run_bars_draw_on_a_terminal_print_lines_elsewhere_and_go_silent(monkeypatch):
+    """Sweeps and scene benches: a tqdm bar on a terminal, plain lines and one summary in a
+    log, and only the runs' own lines under SYMMO_PROGRESS=0."""
+    from symmo.apps.progress import Bar, sweep_bar
+    from symmo.apps.sweep import SweepProgress
+
+    def run(stream):
+        with Bar("box (warm)", 2, stream, unit="problem") as bar:
+            bar.write("box[0]: success")
+            bar.set(1, success=1)
+            bar.write("box[1]: failure")
+            bar.set(2, success=1)
+        return stream.getvalue()
+
+    drawn = run(_Terminal())
+    assert "box[0]: success" in drawn and "\r" in drawn and "2/2" in drawn and "success=1" in drawn
+    assert run(io.StringIO()).splitlines() == [
+        "box[0]: success",
+        "box[1]: failure",
+        "box (warm): 2/2, success 1",
+    ]
+    log = io.StringIO()
+    show = sweep_bar(log)
+    for done in (1, 2, 3):
+        show(SweepProgress(done, 3, 1, 0, 1.0, 0.5))
+    assert log.getvalue() == "sweep: 3/3, failed 1, skipped 0\n"
+    monkeypatch.setenv("SYMMO_PROGRESS", "0")
+    assert run(_Terminal()).splitlines() == ["box[0]: success", "box[1]: failure"]

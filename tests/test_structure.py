@@ -75,7 +75,7 @@ def test_compiled_equals_reference(compiled):
         np.testing.assert_allclose(fast.hessian(x, kind).toarray(), ref.hessian(x, kind).toarray(), atol=1e-9)
     for name in ("al-gn", "al-exact"):
         oracles = [symmo.solvers.make_solver(name).setup(n)._oracle for n in (fast, ref)]
-        assert oracles[0].compiled and not oracles[1].compiled
+        assert oracles[0].evaluator == "compiled" and oracles[1].evaluator == "reference"
         outs = [o(x, lam_g, lam_h, 30.0) for o in oracles]
         for key in ("L", "grad", "ab", "g", "h"):
             np.testing.assert_allclose(outs[0][key], outs[1][key], rtol=1e-10, atol=1e-9)
@@ -127,7 +127,7 @@ _CHILD = textwrap.dedent(
 
 
 def _child(cache) -> dict:
-    env = dict(os.environ, SYMMO_CACHE_DIR=str(cache), SYMMO_COMPILE="1")
+    env = dict(os.environ, SYMMO_CACHE_DIR=str(cache), SYMMO_EVALUATOR="compiled")
     done = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, env=env, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -149,11 +149,11 @@ def test_a_corrupt_structure_record_is_rebuilt(tmp_path, compiled, fault_case):
 
 
 def test_an_oracle_is_compiled_only_while_compilation_is_on(compiled, monkeypatch):
-    """SYMMO_COMPILE=0 evaluates in the VM even when this process compiled the structure before."""
+    """SYMMO_EVALUATOR=reference evaluates in the VM even when this process compiled the structure before."""
     nlp = build_problem("reach", T=3).build()
-    assert CliqueOracle(nlp.structure, evaluator="compiled").compiled
-    monkeypatch.setenv("SYMMO_COMPILE", "0")
-    assert not CliqueOracle(nlp.structure, evaluator="compiled").compiled
+    assert CliqueOracle(nlp.structure, evaluator="compiled").evaluator == "compiled"
+    monkeypatch.setenv("SYMMO_EVALUATOR", "reference")
+    assert CliqueOracle(nlp.structure, evaluator="compiled").evaluator == "reference"
 
 
 def test_auto_solves_in_the_vm_at_once_and_compiled_after_the_background_compile(compiled, tmp_path):

@@ -2,7 +2,7 @@
 a killed worker loses no run, Ctrl-C keeps finished runs and a rerun does only the rest, failing
 runs are rows, ``--scheduler`` connects, bad input is one line and exit 2 with nothing written.
 
-Most tests evaluate with CasADi's VM (SYMMO_COMPILE=0) to stay fast; one (gcc) checks that a
+Most tests evaluate with CasADi's VM (SYMMO_EVALUATOR=reference) to stay fast; one (gcc) checks that a
 structure compiles once for all workers.
 """
 
@@ -37,13 +37,13 @@ SAME_SOLVE = 1e-12
 @pytest.fixture(scope="module", autouse=True)
 def vm_only():
     """Every worker process started in this module evaluates with the VM (no gcc)."""
-    before = os.environ.get("SYMMO_COMPILE")
-    os.environ["SYMMO_COMPILE"] = "0"
+    before = os.environ.get("SYMMO_EVALUATOR")
+    os.environ["SYMMO_EVALUATOR"] = "reference"
     yield
     if before is None:
-        os.environ.pop("SYMMO_COMPILE", None)
+        os.environ.pop("SYMMO_EVALUATOR", None)
     else:
-        os.environ["SYMMO_COMPILE"] = before
+        os.environ["SYMMO_EVALUATOR"] = before
 
 
 def _cluster():
@@ -352,7 +352,7 @@ def test_unreachable_scheduler_and_bad_output_folder(tmp_path, capsys):
 
 @pytest.mark.gcc
 def test_a_structure_compiles_once_for_all_workers(tmp_path, monkeypatch):
-    monkeypatch.delenv("SYMMO_COMPILE")
+    monkeypatch.delenv("SYMMO_EVALUATOR")
     monkeypatch.setenv("SYMMO_CACHE_DIR", str(tmp_path / "cache"))  # cold
     table = sw.sweep(_reach_sweep(tmp_path, solvers='["al-gn"]'), tmp_path / "out", workers=2)
     assert (table["evaluator"] == "compiled").all() and (table["status"] == "converged").all()

@@ -43,7 +43,7 @@ def _reference_evaluator(monkeypatch):
     gcc needs minutes, cold, for the exact Hessian of a torque clique (RNEA differentiated
     twice); the compiled path is compared with the reference by the evaluator tests.
     """
-    monkeypatch.setenv("SYMMO_COMPILE", "0")
+    monkeypatch.setenv("SYMMO_EVALUATOR", "reference")
 
 
 @pytest.fixture(scope="module")

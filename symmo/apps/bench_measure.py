@@ -108,7 +108,9 @@ def measure_row(
         "kind": "solve",
         "problem": problem,
         "solver": solver,
-        "evaluator": result.evaluator if getattr(engine, "compiled", True) else "reference",
+        "evaluator": result.evaluator
+        if getattr(engine, "evaluator", "compiled") == "compiled"
+        else "reference",
         "lane_groups": int(getattr(engine, "lane_groups", 0)),  # AL-Newton's lane kernels; Ipopt: 0
         "T": int(nlp.n_blocks - 1),
         "repeats": len(times),

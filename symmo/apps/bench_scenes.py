@@ -23,6 +23,7 @@ from collections import Counter
 import numpy as np
 
 from symmo.apps.bench_report import command_line, measurement_report, publish
+from symmo.apps.progress import Bar
 
 
 def _percentile(values, q: float) -> float:
@@ -48,13 +49,19 @@ def family_rows(problems, time_limit: float, seed: int, settings=None, progress=
         compile_wait_s = time.perf_counter() - waited
         before = gcc.compiler_runs()
         runs = []
+        bar = (
+            Bar(f"{family} (warm)", len(members), progress, unit="problem") if progress is not None else None
+        )
         for p in members:
             run = plan_problem(robot, p, "pose", time_limit, seed, settings)
             runs.append(run)
             row = {"kind": "scene_problem", **run.row()}
             rows.append(row)
-            if progress is not None:
-                print(run.line(), file=progress, flush=True)
+            if bar is not None:
+                bar.write(run.line())
+                bar.set(len(runs), success=sum(r.success for r in runs))
+        if bar is not None:
+            bar.close()
         times = [r.plan.plan_s for r in runs]
         ok = [r.success for r in runs]
         rows.append(

@@ -132,8 +132,8 @@ def open_client(scheduler: str | None = None, workers: int | None = None):
     # one process per core: BLAS and OpenMP threads inside each would only oversubscribe the cores
     threads = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
     env.update({k: os.environ.get(k, "1") for k in threads})
-    if "SYMMO_COMPILE" in os.environ:
-        env["SYMMO_COMPILE"] = os.environ["SYMMO_COMPILE"]
+    if compiled.EVALUATOR_ENV in os.environ:
+        env[compiled.EVALUATOR_ENV] = os.environ[compiled.EVALUATOR_ENV]
     n = workers or len(os.sched_getaffinity(0))
     with dask.config.set({"distributed.scheduler.allowed-failures": MAX_RETRIES}):
         try:

@@ -7,38 +7,9 @@ The machinery is :mod:`symmo.apps.sweep` (runs, cluster, resume) and :mod:`symmo
 from __future__ import annotations
 
 import json
-import sys
-import time
-from collections.abc import Callable
 
-from symmo.apps.sweep import SweepProgress, sweep
-
-
-def progress_line(stream=None, every_s: float = 2.0) -> Callable[[SweepProgress], None]:
-    """A progress callback printing ``sweep: done/total ... ETA`` (default stream: stderr).
-
-    On a terminal the line is rewritten in place; elsewhere one line every ``every_s`` seconds.
-    """
-    stream = sys.stderr if stream is None else stream
-    tty, last = stream.isatty(), [0.0]
-
-    def show(p: SweepProgress) -> None:
-        now = time.perf_counter()
-        if not tty and now - last[0] < every_s and p.done < p.total:
-            return
-        last[0] = now
-        text = (
-            f"sweep: {p.done}/{p.total} runs ({p.failed} failed, {p.skipped} skipped), "
-            f"{p.elapsed_s:.1f} s, ETA {p.eta_s:.0f} s"
-        )
-        print(
-            ("\r" + text) if tty else text,
-            end="\n" if not tty or p.done == p.total else "",
-            file=stream,
-            flush=True,
-        )
-
-    return show
+from symmo.apps.progress import sweep_bar
+from symmo.apps.sweep import sweep
 
 
 def add_sweep_parser(subparsers) -> None:
@@ -54,7 +25,7 @@ def add_sweep_parser(subparsers) -> None:
 
 def run_sweep(args) -> int:
     """``symmo sweep``: run the sweep, print its summary."""
-    table = sweep(args.sweep_file, args.out, args.scheduler, args.workers, progress_line())
+    table = sweep(args.sweep_file, args.out, args.scheduler, args.workers, sweep_bar())
     info = dict(table.attrs["sweep"])
     info["status_counts"] = {str(k): int(v) for k, v in table["status"].value_counts().items()}
     info["sum_solve_s"] = float(table["solve_s"].fillna(0).sum()) if "solve_s" in table else 0.0

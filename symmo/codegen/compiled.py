@@ -45,14 +45,30 @@ from filelock import FileLock
 from symmo.codegen import gcc
 from symmo.codegen.gcc import CompileError
 from symmo.codegen.progress import CompileProgress, describe
+from symmo.errors import UnknownNameError
 
 #: gcc flags of :func:`compile_function` (see the module doc).
 DEFAULT_FLAGS = ("-O1",)
 
 
+#: The environment variable that says where per-step functions run, in ``evaluator=``'s words:
+#: ``compiled`` (the default: gcc builds them) or ``reference`` (CasADi's VM everywhere; no
+#: compiler runs, the way the test suite runs by default).
+EVALUATOR_ENV, EVALUATOR_CHOICES = "SYMMO_EVALUATOR", ("compiled", "reference")
+
+
 def compilation_enabled() -> bool:
-    """False when ``SYMMO_COMPILE=0`` in the environment turns compiled code off everywhere."""
-    return os.environ.get("SYMMO_COMPILE", "1") != "0"
+    """False when ``SYMMO_EVALUATOR=reference`` in the environment turns compiled code off everywhere.
+
+    Raises:
+        UnknownNameError: another value of ``SYMMO_EVALUATOR``.
+    """
+    value = os.environ.get(EVALUATOR_ENV, "compiled")
+    if value not in EVALUATOR_CHOICES:
+        raise UnknownNameError(
+            f"{EVALUATOR_ENV} value", value, EVALUATOR_CHOICES, fix=f"(unset {EVALUATOR_ENV} for compiled)"
+        )
+    return value == "compiled"
 
 
 def default_cache_dir() -> Path:

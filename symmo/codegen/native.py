@@ -15,7 +15,7 @@ into band storage.
 The source is compiled once by gcc through :func:`symmo.codegen.compiled.compile_library`
 (the same content-addressed, lock-protected cache as the CasADi functions) and called
 through :mod:`ctypes`. :func:`load` returns None, with a warning, when there is no
-compiler or ``SYMMO_COMPILE=0``; callers then use LAPACK and NumPy, which the tests
+compiler or ``SYMMO_EVALUATOR=reference``; callers then use LAPACK and NumPy, which the tests
 compare these kernels against (tests/test_native.py).
 """
 
@@ -152,7 +152,9 @@ def load(cache_dir: str | None = None):
 def _required():
     lib = load()
     if lib is None:
-        raise CompileError("the native kernels are not available (no C compiler, or SYMMO_COMPILE=0)")
+        raise CompileError(
+            "the native kernels are not available (no C compiler, or SYMMO_EVALUATOR=reference)"
+        )
     return lib
 
 

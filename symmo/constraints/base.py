@@ -13,10 +13,11 @@ import casadi as ca
 
 from symmo import checks
 from symmo.problem import times as _times
+from symmo.problem.families import Registered
 from symmo.problem.parameters import Parametric
 
 
-class Constraint(Parametric):
+class Constraint(Parametric, Registered):
     """Base class for clique constraints.
 
     Args:
@@ -26,6 +27,8 @@ class Constraint(Parametric):
     """
 
     family = "constraint"
+    #: family name -> class, every concrete constraint (:mod:`symmo.problem.families`).
+    families: dict = {}
     window: tuple[int, int] = (0, 0)
 
     def __init__(self, sense: Literal["ineq", "eq"], times, label: str | None):

@@ -93,7 +93,7 @@ class CliqueOracle:
         curvature_groups = [active_curvature_needed(grp, constraint_curvature) for grp in self.groups]
         # everything a solve needs compiled at once, gcc on every core: this oracle's roles
         # and the first-order functions of the Result's self-check ("reference" where
-        # SYMMO_COMPILE=0; "auto": compiled if they are, else the VM while gcc builds them)
+        # SYMMO_EVALUATOR=reference; "auto": compiled if they are, else the VM while gcc builds them)
         evaluator = structure.effective(evaluator, roles)
         structure.prepare(roles, evaluator)
         newton = structure.mapped(roles[0], evaluator)
@@ -101,7 +101,12 @@ class CliqueOracle:
         curvature = (
             structure.functions(f"active_curvature:{hessian}", evaluator) if any(curvature_groups) else None
         )
-        self.compiled = evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
+        # the evaluator that runs: "compiled" only where every role of this oracle is
+        self.evaluator = (
+            "compiled"
+            if evaluator == "compiled" and all(structure.is_compiled(r) for r in roles)
+            else "reference"
+        )
         self.lane_groups = sum(isinstance(fn, LaneKernel) for fn in newton)
         self._cache_dir = cache_dir
         self._allocate(newton, merit, curvature, curvature_groups)
@@ -116,7 +121,7 @@ class CliqueOracle:
         self.lam_g, self.lam_h, self.mu = np.zeros(self.m_g), np.zeros(self.m_h), np.ones(1)
         self.L, self.L_trial, self.f = np.zeros(1), np.zeros(1), np.zeros(1)
         self.g, self.h, self.grad = np.zeros(self.m_g), np.zeros(self.m_h), np.zeros(n)
-        self.banded = BandedMatrix(band_sparsity(n, b), b, native=self.compiled, cache_dir=self._cache_dir)
+        self.banded = BandedMatrix(band_sparsity(n, b), b, self.evaluator, cache_dir=self._cache_dir)
         self._ab_flat = self.banded.ab.reshape(-1)
         groups = self.groups
 
@@ -170,7 +175,7 @@ class CliqueOracle:
                     grp, curvature[k], qc[k], P[k], lam_g[k], g_out[k], hess_all[k], self.mu
                 )
             self._calls.append((newton_call, merit_call, active))
-        lib = native_kernels.load(self._cache_dir) if self.compiled else None
+        lib = native_kernels.load(self._cache_dir) if self.evaluator == "compiled" else None
         self._scatter = None
         if lib is not None:  # compiled scatter-add; np.bincount otherwise
             self._scatter = (

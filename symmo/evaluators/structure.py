@@ -175,7 +175,7 @@ class Structure:
 
     # --- functions ---------------------------------------------------------------------------
     def effective(self, evaluator: str, roles=()) -> str:
-        """The evaluator that runs ``roles`` now: "compiled" is "reference" where ``SYMMO_COMPILE=0``.
+        """The evaluator that runs ``roles`` now ("reference" for all under ``SYMMO_EVALUATOR=reference``).
 
         "auto" is "compiled" when every role of ``roles`` is compiled already (or loads from
         the cache), and otherwise "reference", with the missing roles compiling in the

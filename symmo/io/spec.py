@@ -2,9 +2,10 @@
 
 :func:`problem_from_dict` rebuilds a :class:`~symmo.problem.Problem` from
 ``Problem.to_dict()`` and the robot (for a result file: its stored URDF), so a
-result can be re-judged from the file alone. Each map, term and constraint
-family has one row in the tables below; a family not in them gets an error that
-lists the known ones.
+result can be re-judged from the file alone. Each map family has one row in
+:data:`MAPS`; each term and constraint family rebuilds itself (its ``from_spec``,
+registered with its class: :mod:`symmo.problem.families`). A family that is not
+known gets an error that lists the known ones.
 """
 
 from __future__ import annotations
@@ -12,26 +13,14 @@ from __future__ import annotations
 import casadi as ca
 
 from symmo import checks
-from symmo.constraints.acceleration_limits import AccelerationLimits
-from symmo.constraints.collision import Collision
-from symmo.constraints.goals import PointGoal, SetGoal, SurfaceContact
-from symmo.constraints.joint_limits import JointLimits
-from symmo.constraints.obstacles import ObstacleAvoidance
-from symmo.constraints.orientation import AxisAlignment
-from symmo.constraints.pose import JointGoal, PoseGoal
-from symmo.constraints.self_collision import SelfCollision
-from symmo.constraints.torque_limits import TorqueLimits
-from symmo.constraints.velocity_limits import VelocityLimits
+from symmo.constraints.base import Constraint
 from symmo.errors import SpecError, SymmoError, UnknownNameError
 from symmo.maps import task_map as tm
 from symmo.maps.geometry import shape_from_spec
 from symmo.model.robot import require_robot
+from symmo.problem.families import load_families
 from symmo.problem.problem import SCHEMA, Problem
-from symmo.terms.derivatives import SquaredDerivative
-from symmo.terms.energy import CholeskyKineticEnergy, KineticEnergy, TraditionalKineticEnergy
-from symmo.terms.general import FunctionTerm
-from symmo.terms.potentials import JointLimitProximity, QuadraticPotential, UniformPotential
-from symmo.terms.torque import Torque
+from symmo.terms.base import Term
 
 
 def _custom(robot, s):
@@ -84,111 +73,39 @@ def _m(robot, s):
     return map_from_spec(s["map"], robot)
 
 
-#: term family -> builder(robot, spec).
-TERMS = {
-    "squared_derivative": lambda r, s: SquaredDerivative(
-        _m(r, s),
-        s["orders"],
-        s["weight"],
-        s.get("order_weights"),
-        s.get("target"),
-        s["times"],
-        s["integrate"],
-        s.get("label"),
-    ),
-    "kinetic_energy": lambda r, s: KineticEnergy(
-        r, s["weight"], s["map"].get("bodies"), s["times"], s.get("label")
-    ),
-    "traditional_kinetic_energy": lambda r, s: TraditionalKineticEnergy(
-        r, s["weight"], s["times"], s.get("label")
-    ),
-    "cholesky_kinetic_energy": lambda r, s: CholeskyKineticEnergy(r, s["weight"], s["times"], s.get("label")),
-    "joint_limit_proximity": lambda r, s: JointLimitProximity(
-        r, s["margin"], s["weight"], s["times"], s.get("label")
-    ),
-    "quadratic_potential": lambda r, s: QuadraticPotential(
-        _m(r, s),
-        s["target"],
-        s["weight"],
-        s["times"],
-        s.get("component_weights"),
-        s["integrate"],
-        s.get("label"),
-    ),
-    "uniform_potential": lambda r, s: UniformPotential(
-        _m(r, s), s["direction"], s["weight"], s["times"], s["integrate"], s.get("label")
-    ),
-    "function": lambda r, s: FunctionTerm(
-        _m(r, s),
-        s["orders"],
-        ca.Function.deserialize(s["casadi"]),
-        s["weight"],
-        s["times"],
-        s["integrate"],
-        s.get("label", "function_term"),
-    ),
-    "torque": lambda r, s: Torque(r, s["weight"], s.get("weights_per_joint"), s["times"], s.get("label")),
-}
+class SpecReader:
+    """What a family's ``from_spec`` reads its record with: the robot, its maps, the shapes."""
 
-#: constraint family -> builder(robot, spec).
-CONSTRAINTS = {
-    "joint_limits": lambda r, s: JointLimits(
-        r, s["times"], s.get("label", "joint_limits"), s.get("margin", 0.0)
-    ),
-    "obstacle": lambda r, s: ObstacleAvoidance(
-        r, shape_from_spec(s["shape"]), s["margins"], s["times"], s["label"]
-    ),
-    "point_goal": lambda r, s: PointGoal(_m(r, s), s["target"], s["times"], label=s["label"]),
-    "set_goal": lambda r, s: SetGoal(_m(r, s), shape_from_spec(s["shape"]), s["times"], s["label"]),
-    "surface_contact": lambda r, s: SurfaceContact(
-        r, s["frames"], shape_from_spec(s["surface"]), s["times"], s.get("offset", 0.0), s["label"]
-    ),
-    "axis_alignment": lambda r, s: AxisAlignment(
-        r, s["frame"], s["axis"], s["direction"], s["times"], s["label"], s.get("helper")
-    ),
-    "pose_goal": lambda r, s: PoseGoal(
-        r, s["frame"], s["position"], s["rotation"], s.get("tolerance"), s["times"], s["label"]
-    ),
-    "joint_goal": lambda r, s: JointGoal(r, s["target"], s["times"], s["label"]),
-    "torque_limits": lambda r, s: TorqueLimits(r, s.get("scale", 1.0), s["times"], s["label"]),
-    "velocity_limits": lambda r, s: VelocityLimits(r, s["scale"], s["times"], s["label"]),
-    "acceleration_limits": lambda r, s: AccelerationLimits(
-        r, s["acceleration"], s.get("scale", 1.0), s["times"], s["label"]
-    ),
-    "collision": lambda r, s: Collision(
-        r,
-        [shape_from_spec(o) for o in s["obstacles"]],
-        s["margin"],
-        s["links"],
-        s["times"],
-        s["label"],
-        s["spheres"],
-        active=s.get("active"),
-        swept=s.get("swept", True),
-        sliding_links=s.get("sliding_links", ()),
-    ),
-    "self_collision": lambda r, s: SelfCollision(
-        r, s["margin"], s["times"], s["label"], s["disabled"], s["spheres"]
-    ),
-}
+    def __init__(self, robot):
+        self.robot = robot
+
+    def map(self, spec: dict) -> tm.TaskMap:
+        """The task map ``spec`` describes, on the robot."""
+        return map_from_spec(spec, self.robot)
+
+    @staticmethod
+    def shape(spec: dict):
+        """The shape ``spec`` describes."""
+        return shape_from_spec(spec)
 
 
 def term_from_spec(spec: dict, robot):
     """The term a spec describes, on ``robot``."""
-    return _build("term", TERMS, spec, robot)
+    return _build("term", Term, spec, robot)
 
 
 def constraint_from_spec(spec: dict, robot):
     """The constraint a spec describes, on ``robot``."""
-    return _build("constraint", CONSTRAINTS, spec, robot)
+    return _build("constraint", Constraint, spec, robot)
 
 
-def _build(kind: str, table: dict, spec: dict, robot):
+def _build(kind: str, base, spec: dict, robot):
     checks.mapping(spec, f"a {kind} record", f"Problem.to_dict()['{kind}s'][0]")
+    load_families()
     family = spec.get(kind)
-    if not isinstance(family, str) or family not in table:
-        raise UnknownNameError(kind, str(family), table)
-    return table[family](robot, spec)
+    if not isinstance(family, str) or family not in base.families:
+        raise UnknownNameError(kind, str(family), base.families)
+    return base.families[family].from_spec(spec, SpecReader(robot))
 
 
 #: What a malformed record's values raise inside the builders (a missing key, a string where a

@@ -80,22 +80,23 @@ class BandedMatrix:
             must satisfy :math:`0 \le i - j \le` ``bandwidth``.
         bandwidth: lower half-bandwidth :math:`b`; defaults to the smallest that holds
             the sparsity (``max(i - j)``).
-        native: solve with the compiled kernel of :mod:`symmo.codegen.native` instead of LAPACK's
-            ``dpbsv`` (falls back to LAPACK, with a warning, when it cannot be compiled).
-        cache_dir: folder of the compiled-code cache for ``native`` (None: the default).
+        evaluator: "compiled" solves with the compiled kernel of :mod:`symmo.codegen.native`,
+            "reference" with LAPACK's ``dpbsv`` ("compiled" falls back to LAPACK, with a
+            warning, when the kernel cannot be compiled).
+        cache_dir: folder of the compiled-code cache for "compiled" (None: the default).
 
     Attributes:
         n: matrix order.
         bandwidth: lower half-bandwidth b.
         ab: the assembled, undamped band storage, shape (b + 1, n).
-        native: whether :meth:`solve` runs the compiled kernel.
+        evaluator: what :meth:`solve` runs: "compiled" (the kernel) or "reference" (LAPACK).
     """
 
     def __init__(
         self,
         sparsity: ca.Sparsity,
         bandwidth: int | None = None,
-        native: bool = False,
+        evaluator: str = "reference",
         cache_dir: str | None = None,
     ):
         if sparsity.size1() != sparsity.size2():
@@ -124,9 +125,11 @@ class BandedMatrix:
         self._work = np.zeros((self.bandwidth + 1, self.n), order="F")
         self._rhs = np.zeros((self.n, 1), order="F")
         (self._pbsv,) = lapack.get_lapack_funcs(("pbsv",), (self._work,))
-        lib = native_kernels.load(cache_dir) if native else None
+        if evaluator not in ("compiled", "reference"):
+            raise ValueError(f"BandedMatrix evaluator must be 'compiled' or 'reference'; got {evaluator!r}")
+        lib = native_kernels.load(cache_dir) if evaluator == "compiled" else None
         self._native = None if lib is None else native_kernels.BandSolver(lib, self.ab)
-        self.native = self._native is not None
+        self.evaluator = "reference" if self._native is None else "compiled"
 
     @property
     def nnz(self) -> int:

@@ -18,7 +18,8 @@ problem of a known family runs with no compile. A plan
 3. returns the first :class:`~symmo.nlp.result.Result` that is feasible by its own
    recomputed residuals (converged, or stopped feasible short of stationarity) and every
    attempt with its seed kind, status and time. A goal configuration whose attempt failed at
-   the goal end (:func:`_failed_at_goal`) gets no more seeds.
+   the goal end (:func:`_failed_at_goal`) gets no more straight, retreat or RRT seeds, and its
+   via seeds (another approach) come after the other goals'.
 
 It is deterministic for a given ``seed`` (the IK seeds, via points and the RRT's random
 numbers all derive from it) unless the time limit cuts it short.
@@ -341,7 +342,13 @@ class _Search:
             status = "converged" if result.converged else "feasible" if result.feasible else result.status
             out.attempts.append(
                 Attempt(
-                    kind, status, time.perf_counter() - began, result.max_violation, result.objective, goal
+                    kind,
+                    status,
+                    time.perf_counter() - began,
+                    result.max_violation,
+                    result.objective,
+                    goal,
+                    result.iterations,
                 )
             )
             if result.feasible:

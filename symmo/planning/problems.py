@@ -24,6 +24,8 @@ from symmo.planning.structure import PlanSettings
 GOAL_KINDS = ("pose", "joint")
 #: Robots the benchmark format's poses are given for.
 ROBOTS = ("panda",)
+#: The families whose hand's swept rows take the tangent plane (:func:`benchmark_settings`).
+HAND_SLIDING_FAMILIES = ("box", "box_flipped", "table_pick", "table_under_pick")
 
 
 def benchmark_robot(name: str):
@@ -41,20 +43,27 @@ def benchmark_robot(name: str):
     return panda()
 
 
-def benchmark_settings(name: str) -> PlanSettings:
-    """The motion model for the benchmark's robot: :class:`PlanSettings`, the fingers covered finer.
+def benchmark_settings(name: str, family: str | None = None) -> PlanSettings:
+    """The motion model for the benchmark's robot and a problem family: the fingers covered finer.
 
     The fingers close in on the objects the benchmark's hands reach for (a can in a box has
     them 1 cm away on the meshes), and slide down along the walls, so their swept rows take
-    the tangent plane (``sliding_links``); so does the hand, whose coarse spheres pass the
-    neighbours of the object it grasps within millimetres (with the ball's charge, such a
-    grasp is reached only by ever shorter steps). The coarse cover of the other links is the
-    default.
+    the tangent plane (``sliding_links``); the coarse cover of the other links is the default.
+    In the families that grasp among clutter on a support (:data:`HAND_SLIDING_FAMILIES`: the
+    boxes and the tables) the hand's rows take the tangent plane too: its coarse spheres pass
+    the grasped object's neighbours within millimetres, and with the ball's charge such a grasp
+    is reached only by ever shorter steps. On the shelves the hand's tangent rows cost two to
+    four times as much per iteration and won no problem, so there they keep the ball.
+
+    Args:
+        name: the robot (:data:`ROBOTS`).
+        family: the problem family (a ``_panda`` suffix is allowed); None: the shelves' model.
     """
     benchmark_robot(name)
     from symmo.scene.panda import FINGERS, HAND_FRAME
 
-    return PlanSettings(fine_links=FINGERS, sliding_links=(*FINGERS, HAND_FRAME))
+    hand = family is not None and family.removesuffix("_panda") in HAND_SLIDING_FAMILIES
+    return PlanSettings(fine_links=FINGERS, sliding_links=(*FINGERS, HAND_FRAME) if hand else FINGERS)
 
 
 def problem_goal(problem, kind: str) -> PoseTarget | JointTarget:
@@ -149,7 +158,7 @@ def plan_problem(
         target,
         time_limit=time_limit,
         seed=seed,
-        settings=settings or benchmark_settings(ROBOTS[0]),
+        settings=settings or benchmark_settings(ROBOTS[0], problem.family),
         known_goals=known,
     )
     verdict = None

@@ -112,9 +112,9 @@ def in_order(structure, motion, start, goals, rng, seed, vias, left, kinds, skip
     frame off (the retreat seeds; None: none); ``kinds`` the seed kinds to yield.
 
     The straight lines to the first ``skip`` goals were tried already, and every seed but the
-    RRT's (which heads for any open goal) to the first ``fresh``. Goals in ``blocked``
-    (an attempt toward them failed at the goal end) get no more seeds;
-    the set grows while the generator runs.
+    RRT's (which heads for any open goal) to the first ``fresh``. Goals in ``blocked`` (an
+    attempt toward them failed at the goal end; the set grows while the generator runs) get no
+    more straight, retreat or RRT seeds, and their via seeds come after the other goals'.
     """
     knots = structure.settings.T + 2
 
@@ -153,10 +153,9 @@ def in_order(structure, motion, start, goals, rng, seed, vias, left, kinds, skip
 
     yield from rrt(0)
     yield from straight_lines()
-    if "via" in kinds:
-        for i in range(fresh, len(goals)):
+    if "via" in kinds:  # every goal, the blocked last: a via point changes how the goal is approached
+        for i in sorted(range(fresh, len(goals)), key=lambda i: i in blocked):
             for via in via_points(start, goals[i], validity, rng, vias, lower, upper):
-                if i not in blocked:
-                    yield "via", through(start, via, goals[i], knots), i
+                yield "via", through(start, via, goals[i], knots), i
     for k in range(1, RRT_PATHS):
         yield from rrt(k)

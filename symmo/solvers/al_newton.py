@@ -60,6 +60,7 @@ the damped system is solved by the compiled band Cholesky of :mod:`symmo.codegen
 from __future__ import annotations
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -82,12 +83,19 @@ __all__ = ["ALNewtonOptions", "ALNewtonSolver"]
 _FINAL = (InnerOutcome.TIME_LIMIT, InnerOutcome.MAX_ITERATIONS, InnerOutcome.FAILED)
 
 
+#: Guards the creation of a structure's per-thread oracle table.
+_ORACLES_LOCK = threading.Lock()
+
+
 class ALNewtonSolver:
     """Augmented-Lagrangian Newton solver (see the module doc).
 
-    The structure's oracle holds the buffers a run evaluates into (bound once to the compiled
-    code), so runs on one structure follow one another; every :meth:`run` makes its own
-    :class:`~symmo.solvers.al_workspace.Workspace` over them.
+    The oracle (:class:`~symmo.evaluators.oracle.CliqueOracle`: the buffers a run evaluates
+    into, bound once to the structure's compiled code) is kept per structure and per thread:
+    the solvers of one thread share it (a run sets its instance first, so a new instance costs
+    no allocation), and solvers in other threads have their own, so solves on one structure
+    may run side by side in threads. Every :meth:`run` makes its own
+    :class:`~symmo.solvers.al_workspace.Workspace` over it.
 
     Args:
         options: the settings; defaults to ``ALNewtonOptions()``.
@@ -121,7 +129,7 @@ class ALNewtonSolver:
             roles = oracle_roles(nlp.structure, self.kind, self._curvature(self.kind))
             nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective("auto", roles))
         oracle = self._oracle_for(self.kind)
-        self._oracle, self.compiled, self.banded = oracle, oracle.compiled, oracle.banded
+        self._oracle, self.evaluator, self.banded = oracle, oracle.evaluator, oracle.banded
         self.lane_groups = oracle.lane_groups  # groups evaluated four steps at a time
         self.setup_s = time.perf_counter() - start
         return self
@@ -130,13 +138,16 @@ class ALNewtonSolver:
         return self.options.constraint_curvature or kind == "exact"
 
     def _oracle_for(self, kind: str) -> CliqueOracle:
-        """The structure's oracle of Hessian ``kind`` (built once per structure and options), set here."""
+        """This thread's oracle of Hessian ``kind`` on the NLP's structure (built once), set here."""
         nlp, curvature = self.nlp, self._curvature(kind)
         s = nlp.structure
-        key = ("oracle", kind, curvature, s.effective(nlp.evaluator))
-        oracle = s.cache.get(key)
+        with _ORACLES_LOCK:
+            local = s.cache.setdefault("oracles", threading.local())
+        oracles = local.__dict__.setdefault("by_key", {})
+        key = (kind, curvature, s.effective(nlp.evaluator))
+        oracle = oracles.get(key)
         if oracle is None:
-            oracle = s.cache[key] = CliqueOracle(s, kind, curvature, nlp.evaluator, cache_dir=s.cache_dir)
+            oracle = oracles[key] = CliqueOracle(s, kind, curvature, nlp.evaluator, cache_dir=s.cache_dir)
         oracle.set_instance(nlp.q0, nlp.P)
         return oracle
 
@@ -180,7 +191,10 @@ class ALNewtonSolver:
             raise SolverError("call setup(nlp) before run(x0)")
         nlp, opt = self.nlp, self.options
         start = time.perf_counter()
-        self._oracle.set_instance(nlp.q0, nlp.P)  # another instance may have used the shared oracle
+        # this thread's oracle (set up in another thread, a solver runs on its own buffers here),
+        # set to the instance of the last setup()
+        oracle = self._oracle = self._oracle_for(self.kind)
+        self.evaluator, self.banded = oracle.evaluator, oracle.banded
         ws = Workspace(
             self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit, kind=self.kind
         )

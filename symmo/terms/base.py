@@ -27,10 +27,11 @@ from symmo.errors import SpecError
 from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.problem import times as _times
+from symmo.problem.families import Registered
 from symmo.problem.parameters import Parametric
 
 
-class Term(Parametric):
+class Term(Parametric, Registered):
     """Base class: a weighted, time-integrated function of task-space derivatives.
 
     Args:
@@ -45,6 +46,8 @@ class Term(Parametric):
     """
 
     family = "term"
+    #: family name -> class, every concrete term (:mod:`symmo.problem.families`).
+    families: dict = {}
     parameter_fields: tuple[str, ...] = ("weight",)
 
     def __init__(

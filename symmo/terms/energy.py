@@ -33,6 +33,11 @@ class KineticEnergy(SquaredDerivative):
 
     family = "kinetic_energy"
 
+    @classmethod
+    def from_spec(cls, spec: dict, read):
+        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
+        return cls(read.robot, spec["weight"], spec["map"].get("bodies"), spec["times"], spec.get("label"))
+
     def __init__(self, robot, weight: float = 1.0, bodies=None, times=_times.ALL, label=None):
         require_robot(robot, "KineticEnergy")
         super().__init__(
@@ -52,6 +57,11 @@ class TraditionalKineticEnergy(Term):
     """
 
     family = "traditional_kinetic_energy"
+
+    @classmethod
+    def from_spec(cls, spec: dict, read):
+        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
+        return cls(read.robot, spec["weight"], spec["times"], spec.get("label"))
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "TraditionalKineticEnergy")
@@ -79,6 +89,11 @@ class CholeskyKineticEnergy(Term):
 
     family = "cholesky_kinetic_energy"
     custom_derivatives = True
+
+    @classmethod
+    def from_spec(cls, spec: dict, read):
+        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
+        return cls(read.robot, spec["weight"], spec["times"], spec.get("label"))
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "CholeskyKineticEnergy")

@@ -35,6 +35,19 @@ class FunctionTerm(Term):
 
     family = "function"
 
+    @classmethod
+    def from_spec(cls, spec: dict, read):
+        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
+        return cls(
+            read.map(spec["map"]),
+            spec["orders"],
+            ca.Function.deserialize(spec["casadi"]),
+            spec["weight"],
+            spec["times"],
+            spec["integrate"],
+            spec.get("label", "function_term"),
+        )
+
     def __init__(
         self,
         task_map: TaskMap,
