@@ -24,35 +24,43 @@ def test_every_subclass_is_a_registered_family_or_a_base_of_families(base):
     assert len(registered) == len(base.families) >= 9
     for cls in _subclasses(base):
         if not cls.__module__.startswith("symmo."):
-            continue  # the tests' and users' own classes need no reader
-        own = "family" in cls.__dict__
-        if own:
+            continue  # the tests' own classes
+        if "family" in cls.__dict__:
             assert base.families[cls.family] is cls, cls
-            assert "from_spec" in cls.__dict__, cls
         else:  # an intermediate base: it must not pass for one of its families
             assert cls.family == base.family, f"{cls.__qualname__} inherits the family {cls.family!r}"
 
 
-def test_a_class_without_a_reader_is_not_registered_and_a_taken_name_is_refused():
-    class NoReader(Term):
-        family = "test_no_reader"
-
+def test_a_taken_family_name_is_refused():
     with pytest.raises(TypeError, match="'squared_derivative' is symmo.terms.derivatives.SquaredDerivative"):
 
         class Twin(Term):
             family = "squared_derivative"
 
-            @classmethod
-            def from_spec(cls, spec, read):
-                return None
-
-    assert "test_no_reader" not in Term.families
     assert Term.families["squared_derivative"].__name__ == "SquaredDerivative"
+
+
+def test_the_default_reader_takes_each_argument_by_name_and_refuses_a_missing_one():
+    from symmo.errors import SpecError
+    from symmo.io.spec import constraint_from_spec
+    from symmo.model.robot import load_robot
+
+    robot = load_robot("apollo")
+    from symmo.constraints import VelocityLimits
+
+    limits = VelocityLimits(robot, scale=0.7, times="free", label="slow")
+    again = constraint_from_spec(limits.to_spec(), robot)
+    assert type(again) is VelocityLimits and again.to_spec() == limits.to_spec()
+    broken = {k: v for k, v in limits.to_spec().items() if k != "scale"}
+    again = constraint_from_spec(broken, robot)  # scale has a default: the record may leave it out
+    assert again.scale == 1.0
+    with pytest.raises((KeyError, SpecError)):
+        constraint_from_spec({"constraint": "joint_goal", "label": "g", "times": "end"}, robot)
 
 
 def test_the_schema_page_lists_every_family_as_generated():
     page = (ROOT / "docs" / "spec-schema.md").read_text()
     assert schema_text(page) == page, "docs/spec-schema.md is stale: run python docs/generate_schema.py"
     for base in (Term, Constraint):
-        for family in base.families:
-            assert f"| `{family}` |" in page
+        for family, cls in base.families.items():
+            assert (f"| `{family}` |" in page) == cls.__module__.startswith("symmo."), family

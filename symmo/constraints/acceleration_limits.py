@@ -43,11 +43,6 @@ class AccelerationLimits(ScaledLimits):
     family = "acceleration_limits"
     window = (-2, 0)
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["acceleration"], spec.get("scale", 1.0), spec["times"], spec["label"])
-
     def __init__(
         self, robot, acceleration, scale: float = 1.0, times=_times.FREE, label: str = "acceleration_limits"
     ):

@@ -220,22 +220,6 @@ class Collision(SphereConstraint):
     parameter_fields = ("margin", "active")
     parameter_children = {"obstacle": "obstacles"}
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot,
-            [read.shape(o) for o in spec["obstacles"]],
-            spec["margin"],
-            spec["links"],
-            spec["times"],
-            spec["label"],
-            spec["spheres"],
-            active=spec.get("active"),
-            swept=spec.get("swept", True),
-            sliding_links=spec.get("sliding_links", ()),
-        )
-
     def __init__(
         self,
         robot,

@@ -77,11 +77,6 @@ class SetGoal(Constraint):
     family = "set_goal"
     parameter_children = {"": "shape"}
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.map(spec["map"]), read.shape(spec["shape"]), spec["times"], spec["label"])
-
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
         self.shape = require_shape(shape, f"{self.label}: shape")
@@ -114,18 +109,6 @@ class SurfaceContact(Constraint):
     family = "surface_contact"
     parameter_fields = ("offset",)
     parameter_children = {"": "surface"}
-
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot,
-            spec["frames"],
-            read.shape(spec["surface"]),
-            spec["times"],
-            spec.get("offset", 0.0),
-            spec["label"],
-        )
 
     def __init__(
         self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"

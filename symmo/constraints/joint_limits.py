@@ -25,11 +25,6 @@ class JointLimits(Constraint):
 
     family = "joint_limits"
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["times"], spec.get("label", "joint_limits"), spec.get("margin", 0.0))
-
     def __init__(self, robot, times=_times.FREE, label: str = "joint_limits", margin: float = 0.0):
         require_robot(robot, "JointLimits")
         super().__init__("ineq", times, label)

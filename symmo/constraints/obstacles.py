@@ -34,11 +34,6 @@ class ObstacleAvoidance(Constraint):
     parameter_fields = ("margins",)
     parameter_children = {"": "shape"}
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, read.shape(spec["shape"]), spec["margins"], spec["times"], spec["label"])
-
     def __init__(
         self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
     ):

@@ -45,19 +45,6 @@ class AxisAlignment(Constraint):
     family = "axis_alignment"
     parameter_fields = ("direction",)
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot,
-            spec["frame"],
-            spec["axis"],
-            spec["direction"],
-            spec["times"],
-            spec["label"],
-            spec.get("helper"),
-        )
-
     def __init__(
         self, robot, frame: str, axis, direction, times=_times.LAST, label: str = "orientation", helper=None
     ):

@@ -74,19 +74,6 @@ class PoseGoal(Constraint):
     family = "pose_goal"
     parameter_fields = ("position", "rotation")
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot,
-            spec["frame"],
-            spec["position"],
-            spec["rotation"],
-            spec.get("tolerance"),
-            spec["times"],
-            spec["label"],
-        )
-
     def __init__(self, robot, frame: str, position, rotation, tolerance=None, times=_times.END, label="pose"):
         robot = require_robot(robot, "PoseGoal")
         self.tolerance = _tolerance(tolerance, label)
@@ -156,11 +143,6 @@ class JointGoal(Constraint):
 
     family = "joint_goal"
     parameter_fields = ("target",)
-
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["target"], spec["times"], spec["label"])
 
     def __init__(self, robot, target, times=_times.END, label: str = "joint_goal"):
         robot = require_robot(robot, "JointGoal")

@@ -71,13 +71,6 @@ class SelfCollision(SphereConstraint):
     family = "self_collision"
     parameter_fields = ("margin",)
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot, spec["margin"], spec["times"], spec["label"], spec["disabled"], spec["spheres"]
-        )
-
     def __init__(
         self,
         robot,

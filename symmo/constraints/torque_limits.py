@@ -34,11 +34,6 @@ class TorqueLimits(ScaledLimits):
     family = "torque_limits"
     window = clique_window((0, 1, 2))
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec.get("scale", 1.0), spec["times"], spec["label"])
-
     def __init__(self, robot, scale: float = 1.0, times=_times.ALL, label: str = "torque_limits"):
         require_robot(robot, "TorqueLimits")
         super().__init__("ineq", times, label)

@@ -34,11 +34,6 @@ class VelocityLimits(ScaledLimits):
     family = "velocity_limits"
     window = clique_window((1,))
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The constraint its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["scale"], spec["times"], spec["label"])
-
     def __init__(self, robot, scale: float = 1.0, times=_times.FREE, label: str = "velocity_limits"):
         require_robot(robot, "VelocityLimits")
         super().__init__("ineq", times, label)

@@ -76,8 +76,27 @@ def _m(robot, s):
 class SpecReader:
     """What a family's ``from_spec`` reads its record with: the robot, its maps, the shapes."""
 
+    #: What :meth:`argument` gives for an argument the record does not hold.
+    MISSING = object()
+    #: Constructor arguments that are shapes, and those that are lists of shapes.
+    SHAPES, SHAPE_LISTS = ("shape", "surface"), ("obstacles",)
+
     def __init__(self, robot):
         self.robot = robot
+
+    def argument(self, name: str, spec: dict):
+        """The value of the constructor argument ``name`` from the record ``spec`` (or :data:`MISSING`)."""
+        if name == "robot":
+            return self.robot
+        if name == "task_map":
+            return self.map(spec["map"])
+        if name not in spec:
+            return self.MISSING
+        if name in self.SHAPES:
+            return self.shape(spec[name])
+        if name in self.SHAPE_LISTS:
+            return [self.shape(s) for s in spec[name]]
+        return spec[name]
 
     def map(self, spec: dict) -> tm.TaskMap:
         """The task map ``spec`` describes, on the robot."""

@@ -52,8 +52,10 @@ def benchmark_settings(name: str, family: str | None = None) -> PlanSettings:
     In the families that grasp among clutter on a support (:data:`HAND_SLIDING_FAMILIES`: the
     boxes and the tables) the hand's rows take the tangent plane too: its coarse spheres pass
     the grasped object's neighbours within millimetres, and with the ball's charge such a grasp
-    is reached only by ever shorter steps. On the shelves the hand's tangent rows cost two to
-    four times as much per iteration and won no problem, so there they keep the ball.
+    is reached only by ever shorter steps. On the shelves the hand's tangent rows made every
+    Newton iteration dearer and the solves longer, and planned no more problems
+    (``docs/measurements/bench-scenes-generated.md`` against the run with them), so there the
+    hand keeps the ball.
 
     Args:
         name: the robot (:data:`ROBOTS`).

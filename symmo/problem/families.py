@@ -1,10 +1,11 @@
 """The term and constraint families: every concrete class registers itself by its ``family``.
 
-A class that sets ``family`` and defines :meth:`~Registered.from_spec` (which rebuilds an
-instance from the record its ``to_spec()`` writes) in its own body is a family: :class:`Registered`
-enters it in its kind's table when the class is defined (``Term.families``,
-``Constraint.families``). A class without ``from_spec`` (a user's quick term) works in
-problems but cannot be read back from a record; every family of symmo's own has one (tested).
+A class that sets ``family`` in its own body is a family: :class:`Registered` enters it in its
+kind's table when the class is defined (``Term.families``, ``Constraint.families``). Its record
+(``to_spec()``) names its constructor's arguments, so :meth:`Registered.from_spec` reads it
+back by those names, once for every family; the few whose record says it otherwise (a
+serialized function, the bodies inside a map) define their own ``from_spec``. The tests
+rebuild every family from its record.
 :mod:`symmo.io.spec` reads problems back through these tables only, and the family list of
 ``docs/spec-schema.md`` is generated from them (:func:`write_schema`, run by
 ``docs/generate_schema.py``), so adding a family
@@ -49,18 +50,30 @@ class Registered:
                 f"{cls.__module__}.{cls.__qualname__}: family {cls.family!r} is "
                 f"{known.__module__}.{known.__qualname__}'s already; give it another name."
             )
-        if "from_spec" not in cls.__dict__:  # a user's quick class: usable, not readable from a record
-            return
         cls.families[cls.family] = cls
 
     @classmethod
     def from_spec(cls, spec: dict, read):
-        """The instance ``spec`` records (``to_spec()``); ``read`` rebuilds its maps and shapes.
+        """The instance ``spec`` records (``to_spec()``): each constructor argument read by its name.
 
-        ``read`` has ``robot``, ``map(spec)`` (a task map) and ``shape(spec)`` (an obstacle or
-        surface shape) (:class:`symmo.io.spec.SpecReader`).
+        ``read`` (:class:`symmo.io.spec.SpecReader`) gives each argument's value,
+        ``read.argument(name, spec)``: the robot, the task map of ``map``, a shape, or the
+        record's entry of that name; an argument the record leaves out keeps its default.
+
+        Raises:
+            KeyError: a required argument the record does not hold (a malformed record).
         """
-        raise NotImplementedError
+        arguments = {}
+        for name, p in list(inspect.signature(cls.__init__).parameters.items())[1:]:
+            if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                continue
+            value = read.argument(name, spec)
+            if value is read.MISSING:
+                if p.default is p.empty:
+                    raise KeyError(name)
+                continue
+            arguments[name] = value
+        return cls(**arguments)
 
 
 def load_families() -> None:
@@ -72,11 +85,13 @@ def load_families() -> None:
 
 
 def schema_table(base) -> str:
-    """The markdown table of ``base``'s families: name, class, runtime parameters, first doc line."""
+    """The markdown table of symmo's ``base`` families: name, class, runtime parameters, first doc line."""
     load_families()
     rows = ["| family | class | runtime parameters | what |", "| --- | --- | --- | --- |"]
     for family in sorted(base.families):
         cls = base.families[family]
+        if not cls.__module__.startswith("symmo."):
+            continue  # a user's (or a test's) own family
         fields = ", ".join(f"`{f}`" for f in cls.parameter_fields) or "-"
         doc = (inspect.getdoc(cls) or "").split("\n\n")[0].replace("\n", " ")
         doc = doc.replace(":math:", "").replace("``", "`").replace("\\|", "|").replace("|", "\\|")

@@ -42,20 +42,6 @@ class SquaredDerivative(Term):
     family = "squared_derivative"
     parameter_fields = ("weight", "order_weights", "target")
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.map(spec["map"]),
-            spec["orders"],
-            spec["weight"],
-            spec.get("order_weights"),
-            spec.get("target"),
-            spec["times"],
-            spec["integrate"],
-            spec.get("label"),
-        )
-
     def __init__(
         self,
         task_map: TaskMap,

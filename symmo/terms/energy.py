@@ -58,11 +58,6 @@ class TraditionalKineticEnergy(Term):
 
     family = "traditional_kinetic_energy"
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["weight"], spec["times"], spec.get("label"))
-
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "TraditionalKineticEnergy")
         super().__init__(robot.identity(), (0, 1), weight, times, True, label or "traditional_kinetic_energy")
@@ -89,11 +84,6 @@ class CholeskyKineticEnergy(Term):
 
     family = "cholesky_kinetic_energy"
     custom_derivatives = True
-
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["weight"], spec["times"], spec.get("label"))
 
     def __init__(self, robot, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "CholeskyKineticEnergy")

@@ -35,11 +35,6 @@ class JointLimitProximity(Term):
 
     family = "joint_limit_proximity"
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(read.robot, spec["margin"], spec["weight"], spec["times"], spec.get("label"))
-
     def __init__(self, robot, margin: float = 0.1, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "JointLimitProximity")
         super().__init__(
@@ -77,19 +72,6 @@ class QuadraticPotential(Term):
 
     family = "quadratic_potential"
     parameter_fields = ("weight", "target", "component_weights")
-
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.map(spec["map"]),
-            spec["target"],
-            spec["weight"],
-            spec["times"],
-            spec.get("component_weights"),
-            spec["integrate"],
-            spec.get("label"),
-        )
 
     def __init__(
         self,
@@ -153,18 +135,6 @@ class UniformPotential(Term):
 
     family = "uniform_potential"
     parameter_fields = ("weight", "direction")
-
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.map(spec["map"]),
-            spec["direction"],
-            spec["weight"],
-            spec["times"],
-            spec["integrate"],
-            spec.get("label"),
-        )
 
     def __init__(
         self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None

@@ -46,13 +46,6 @@ class Torque(Term):
     #: Attributes that may be replaced by CasADi symbols of the same shape (parameters).
     parameter_fields = ("weight", "weights_per_joint")
 
-    @classmethod
-    def from_spec(cls, spec: dict, read):
-        """The term its ``to_spec()`` record describes (:mod:`symmo.problem.families`)."""
-        return cls(
-            read.robot, spec["weight"], spec.get("weights_per_joint"), spec["times"], spec.get("label")
-        )
-
     def __init__(self, robot, weight: float = 1.0, weights_per_joint=None, times=_times.ALL, label="torque"):
         require_robot(robot, "Torque")
         super().__init__(robot.identity(), (0, 1, 2), weight, times, True, label or "torque")
