@@ -54,7 +54,7 @@ def benchmark_settings(name: str, family: str | None = None) -> PlanSettings:
     the grasped object's neighbours within millimetres, and with the ball's charge such a grasp
     is reached only by ever shorter steps. On the shelves the hand's tangent rows made every
     Newton iteration dearer and the solves longer, and planned no more problems
-    (``docs/measurements/bench-scenes-generated.md`` against the run with them), so there the
+    (measured on the generated shelf problems with and without them), so there the
     hand keeps the ball.
 
     Args:
