@@ -19,6 +19,7 @@ structure without emitting any SX, and a new parameter value never reaches gcc.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import tempfile
@@ -82,7 +83,6 @@ class Structure:
         self.groups = [_cliques.CliqueGroup.from_dict(g) for g in meta["groups"]]
         self.layout = ParameterLayout({k: np.zeros(v) for k, v in meta["layout"].items()})
         self.g_labels, self.h_labels = meta["g_labels"], meta["h_labels"]
-        self.g_steps, self.h_steps = _placement.row_steps(self.groups, self.m_g, self.m_h)
         self.has_exact_hessian = meta["has_exact_hessian"]
         self.libraries: dict = meta.get("libraries", {})
         self._meta = meta
@@ -96,6 +96,13 @@ class Structure:
         self.fell_back = False  # a compile failed or was cut: the 'compiled' roles run in the VM
         self._background: dict[str, threading.Thread] = {}  # role -> the thread compiling it
         self.generation = 0  # background compiles finished (see cache_tag)
+
+    @functools.cached_property
+    def _row_steps(self) -> tuple[np.ndarray, np.ndarray]:
+        return _placement.row_steps(self.groups, self.m_g, self.m_h)  # for the few callers only
+
+    g_steps = property(lambda self: self._row_steps[0])
+    h_steps = property(lambda self: self._row_steps[1])
 
     # --- creation ------------------------------------------------------------------------------
     @classmethod

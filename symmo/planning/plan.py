@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from symmo import checks
-from symmo.nlp.result import TOLERANCES
 from symmo.planning import seeds as _seeds
 from symmo.planning.goal import JointTarget, PoseTarget, as_goal
 from symmo.planning.ik import distinct_rows, is_new, solve_ik
@@ -235,12 +234,14 @@ def plan(
         while isinstance(target, PoseTarget) and out.status == "infeasible" and rounds < GOAL_ROUNDS:
             # every seed ended without a motion and time is left: goal configurations from new IK seeds
             rounds += 1
+            if left() <= 0:
+                break
             more = solve_ik(
                 structure, params, ik_seeds, goal_configurations, seed + 1 + rounds, (), 0.3 * left(), 0.05
             )
             out.ik_s += more.solve_s
             new = [q for q in more.configurations if is_new(q, goals, 0.05)]
-            if not new or left() <= 0:
+            if not new:
                 continue
             fresh, goals = len(goals), np.vstack([goals, _nearest_first(np.array(new), start)])
             out.goal_configurations = goals
@@ -280,8 +281,10 @@ def _failed_at_goal(nlp, result) -> bool:
     There the goal configuration itself, or its approach, is what the model refuses (a hand
     that cannot slide into its grasp): other seeds to the same goal end the same way.
     """
+    if result.feasible:
+        return False
     v = nlp.violations(result.x)
-    if not v.size or not np.all(np.isfinite(v)) or v.max() <= TOLERANCES["violation"]:
+    if not v.size or not np.all(np.isfinite(v)):
         return False
     steps = np.concatenate([nlp.g_steps, nlp.h_steps])
     at_goal = v[steps >= nlp.structure.T].max(initial=0.0)

@@ -16,6 +16,7 @@ even where a package does not re-export it.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import pkgutil
@@ -27,6 +28,8 @@ PACKAGES = ("symmo.terms", "symmo.constraints")
 #: The page whose family tables :func:`write_schema` generates, between the markers
 #: ``<!-- families:term -->`` and ``<!-- /families:term -->`` (and ``constraint``).
 SCHEMA_PAGE = Path("docs/spec-schema.md")
+#: kind name ("term", "constraint") -> its base class, entered when the base is defined.
+KINDS: dict[str, type] = {}
 
 
 class Registered:
@@ -42,7 +45,10 @@ class Registered:
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
-        if "family" not in cls.__dict__ or "families" in cls.__dict__:
+        if "families" in cls.__dict__:  # a kind's base
+            KINDS[cls.family] = cls
+            return
+        if "family" not in cls.__dict__:
             return
         known = cls.families.get(cls.family)
         if known is not None and (known.__module__, known.__qualname__) != (cls.__module__, cls.__qualname__):
@@ -76,8 +82,9 @@ class Registered:
         return cls(**arguments)
 
 
+@functools.cache
 def load_families() -> None:
-    """Import every module of :data:`PACKAGES`, so that each family has registered itself."""
+    """Import every module of :data:`PACKAGES` (once), so that each family has registered itself."""
     for name in PACKAGES:
         package = importlib.import_module(name)
         for info in pkgutil.iter_modules(package.__path__):
@@ -101,10 +108,8 @@ def schema_table(base) -> str:
 
 def schema_text(page: str) -> str:
     """``page`` with its family tables (between the markers) generated from the registry."""
-    from symmo.constraints.base import Constraint
-    from symmo.terms.base import Term
-
-    for kind, base in (("term", Term), ("constraint", Constraint)):
+    load_families()
+    for kind, base in KINDS.items():
         begin, end = f"<!-- families:{kind} -->", f"<!-- /families:{kind} -->"
         if begin not in page or end not in page:
             raise ValueError(f"the schema page has no {begin} ... {end} markers")

@@ -128,14 +128,17 @@ class ALNewtonSolver:
         if nlp.evaluator == "auto":
             roles = oracle_roles(nlp.structure, self.kind, self._curvature(self.kind))
             nlp = self.nlp = nlp.with_evaluator(nlp.structure.effective("auto", roles))
-        oracle = self._oracle_for(self.kind)
-        self._oracle, self.evaluator, self.banded = oracle, oracle.evaluator, oracle.banded
-        self.lane_groups = oracle.lane_groups  # groups evaluated four steps at a time
+        self._take(self._oracle_for(self.kind))
+        self.lane_groups = self._oracle.lane_groups  # groups evaluated four steps at a time
         self.setup_s = time.perf_counter() - start
         return self
 
     def _curvature(self, kind: str) -> bool:
         return self.options.constraint_curvature or kind == "exact"
+
+    def _take(self, oracle: CliqueOracle) -> None:
+        """Run on ``oracle``: its evaluator and band matrix are the solver's."""
+        self._oracle, self.evaluator, self.banded = oracle, oracle.evaluator, oracle.banded
 
     def _oracle_for(self, kind: str) -> CliqueOracle:
         """This thread's oracle of Hessian ``kind`` on the NLP's structure (built once), set here."""
@@ -193,8 +196,7 @@ class ALNewtonSolver:
         start = time.perf_counter()
         # this thread's oracle (set up in another thread, a solver runs on its own buffers here),
         # set to the instance of the last setup()
-        oracle = self._oracle = self._oracle_for(self.kind)
-        self.evaluator, self.banded = oracle.evaluator, oracle.banded
+        self._take(self._oracle_for(self.kind))
         ws = Workspace(
             self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit, kind=self.kind
         )
