@@ -190,3 +190,13 @@ def test_the_recorded_command_is_quoted_for_a_shell(monkeypatch):
 
     monkeypatch.setattr("sys.argv", ["/usr/bin/symmo", "bench", "--scaling", "", "--markdown", "a b.md"])
     assert bench_report.command_line() == "symmo bench --scaling '' --markdown 'a b.md'"
+
+
+def test_the_recorded_command_names_symmo_when_run_as_a_module(monkeypatch):
+    """``python -m symmo.cli.main bench`` from a checkout records ``symmo bench``; another program itself."""
+    import symmo.apps.bench_report as bench_report
+
+    monkeypatch.setattr("sys.argv", ["/tmp/wt/symmo/cli/main.py", "bench", "--repeat", "3"])
+    assert bench_report.command_line() == "symmo bench --repeat 3"
+    monkeypatch.setattr("sys.argv", ["/opt/tools/mybench.py", "bench"])
+    assert bench_report.command_line() == "/opt/tools/mybench.py bench"

@@ -80,7 +80,9 @@ def test_al_hybrid_makes_the_lift_exact_and_says_so():
     assert hybrid.converged and hybrid.solver == "al-hybrid"
     assert hybrid.hessian == "gauss_newton+exact:lift"
     assert hybrid.term_rates["lift"] > al_hybrid.HYBRID_RATE  # the rate it chose by, reported
-    assert all(r <= al_hybrid.HYBRID_RATE for k, r in hybrid.term_rates.items() if k != "lift")
+    others = {k: r for k, r in hybrid.term_rates.items() if k not in ("lift", al_hybrid.TOGETHER)}
+    assert all(r <= al_hybrid.HYBRID_RATE for r in others.values())
+    assert al_hybrid.TOGETHER in hybrid.term_rates  # the terms together, at its last choice
     assert hybrid.iterations < results["al-gn"].iterations  # 5 against 15, measured
     assert hybrid.objective == pytest.approx(results["al-exact"].objective, rel=1e-6)
     assert results["al-gn"].hessian == "gauss_newton" and results["al-exact"].hessian == "exact"
@@ -88,10 +90,27 @@ def test_al_hybrid_makes_the_lift_exact_and_says_so():
 
 def test_al_hybrid_leaves_a_problem_gauss_newton_models_well_alone():
     nlp = build_problem("reach_orientation").build(evaluator="reference")
-    gn, hybrid = symmo.solve(nlp, "al-gn"), symmo.solve(nlp, "al-hybrid")
+    # al-hybrid takes the equality step (symmo.solvers.al_equality): so does this al-gn
+    gn = symmo.solve(nlp, "al-gn", options={"equality_step": True})
+    hybrid = symmo.solve(nlp, "al-hybrid")
     assert hybrid.hessian == "gauss_newton"
     assert (hybrid.iterations, hybrid.status) == (gn.iterations, gn.status)
     np.testing.assert_array_equal(hybrid.x, gn.x)  # the same steps: nothing switched
+    # the terms whose curvature GN models exactly by their form are never measured
+    measured = set(hybrid.term_rates or {}) - {al_hybrid.TOGETHER}
+    assert not measured & {"config_vel_acc", "posture", "joint_limit_proximity"}
+
+
+def test_terms_that_cannot_miss_curvature_are_known_by_their_form():
+    nlp = build_problem("lift_cup", T=5).build(evaluator="reference")
+    form = {t.label: al_hybrid.misses_no_curvature(t) for t in nlp.problem.terms}
+    assert form["config_vel_acc"] and form["posture"] and form["joint_limit_proximity"]
+    assert not form["lift"] and not form["task_velocity"] and not form["kinetic_energy"]
+    x = nlp.x0 + 0.1 * np.random.default_rng(5).standard_normal(nlp.n)
+    for k, term in enumerate(nlp.problem.terms):  # the form's verdict against the two Hessians
+        if form[term.label]:
+            delta = nlp.hessian(x, hybrid_kind([k])) - nlp.hessian(x, "gauss_newton")
+            assert abs(delta).max() <= SAME * max(1.0, abs(nlp.hessian(x, "gauss_newton")).max())
 
 
 @pytest.mark.parametrize("name", ["lift", "uniform_potential"])

@@ -108,8 +108,8 @@ def test_bad_frame_raises_with_close_matches(robot):
 @pytest.mark.parametrize(
     ("shape", "margins", "match"),
     [
-        (SHAPES["sphere"], {"palm": -0.1}, "margin of frame 'palm' must be a finite number >= 0"),
-        (SHAPES["sphere"], {"palm": np.nan}, "must be finite and >= 0"),
+        (SHAPES["sphere"], {"palm": -0.1}, "margin of frame 'palm' must be >= 0"),
+        (SHAPES["sphere"], {"palm": np.nan}, "margin of frame 'palm' must be finite"),
         (SHAPES["sphere"], {}, "give at least one frame"),
         (
             {"kind": "sphere"},

@@ -145,8 +145,12 @@ def rows_for(
     time_limit: float | None = None,
     sweep=False,
     cold_start=False,
+    scaling_solvers=(SCALING_SOLVER,),
 ):
     """Every row of a bench run: problem x solver (with ipopt-exact) x evaluator, replan, export, scaling.
+
+    The scaling rows solve :data:`SCALING_PROBLEM` at each T of ``scaling`` with each of
+    ``scaling_solvers``.
 
     ``time_limit`` (seconds) bounds each solve row's setup, compiling included, and each of its
     solves (:func:`symmo.solvers.setup_within`).
@@ -189,10 +193,11 @@ def rows_for(
             rows.append(
                 run_child({"what": "sweep", "workers": SWEEP_WORKERS, "runs": SWEEP_RUNS, "cache": cache})
             )
-    for T in scaling:
-        _say(progress, f"scaling {SCALING_PROBLEM} / {SCALING_SOLVER} T={T} ...")
-        row = run_row(SCALING_PROBLEM, SCALING_SOLVER, repeat, T=T, time_limit=time_limit)
-        rows.append({**row, "ratio_to_ipopt_exact": None})
+    for solver in scaling_solvers:
+        for T in scaling:
+            _say(progress, f"scaling {SCALING_PROBLEM} / {solver} T={T} ...")
+            row = run_row(SCALING_PROBLEM, solver, repeat, T=T, time_limit=time_limit)
+            rows.append({**row, "ratio_to_ipopt_exact": None})
     return rows
 
 
@@ -260,6 +265,9 @@ def main(args) -> int:
     solvers = _names(args.solvers, solver_names(), solver_names(), "solver")
     evaluators = _names(getattr(args, "evaluators", None), DEFAULT_EVALUATORS, EVALUATORS, "evaluator")
     scaling = _scaling(args.scaling)
+    scaling_solvers = _names(
+        getattr(args, "scaling_solvers", None), [SCALING_SOLVER], solver_names(), "solver"
+    )
     rows = rows_for(
         problems,
         solvers,
@@ -272,6 +280,7 @@ def main(args) -> int:
         time_limit=getattr(args, "time_limit", None),
         sweep=getattr(args, "sweep", False),
         cold_start=getattr(args, "cold_start", False),
+        scaling_solvers=scaling_solvers,
     )
     publish(rows, args, format_table(rows), lambda: measurement_report(rows, command_line()))
     return 0

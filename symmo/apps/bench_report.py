@@ -104,7 +104,12 @@ def command_line() -> str:
     import os
     import shlex
 
-    argv = ["symmo", *sys.argv[1:]] if os.path.basename(sys.argv[0]) == "symmo" else sys.argv
+    program = sys.argv[0].replace(os.sep, "/")
+    # the console script, or ``python -m symmo`` / ``python -m symmo.cli.main`` (from any checkout)
+    ours = os.path.basename(program) == "symmo" or program.endswith(
+        ("symmo/__main__.py", "symmo/cli/main.py")
+    )
+    argv = ["symmo", *sys.argv[1:]] if ours else sys.argv
     return shlex.join(argv)
 
 

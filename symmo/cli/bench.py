@@ -11,8 +11,9 @@ def add_bench_parser(subparsers) -> None:
     p.add_argument("--problems", help="comma-separated (default: reach, reach_obstacles, grasp_cylinder)")
     p.add_argument("--solvers", help="comma-separated (default: all)")
     p.add_argument(
-        "--scaling", default="30,100,300,1000", help="T values for the al-gn scaling run ('' skips)"
+        "--scaling", default="30,100,300,1000", help="T values for the scaling run of reach ('' skips)"
     )
+    p.add_argument("--scaling-solvers", help="comma-separated solvers of the scaling run (default: al-gn)")
     p.add_argument("--evaluators", help="compiled, reference (default: compiled)")
     p.add_argument("--no-replan", action="store_true", help="leave out the replan row")
     p.add_argument("--no-export", action="store_true", help="leave out the export row")

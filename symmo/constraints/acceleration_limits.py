@@ -24,6 +24,7 @@ from symmo.errors import SpecError
 from symmo.maps.finite_difference import difference
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 
 
 class AccelerationLimits(ScaledLimits):
@@ -41,6 +42,7 @@ class AccelerationLimits(ScaledLimits):
     """
 
     family = "acceleration_limits"
+    fields = {"acceleration": Field(), "joint_names": Field()}  # recorded, structural
     window = (-2, 0)
 
     def __init__(
@@ -68,11 +70,3 @@ class AccelerationLimits(ScaledLimits):
     def row_names(self, t, n_rows):
         """'<label> upper <joint> t=..' then the lower rows."""
         return self.band_row_names(t, self.joint_names)
-
-    def params(self):
-        """The scale and the acceleration limits."""
-        return {
-            "scale": float(self.scale),
-            "acceleration": self.acceleration.tolist(),
-            "joint_names": self.joint_names,
-        }

@@ -14,6 +14,7 @@ import casadi as ca
 from symmo import checks
 from symmo.problem import times as _times
 from symmo.problem.families import Registered
+from symmo.problem.fields import Field
 from symmo.problem.parameters import Parametric
 
 
@@ -63,8 +64,8 @@ class Constraint(Parametric, Registered):
         """Extra checks against the whole problem (e.g. reachability); raise SpecError."""
 
     def params(self) -> dict:
-        """Constraint-specific JSON-able parameters."""
-        return {}
+        """Constraint-specific JSON-able parameters: the declared fields' record."""
+        return self.record()
 
     def to_spec(self) -> dict:
         """JSON-able description: enough to recompute the rows from the URDF."""
@@ -80,22 +81,18 @@ class Constraint(Parametric, Registered):
         return f"{type(self).__name__}({self.label!r}, {self.sense})"
 
 
+def _scale(value, what: str) -> float:
+    """A scale of the URDF's limits: a finite number > 0."""
+    return checks.number(value, what, low=0, low_open=True, fix="(1 = the URDF limits)")
+
+
 class ScaledLimits(Constraint):
     """Base of limit constraints with a runtime ``scale`` on the URDF's limits (1: the limits)."""
 
-    parameter_fields = ("scale",)
+    fields = {"scale": Field(lambda c, value, what: _scale(value, what), parameter=True)}
 
     def _set_scale(self, scale) -> None:
-        self.scale = checks.number(
-            scale, f"{self.label}: scale", low=0, low_open=True, fix="(1 = the URDF limits)"
-        )
-
-    def check_parameter(self, field, value):
-        """The scale is > 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        if field != "scale":
-            return value
-        return checks.number(value, f"parameter '{self.label}.scale'", low=0, low_open=True)
+        self.scale = self.checked("scale", scale, f"{self.label}: scale")
 
     def band_rows(self, values, limits) -> ca.SX:
         r"""Upper then lower rows :math:`[v - s\bar l;\ -v - s\bar l]` of ``values`` in the scaled limits."""

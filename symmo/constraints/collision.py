@@ -69,6 +69,7 @@ from symmo.maps.geometry import Box, Capsule, Cylinder, Ellipsoid, HalfSpace, Sp
 from symmo.model.collision import CollisionSphere, body_joint, sphere_model
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field, nonnegative_number
 from symmo.problem.parameters import ParameterLayout
 
 #: Shapes whose ``distance`` never exceeds the Euclidean distance (see the module doc).
@@ -78,11 +79,6 @@ SUPPORTED_SHAPES = (Sphere, Capsule, Cylinder, Box, HalfSpace, Ellipsoid)
 SWEEP_SMOOTHING = 1e-3
 #: The value of an inactive slot's rows (satisfied, constant).
 INACTIVE_ROW = -1.0
-
-
-def check_margin(value, label: str) -> float:
-    """A clearance in metres: a finite number >= 0, or a SpecError naming ``label``."""
-    return checks.number(value, f"{label}: margin", low=0.0)
 
 
 def as_spheres(items) -> list[CollisionSphere]:
@@ -186,12 +182,7 @@ def check_active(value, n: int, what: str) -> np.ndarray:
 class SphereConstraint(Constraint):
     """What the constraints on the collision spheres share: a margin parameter >= 0."""
 
-    def check_parameter(self, field, value):
-        """The margin is >= 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        if field != "margin":
-            return value
-        return check_margin(value, f"parameter '{self.label}.{field}'")
+    fields = {"margin": Field(nonnegative_number, parameter=True)}
 
 
 class Collision(SphereConstraint):
@@ -217,8 +208,15 @@ class Collision(SphereConstraint):
     """
 
     family = "collision"
-    parameter_fields = ("margin", "active")
     parameter_children = {"obstacle": "obstacles"}
+    fields = {
+        "obstacles": Field(record=lambda c: [shape.to_spec() for shape in c.obstacles]),
+        "active": Field(lambda c, value, what: check_active(value, len(c.obstacles), what), parameter=True),
+        "links": Field(),
+        "swept": Field(),
+        "sliding_links": Field(record=lambda c: list(c.sliding_links)),
+        "spheres": Field(record=lambda c: sphere_rows(c.spheres)),
+    }
 
     def __init__(
         self,
@@ -246,9 +244,9 @@ class Collision(SphereConstraint):
                     f"{label}: obstacle {k} is a {kind}, which Collision does not support; supported: "
                     f"{', '.join(s.kind for s in SUPPORTED_SHAPES)} (symmo.maps.geometry)."
                 )
-        self.margin = check_margin(margin, label)
+        self.margin = self.checked("margin", margin, f"{label}: margin")
         n = len(self.obstacles)
-        self.active = np.ones(n) if active is None else check_active(active, n, f"{label}: active")
+        self.active = np.ones(n) if active is None else self.checked("active", active, f"{label}: active")
         self.swept = checks.flag(swept, f"{label}: swept")
         self.window = (-1, 0) if self.swept else (0, 0)
         self.links = None if links is None else list(links)
@@ -261,13 +259,6 @@ class Collision(SphereConstraint):
                 f"{label}: sliding_links {unknown} have no spheres in this constraint; give links of "
                 f"{sorted({sp.link for sp in self.spheres})}."
             )
-
-    def check_parameter(self, field, value):
-        """``active`` holds 0/1 flags; the margin is >= 0."""
-        value = super().check_parameter(field, value)
-        if field != "active":
-            return value
-        return check_active(value, len(self.obstacles), f"parameter '{self.label}.active'")
 
     def _slot_rows(self, k: int, shape, z, z_before) -> list:
         """Slot k's rows, one per sphere, from the stacked centres (and those one step before)."""
@@ -340,15 +331,3 @@ class Collision(SphereConstraint):
     def scene(self):
         """The active obstacles."""
         return [shape.scene("obstacle") for shape, on in zip(self.obstacles, self.active, strict=True) if on]
-
-    def params(self):
-        """Obstacles, margin, flags, links, the sweep and the spheres."""
-        return {
-            "obstacles": [shape.to_spec() for shape in self.obstacles],
-            "margin": float(self.margin),
-            "active": [float(a) for a in self.active],
-            "links": self.links,
-            "swept": self.swept,
-            "sliding_links": list(self.sliding_links),
-            "spheres": sphere_rows(self.spheres),
-        }

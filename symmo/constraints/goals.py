@@ -18,6 +18,7 @@ from symmo.maps.geometry import Shape, require_shape
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 from symmo.problem.parameters import as_casadi
 
 
@@ -32,7 +33,7 @@ class PointGoal(Constraint):
     """
 
     family = "point_goal"
-    parameter_fields = ("target",)
+    fields = {"map": Field(record=lambda c: c.task_map.spec), "target": Field(parameter=True)}
 
     @classmethod
     def from_spec(cls, spec: dict, read):
@@ -60,10 +61,6 @@ class PointGoal(Constraint):
             else []
         )
 
-    def params(self):
-        """Map and target."""
-        return {"map": self.task_map.spec, "target": self.target.tolist()}
-
 
 class SetGoal(Constraint):
     """Reach a set: d_S(z(q_t)) <= 0 for a 3-D task map.
@@ -76,6 +73,10 @@ class SetGoal(Constraint):
 
     family = "set_goal"
     parameter_children = {"": "shape"}
+    fields = {
+        "map": Field(record=lambda c: c.task_map.spec),
+        "shape": Field(record=lambda c: c.shape.to_spec()),
+    }
 
     def __init__(self, task_map: TaskMap, shape: Shape, times=_times.LAST, label: str = "goal_set"):
         super().__init__("ineq", times, label)
@@ -90,9 +91,10 @@ class SetGoal(Constraint):
         """The goal set."""
         return [self.shape.scene("target")]
 
-    def params(self):
-        """Map and set."""
-        return {"map": self.task_map.spec, "shape": self.shape.to_spec()}
+
+def _offset(con, value, what: str) -> float:
+    """The signed distance to keep: a finite number (metres)."""
+    return checks.number(value, what, fix="(the signed distance to keep, metres)")
 
 
 class SurfaceContact(Constraint):
@@ -107,8 +109,12 @@ class SurfaceContact(Constraint):
     """
 
     family = "surface_contact"
-    parameter_fields = ("offset",)
     parameter_children = {"": "surface"}
+    fields = {
+        "frames": Field(),
+        "surface": Field(record=lambda c: c.surface.to_spec()),
+        "offset": Field(_offset, parameter=True),
+    }
 
     def __init__(
         self, robot, frames, surface: Shape, times=_times.LAST, offset: float = 0.0, label="preshape"
@@ -121,7 +127,7 @@ class SurfaceContact(Constraint):
             raise SpecError(f"{label}: give at least one frame.")
         self.maps = [robot.position(f) for f in self.frames]
         self.surface = require_shape(surface, f"{label}: surface")
-        self.offset = checks.number(offset, f"{label}: offset", fix="(the signed distance to keep, metres)")
+        self.offset = self.checked("offset", offset, f"{label}: offset")
 
     def rows(self, ctx, t):
         """d_S(p_f) - offset per frame."""
@@ -134,10 +140,6 @@ class SurfaceContact(Constraint):
     def scene(self):
         """The preshape surface."""
         return [self.surface.scene("preshape")]
-
-    def params(self):
-        """Frames, surface and offset."""
-        return {"frames": self.frames, "surface": self.surface.to_spec(), "offset": self.offset}
 
 
 def frames_in_spec(spec) -> list[str]:

@@ -9,6 +9,7 @@ from symmo import checks
 from symmo.constraints.base import Constraint
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 
 
 class JointLimits(Constraint):
@@ -24,6 +25,7 @@ class JointLimits(Constraint):
     """
 
     family = "joint_limits"
+    fields = {"lower": Field(), "upper": Field()}  # recorded, structural
 
     def __init__(self, robot, times=_times.FREE, label: str = "joint_limits", margin: float = 0.0):
         require_robot(robot, "JointLimits")
@@ -52,6 +54,6 @@ class JointLimits(Constraint):
         ]
 
     def params(self):
-        """The limits (and the margin, when there is one)."""
-        out = {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+        """The limits, and the margin when there is one."""
+        out = self.record()
         return {**out, "margin": self.margin} if self.margin else out

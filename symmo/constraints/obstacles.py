@@ -16,7 +16,17 @@ from symmo.errors import SpecError
 from symmo.maps.geometry import Shape, require_shape
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
-from symmo.problem.parameters import as_casadi, check_nonnegative
+from symmo.problem.fields import Field
+from symmo.problem.parameters import as_casadi
+
+
+def _frame_margins(con, value, what: str) -> np.ndarray:
+    """Every frame's margin >= 0 (the message names the first frame below)."""
+    below = np.flatnonzero(np.asarray(value, dtype=float) < 0)
+    if below.size:
+        k = int(below[0])
+        raise SpecError(f"{what}: the margin of frame {con.frames[k]!r} must be >= 0; got {value[k]!r}.")
+    return value
 
 
 class ObstacleAvoidance(Constraint):
@@ -31,8 +41,12 @@ class ObstacleAvoidance(Constraint):
     """
 
     family = "obstacle"
-    parameter_fields = ("margins",)
     parameter_children = {"": "shape"}
+    fields = {
+        "shape": Field(record=lambda c: c.shape.to_spec()),
+        # one margin per frame, in ``frames`` order; recorded as the constructor takes it
+        "margins": Field(_frame_margins, parameter=True, record=lambda c: c.margin_of_frame()),
+    }
 
     def __init__(
         self, robot, shape: Shape, margins: dict[str, float], times=_times.ALL, label: str = "obstacle"
@@ -48,10 +62,13 @@ class ObstacleAvoidance(Constraint):
         self.shape = shape
         self.frames = checks.names(list(margins), f"{label}: the frames of margins")
         # one per frame, in ``frames`` order
-        self.margins = np.asarray(
-            [checks.number(m, f"{label}: margin of frame {f!r}", low=0) for f, m in margins.items()]
-        )
+        values = [checks.number(m, f"{label}: margin of frame {f!r}") for f, m in margins.items()]
+        self.margins = self.checked("margins", np.asarray(values), f"{label}: margins")
         self.maps = [robot.position(frame) for frame in self.frames]  # FrameNameError on a bad name
+
+    def margin_of_frame(self) -> dict[str, float]:
+        """Frame name -> its margin (the form the constructor takes)."""
+        return dict(zip(self.frames, np.asarray(self.margins, dtype=float).tolist(), strict=True))
 
     def rows(self, ctx, t):
         """margin_f - d(p_f) for each frame."""
@@ -65,14 +82,3 @@ class ObstacleAvoidance(Constraint):
     def scene(self):
         """The obstacle itself."""
         return [self.shape.scene("obstacle")]
-
-    def params(self):
-        """Shape and margins."""
-        return {
-            "shape": self.shape.to_spec(),
-            "margins": dict(zip(self.frames, self.margins.tolist(), strict=True)),
-        }
-
-    def check_parameter(self, field, value):
-        """Margins are >= 0."""
-        return check_nonnegative(super().check_parameter(field, value), f"{self.label}.{field}")

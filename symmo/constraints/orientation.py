@@ -16,6 +16,7 @@ from symmo.constraints.base import Constraint
 from symmo.errors import SpecError
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 from symmo.problem.parameters import as_casadi
 
 #: A new direction must stay at least this far (radians) from the helper axis and its opposite.
@@ -43,7 +44,12 @@ class AxisAlignment(Constraint):
     """
 
     family = "axis_alignment"
-    parameter_fields = ("direction",)
+    fields = {
+        "frame": Field(),
+        "axis": Field(),
+        "direction": Field(lambda c, value, what: c._checked_direction(value, what), parameter=True),
+        "helper": Field(),
+    }
 
     def __init__(
         self, robot, frame: str, axis, direction, times=_times.LAST, label: str = "orientation", helper=None
@@ -54,7 +60,7 @@ class AxisAlignment(Constraint):
         if helper is None:
             helper = int(np.argmin(np.abs(direction)))
         self.helper = checks.integer(helper, f"{self.label}: helper", low=0, high=2)
-        self.direction = self._checked_direction(direction, f"{self.label}: direction")
+        self.direction = self.checked("direction", direction, f"{self.label}: direction")
         self.frame = frame
         self.axis = axis
         self.axis_map = robot.axis(frame, axis)
@@ -69,11 +75,6 @@ class AxisAlignment(Constraint):
             )
         return d
 
-    def check_parameter(self, field, value):
-        """The direction: 3 finite numbers, not all zero, normalised, away from the helper axis."""
-        value = super().check_parameter(field, value)
-        return self._checked_direction(value, f"parameter '{self.label}.direction'")
-
     def _basis(self) -> ca.SX:
         d = as_casadi(self.direction)
         across = ca.cross(d, ca.DM(np.eye(3)[self.helper]))
@@ -87,12 +88,3 @@ class AxisAlignment(Constraint):
     def side_rows(self, ctx, t):
         """-d^T e <= 0 (kept with the inequalities)."""
         return -ca.dot(as_casadi(self.direction), ctx.z(self.axis_map, t))
-
-    def params(self):
-        """Frame, axis, direction and the helper axis."""
-        return {
-            "frame": self.frame,
-            "axis": self.axis,
-            "direction": self.direction.tolist(),
-            "helper": self.helper,
-        }

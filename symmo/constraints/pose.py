@@ -22,6 +22,7 @@ from symmo.errors import SpecError
 from symmo.maps.geometry import rotation_matrix_value
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 from symmo.problem.parameters import as_casadi
 
 
@@ -72,7 +73,12 @@ class PoseGoal(Constraint):
     """
 
     family = "pose_goal"
-    parameter_fields = ("position", "rotation")
+    fields = {
+        "frame": Field(),
+        "position": Field(parameter=True),
+        "rotation": Field(lambda c, value, what: rotation_value(value, what), parameter=True, sized=False),
+        "tolerance": Field(),
+    }
 
     def __init__(self, robot, frame: str, position, rotation, tolerance=None, times=_times.END, label="pose"):
         robot = require_robot(robot, "PoseGoal")
@@ -82,14 +88,7 @@ class PoseGoal(Constraint):
         self.rotation_map = robot.rotation(frame)
         self.position_map = robot.position(frame)
         self.position = checks.vector(position, 3, f"{self.label}: position", fix="(metres, world frame)")
-        self.rotation = rotation_value(rotation, f"{self.label}: rotation")
-
-    def check_parameter(self, field, value):
-        """Position: 3 finite numbers; rotation: a quaternion or a rotation matrix."""
-        what = f"parameter '{self.label}.{field}'"
-        if field == "rotation":
-            return rotation_value(value, what)
-        return super().check_parameter(field, value)
+        self.rotation = self.checked("rotation", rotation, f"{self.label}: rotation")
 
     def _errors(self, ctx, t) -> tuple[ca.SX, ca.SX]:
         target = as_casadi(self.rotation)
@@ -121,15 +120,6 @@ class PoseGoal(Constraint):
         """The target position."""
         return [{"kind": "point", "position": np.asarray(self.position).tolist(), "role": "target"}]
 
-    def params(self):
-        """Frame, target and tolerance."""
-        return {
-            "frame": self.frame,
-            "position": np.asarray(self.position).tolist(),
-            "rotation": np.asarray(self.rotation).tolist(),
-            "tolerance": None if self.tolerance is None else self.tolerance.tolist(),
-        }
-
 
 class JointGoal(Constraint):
     """Reach a configuration: q_t == target.
@@ -142,7 +132,7 @@ class JointGoal(Constraint):
     """
 
     family = "joint_goal"
-    parameter_fields = ("target",)
+    fields = {"target": Field(lambda c, value, what: c._within_limits(value, what), parameter=True)}
 
     def __init__(self, robot, target, times=_times.END, label: str = "joint_goal"):
         robot = require_robot(robot, "JointGoal")
@@ -150,22 +140,15 @@ class JointGoal(Constraint):
         self.names = list(robot.joint_names)
         self.lower = np.asarray(robot.lower_limits, dtype=float)
         self.upper = np.asarray(robot.upper_limits, dtype=float)
-        self.target = self._checked(robot.check_configuration(target, f"{self.label}: target"), "target")
+        what = f"{self.label}: target"
+        self.target = self.checked("target", robot.check_configuration(target, what), what)
 
-    def _checked(self, value: np.ndarray, what: str) -> np.ndarray:
-        return check_within_limits(value, self.lower, self.upper, self.names, f"{self.label}: {what}")
-
-    def check_parameter(self, field, value):
-        """The target: nq finite numbers within the joint limits."""
-        return self._checked(super().check_parameter(field, value), f"parameter '{self.label}.target'")
+    def _within_limits(self, value: np.ndarray, what: str) -> np.ndarray:
+        return check_within_limits(value, self.lower, self.upper, self.names, what)
 
     def rows(self, ctx, t):
         """q_t - target."""
         return ctx.q(t) - as_casadi(self.target)
-
-    def params(self):
-        """The target."""
-        return {"target": np.asarray(self.target).tolist()}
 
 
 def check_within_limits(value: np.ndarray, lower, upper, names, what: str) -> np.ndarray:

@@ -13,7 +13,6 @@ from symmo import checks
 from symmo.constraints.collision import (
     SphereConstraint,
     as_spheres,
-    check_margin,
     sphere_centers,
     sphere_rows,
 )
@@ -22,6 +21,7 @@ from symmo.maps.geometry import _smooth_norm
 from symmo.model.collision import body_joint, lower_distance, sphere_model
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field, nonnegative_number
 
 #: Sphere pairs that stay at least this much (plus the margin) apart are pruned.
 PRUNE_CLEARANCE = 0.05
@@ -37,6 +37,17 @@ def _disabled_pairs(value, label: str) -> list[tuple[str, str]]:
             raise SpecError(f"{label}: disabled must hold (link, link) pairs; got {p!r} in it.")
         pairs.append(tuple(sorted(checks.text(n, f"{label}: a disabled link name") for n in p)))
     return sorted(set(pairs))
+
+
+def _within_pruning(con, value, what: str) -> float:
+    """A margin >= 0 and at most the clearance the sphere pairs were pruned with."""
+    value = nonnegative_number(con, value, what)
+    if value > con.prune_clearance:
+        raise SpecError(
+            f"{what} = {value} exceeds the clearance {con.prune_clearance} m the sphere pairs were "
+            "pruned with; build a new SelfCollision with this margin."
+        )
+    return value
 
 
 class SelfCollision(SphereConstraint):
@@ -69,7 +80,12 @@ class SelfCollision(SphereConstraint):
     """
 
     family = "self_collision"
-    parameter_fields = ("margin",)
+    fields = {
+        "margin": Field(_within_pruning, parameter=True),
+        "disabled": Field(record=lambda c: [list(p) for p in c.disabled]),
+        "spheres": Field(record=lambda c: sphere_rows(c.spheres)),
+        "pairs": Field(record=lambda c: len(c.pairs)),
+    }
 
     def __init__(
         self,
@@ -82,7 +98,7 @@ class SelfCollision(SphereConstraint):
         spheres_per_link=None,
     ):
         super().__init__("ineq", times, label)
-        self.margin = check_margin(margin, label)
+        self.margin = nonnegative_number(self, margin, f"{self.label}: margin")
         self.prune_clearance = max(self.margin, PRUNE_CLEARANCE)
         require_robot(robot, "SelfCollision")
         pairs = robot.disabled_collision_pairs if disabled is None else disabled
@@ -117,16 +133,6 @@ class SelfCollision(SphereConstraint):
                 out.append((i, j))
         return out
 
-    def check_parameter(self, field, value):
-        """The margin is >= 0 and at most the clearance the pairs were pruned with."""
-        value = super().check_parameter(field, value)
-        if field == "margin" and value > self.prune_clearance:
-            raise SpecError(
-                f"parameter '{self.label}.margin' = {value} exceeds the clearance {self.prune_clearance} m "
-                "the sphere pairs were pruned with; build a new SelfCollision with this margin."
-            )
-        return value
-
     def rows(self, ctx, t):
         """One row per pair kept; the margin may be SX."""
         z = ctx.z(self.centers, t)
@@ -146,12 +152,3 @@ class SelfCollision(SphereConstraint):
         """'<label> <link>#<i> ~ <link>#<j> t=..'."""
         s = self.spheres
         return [f"{self.label} {s[i].link}#{i} ~ {s[j].link}#{j} t={t}" for i, j in self.pairs]
-
-    def params(self):
-        """Margin, the disabled link pairs and the spheres (the kept pairs follow from them)."""
-        return {
-            "margin": float(self.margin),
-            "disabled": [list(p) for p in self.disabled],
-            "spheres": sphere_rows(self.spheres),
-            "pairs": len(self.pairs),
-        }

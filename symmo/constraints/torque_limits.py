@@ -8,13 +8,12 @@ The torques are :func:`symmo.model.dynamics.inverse_dynamics` on the problem's o
 
 from __future__ import annotations
 
-import numpy as np
-
 from symmo.constraints.base import ScaledLimits
 from symmo.maps.finite_difference import clique_window, difference
 from symmo.model.dynamics import inverse_dynamics, require_effort_limits
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 
 
 class TorqueLimits(ScaledLimits):
@@ -32,6 +31,7 @@ class TorqueLimits(ScaledLimits):
     """
 
     family = "torque_limits"
+    fields = {"effort": Field(), "joint_names": Field()}  # recorded, structural (N m)
     window = clique_window((0, 1, 2))
 
     def __init__(self, robot, scale: float = 1.0, times=_times.ALL, label: str = "torque_limits"):
@@ -50,11 +50,3 @@ class TorqueLimits(ScaledLimits):
     def row_names(self, t, n_rows):
         """'<label> upper <joint> t=..' then the lower rows."""
         return self.band_row_names(t, self.joint_names)
-
-    def params(self):
-        """The scale and the effort limits (N m)."""
-        return {
-            "scale": float(self.scale),
-            "effort": np.asarray(self.effort, dtype=float).tolist(),
-            "joint_names": self.joint_names,
-        }

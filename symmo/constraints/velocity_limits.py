@@ -16,6 +16,7 @@ from symmo.errors import SpecError
 from symmo.maps.finite_difference import clique_window, difference
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
+from symmo.problem.fields import Field
 
 
 class VelocityLimits(ScaledLimits):
@@ -32,6 +33,11 @@ class VelocityLimits(ScaledLimits):
     """
 
     family = "velocity_limits"
+    #: Recorded, structural: the limits (rad/s or m/s; None where the URDF gives none).
+    fields = {
+        "velocity": Field(record=lambda c: [float(v) if np.isfinite(v) else None for v in c.velocity]),
+        "joint_names": Field(),
+    }
     window = clique_window((1,))
 
     def __init__(self, robot, scale: float = 1.0, times=_times.FREE, label: str = "velocity_limits"):
@@ -57,11 +63,3 @@ class VelocityLimits(ScaledLimits):
     def row_names(self, t, n_rows):
         """'<label> upper <joint> t=..' then the lower rows."""
         return self.band_row_names(t, [self.joint_names[i] for i in self._bounded])
-
-    def params(self):
-        """The scale and the limits (rad/s or m/s; inf where the URDF gives none)."""
-        return {
-            "scale": float(self.scale),
-            "velocity": [float(v) if np.isfinite(v) else None for v in self.velocity],
-            "joint_names": self.joint_names,
-        }

@@ -192,6 +192,33 @@ class BandedMatrix:
             raise ValueError(f"LAPACK dpbsv rejected argument {-info}")
         return x[:, 0].copy()
 
+    def solve_columns(self, rhs: np.ndarray, damping: float = 0.0) -> np.ndarray:
+        r"""Solve :math:`(H + \lambda I)\,X = R` for several right-hand sides by one factorisation.
+
+        LAPACK's ``dpbsv`` on every evaluator (the compiled solver takes one column).
+
+        Args:
+            rhs: R, shape (n, k).
+            damping: :math:`\lambda \ge 0` added to the diagonal.
+
+        Returns:
+            X, shape (n, k).
+
+        Raises:
+            NotPositiveDefiniteError: as :meth:`solve`.
+        """
+        work = self._work
+        work[...] = self.ab
+        work[0] += damping
+        _, x, info = self._pbsv(
+            work, np.asfortranarray(rhs, dtype=float), lower=1, overwrite_ab=1, overwrite_b=1
+        )
+        if info > 0 or not np.isfinite(x).all():
+            raise NotPositiveDefiniteError(int(info), damping)
+        if info < 0:
+            raise ValueError(f"LAPACK dpbsv rejected argument {-info}")
+        return x
+
 
 def band_from_dense(dense: np.ndarray, bandwidth: int) -> np.ndarray:
     """LAPACK lower band storage of a dense symmetric matrix, shape (bandwidth + 1, n) (reference path)."""

@@ -5,6 +5,8 @@ module                    holds
 ========================  =====================================================================
 :mod:`.problem`           :class:`~symmo.problem.problem.Problem`: robot, horizon, terms, constraints
 :mod:`.parameters`        runtime parameters (``ca.SX.sym`` inputs) and their layout
+:mod:`.fields`            a family's declared fields: checks, parameters, record
+:mod:`.families`          the term and constraint families, registered by name
 :mod:`.times`             the steps a term or constraint is active on
 ========================  =====================================================================
 

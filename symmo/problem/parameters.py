@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from symmo.errors import SpecError
+from symmo.problem import fields as _fields
 
 
 def as_casadi(value):
@@ -33,14 +34,42 @@ def as_casadi(value):
 class Parametric:
     """Mixin of objects with runtime parameters (see the module doc).
 
+    A class that declares ``fields`` (:class:`symmo.problem.fields.Field`, merged over its
+    bases into ``declared_fields``) gets its ``parameter_fields`` from them, and its checks of
+    new values run each field's ``check`` (:meth:`checked`), the constructor's too.
+
     Attributes:
         parameter_fields: names of attributes holding a parameter (a float or a float array).
         parameter_children: label prefix -> attribute holding a :class:`Parametric` (or a
             list of them; their prefixes get the index appended).
+        declared_fields: name -> :class:`~symmo.problem.fields.Field` over the class and its bases.
     """
 
     parameter_fields: tuple[str, ...] = ()
     parameter_children: dict[str, str] = {}
+    declared_fields: dict = {}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        declared = _fields.merged(cls)
+        if declared:
+            cls.declared_fields = declared
+            cls.parameter_fields = tuple(name for name, f in declared.items() if f.parameter)
+
+    def checked(self, name: str, value, what: str):
+        """``value`` (in the stored form) through field ``name``'s declared check, as stored."""
+        field = self.declared_fields.get(name)
+        return value if field is None or field.check is None else field.check(self, value, what)
+
+    def record(self) -> dict:
+        """What the declared fields' ``record`` says of them: name -> JSON-able value."""
+        out = {}
+        for name, field in self.declared_fields.items():
+            if field.record == "value":
+                out[name] = _fields.json_value(getattr(self, name))
+            elif field.record is not None:
+                out[name] = field.record(self)
+        return out
 
     # --- reading ---------------------------------------------------------------------------
     def _children(self):
@@ -64,9 +93,13 @@ class Parametric:
     def check_parameter(self, field: str, value: np.ndarray):
         """The validated value of ``field`` to store (a float or an array of the current shape).
 
-        Override to add range checks; this default checks the size and finiteness.
+        The size and finiteness, then the field's declared check (:meth:`checked`).
         """
-        return _same_shape(getattr(self, field), value, f"{self._parameter_owner()}.{field}")
+        owner = self._parameter_owner()
+        declared = self.declared_fields.get(field)
+        if declared is None or declared.sized:
+            value = _same_shape(getattr(self, field), value, f"{owner}.{field}")
+        return self.checked(field, value, f"parameter '{owner}.{field}'")
 
     def with_parameter_items(self, values: dict[str, np.ndarray]) -> Parametric:
         """A copy with the given fields (a subset of :meth:`parameter_items`) replaced, validated."""

@@ -22,7 +22,7 @@ from symmo.solvers.ipopt import IpoptOptions, IpoptSolver
 SOLVERS = {
     "al-gn": (ALNewtonSolver, ALNewtonOptions(hessian="gauss_newton")),
     "al-exact": (ALNewtonSolver, ALNewtonOptions(hessian="exact")),
-    "al-hybrid": (ALNewtonSolver, ALNewtonOptions(hessian="auto")),
+    "al-hybrid": (ALNewtonSolver, ALNewtonOptions(hessian="auto", equality_step=True)),
     "ipopt-exact": (IpoptSolver, IpoptOptions(hessian="exact")),
     "ipopt-gn": (IpoptSolver, IpoptOptions(hessian="gauss_newton")),
     "ipopt-lbfgs": (IpoptSolver, IpoptOptions(hessian="lbfgs")),

@@ -17,6 +17,13 @@ along the worst trajectory direction, owing to term k alone: its rate
 (:func:`~symmo.linalg.pencils.relative_spread`: power iteration on N's band Cholesky).
 Term k is made exact when that rate exceeds :data:`HYBRID_RATE`.
 
+**What a choice costs.** Each measured term costs a Hessian of the whole objective on
+CasADi's VM and a power iteration. So a term that cannot miss curvature by its form (an
+affine map, and an affine residual: :func:`misses_no_curvature`, decided once per term) is
+never measured, and where several terms are left their missing curvature together is
+measured first: at most :data:`HYBRID_RATE` there, none is measured alone. The rates are
+``Result.term_rates`` (:data:`TOGETHER` for the terms together).
+
 **Why again later.** At a motion at rest every velocity term's exact and GN Hessians agree,
 so the start shows nothing of them (it shows the lifts' uniform potential, whose GN Hessian is
 zero). Measured on the kinetic-energy reach at w=500, a choice after 2 Newton iterations still
@@ -30,6 +37,7 @@ factorisation raises it), as for al-exact.
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 from scipy.sparse.linalg import norm as sparse_norm
 
@@ -46,6 +54,8 @@ HYBRID_RATE = 0.5
 CHOOSE_AT = (0, 5, 20, 80)
 #: Missing curvature below this (relative Frobenius norm against the GN Hessian) is none.
 NEGLIGIBLE = 1e-12
+#: The key of ``Result.term_rates`` for the rate of the measured terms' missing curvature together.
+TOGETHER = "*"
 
 
 def _custom(term) -> bool:
@@ -97,6 +107,11 @@ def describe(problem, kind: str) -> str:
 def choose_exact_terms(nlp, x, model=None, skip=()) -> tuple[list[int], dict, set]:
     """The terms whose in-context rate at ``x`` exceeds :data:`HYBRID_RATE` (see the module doc).
 
+    Terms that cannot miss curvature (:func:`misses_no_curvature`) are not measured. When
+    more than one term is left, their missing curvature together is measured first (one
+    Hessian): at most :data:`HYBRID_RATE` there, GN's model is good enough along every
+    direction and no term is measured alone.
+
     Args:
         nlp: the instance.
         x: the iterate.
@@ -106,33 +121,76 @@ def choose_exact_terms(nlp, x, model=None, skip=()) -> tuple[list[int], dict, se
         skip: term positions already exact (not measured again).
 
     Returns:
-        (their positions, {term label: its rate, None where the model is singular}, the
-        positions of the terms whose exact and GN Hessians agree at x); terms with their own
-        derivatives, and those that agree, have no rate.
+        (their positions, {term label: its rate, None where the model is singular, and
+        :data:`TOGETHER` for the measured terms together}, the positions of the terms whose
+        exact and GN Hessians agree at x); terms with their own derivatives, and those that
+        agree, have no rate.
     """
-    from symmo.linalg.pencils import relative_spread
-
     problem = nlp.problem
+    agree = {k for k, t in enumerate(problem.terms) if k not in skip and misses_no_curvature(t)}
+    candidates = [k for k, t in enumerate(problem.terms) if not (_custom(t) or k in skip or k in agree)]
+    if not candidates:
+        return [], {}, agree
     vm = nlp.with_evaluator("reference")  # these Hessians are evaluated a few times per solve
     gn = vm.hessian(x, "gauss_newton")
     scale = max(float(sparse_norm(gn)), 1e-300)
     labels = problem.parameter_labels()
-    chosen, rates, agree = [], {}, set()
     bases = [b for b in (model, gn) if b is not None]
-    for k, term in enumerate(problem.terms):
-        if _custom(term) or k in skip:
-            continue
+    rates = {}
+    if len(candidates) > 1:
+        together = _rate(bases, vm.hessian(x, hybrid_kind(candidates)) - gn, scale)
+        rates[TOGETHER] = together
+        if together is not None and together <= HYBRID_RATE:
+            return [], rates, agree
+    chosen = []
+    for k in candidates:
         delta = vm.hessian(x, hybrid_kind([k])) - gn
         if sparse_norm(delta) <= NEGLIGIBLE * scale:
             agree.add(k)
             continue
-        rate = None
-        while bases and rate is None:
-            try:
-                rate = relative_spread(bases[0], delta)
-            except np.linalg.LinAlgError:  # not positive definite: no model to compare with
-                bases.pop(0)
-        rates[labels[("term", k)]] = rate
+        rate = rates[labels[("term", k)]] = _rate(bases, delta, scale)
         if rate is not None and rate > HYBRID_RATE:
             chosen.append(k)
     return chosen, rates, agree
+
+
+def _rate(bases: list, delta, scale: float) -> float | None:
+    """max|1 - lambda| of (B + delta, B) for the first positive definite B of ``bases`` (None: none is)."""
+    from symmo.linalg.pencils import relative_spread
+
+    if sparse_norm(delta) <= NEGLIGIBLE * scale:
+        return 0.0
+    while bases:
+        try:
+            return relative_spread(bases[0], delta)
+        except np.linalg.LinAlgError:  # not positive definite: no model to compare with
+            bases.pop(0)
+    return None
+
+
+def misses_no_curvature(term) -> bool:
+    r"""Whether the term's exact and Gauss-Newton Hessians are equal everywhere, by its form.
+
+    A squared residual :math:`\frac12 \|r(D z)\|^2` misses :math:`\sum_i r_i \nabla^2 r_i`, none
+    when r is affine in y and the map z is affine in q; a general term f(D z) misses the map's
+    curvature, none when the map is affine. Affine here is symbolic: every entry of the Hessian is
+    zero (a piecewise-linear residual such as the joint-limit band's counts as affine). Cached on
+    the term.
+    """
+    known = term.__dict__.get("_misses_no_curvature")
+    if known is None:
+        known = term.__dict__["_misses_no_curvature"] = _affine_map(term.task_map) and (
+            not term._has_residual() or _affine_residual(term)
+        )
+    return known
+
+
+def _affine_map(task_map) -> bool:
+    expr, q = task_map.expr, task_map.q
+    return all(ca.hessian(expr[i], q)[0].is_zero() for i in range(expr.numel()))
+
+
+def _affine_residual(term) -> bool:
+    y = ca.SX.sym("y", term.task_map.dim * len(term.orders))
+    r = ca.SX(term.residual(y))
+    return all(ca.hessian(r[i], y)[0].is_zero() for i in range(r.numel()))

@@ -48,6 +48,12 @@ evaluates all of them there (one evaluation per accepted step instead of a merit
 Newton evaluation); only the backtracking steps use the cheap merit function. A rejected
 full step restores x, f, g, h and the gradient (the assembled band is untouched).
 
+**Equality step** (``equality_step``, on in al-hybrid): where the equalities are the worst
+rows, a Newton step also moves their multipliers to those of the KKT step on the equalities
+(:mod:`symmo.solvers.al_equality`), kept only as a full step that lowers the violation; the
+inner test then compares the gradient with the violation tolerance at least, the end's own
+guarantee. A reach then ends in its first outer iteration.
+
 **Curvature.** The objective's Hessian inside L is Gauss-Newton (al-gn), exact (al-exact), or
 per term (al-hybrid, ``hessian="auto"`` or a mapping): :mod:`symmo.solvers.al_hybrid`.
 
@@ -73,6 +79,7 @@ from symmo.nlp.nlp import TrajectoryNLP, require_nlp
 from symmo.nlp.result import Result
 from symmo.nlp.warm_start import start_of
 from symmo.solvers import al_hybrid
+from symmo.solvers.al_equality import EqualityJacobian
 from symmo.solvers.al_options import ALNewtonOptions
 from symmo.solvers.al_steps import damped_step, decrease_damping
 from symmo.solvers.al_workspace import InnerOutcome, Workspace
@@ -154,6 +161,20 @@ class ALNewtonSolver:
         oracle.set_instance(nlp.q0, nlp.P)
         return oracle
 
+    def _equality(self) -> EqualityJacobian | None:
+        """This thread's equality Jacobian of the structure, set to the instance (None: no equality step)."""
+        nlp, opt = self.nlp, self.options
+        if not (opt.equality_step and 0 < nlp.m_h <= opt.equality_step_rows):
+            return None
+        local = nlp.structure.cache["oracles"]  # made by _oracle_for, before any run
+        jacobians = local.__dict__.setdefault("equality", {})
+        evaluator = self._oracle.evaluator
+        jacobian = jacobians.get(evaluator)
+        if jacobian is None:
+            jacobian = jacobians[evaluator] = EqualityJacobian(nlp.structure, evaluator)
+        jacobian.set_instance(nlp.q0, nlp.P)
+        return jacobian
+
     def _choose(self, ws: Workspace) -> bool:
         """al-hybrid: add the terms chosen at the current iterate to the exact ones (True: it did).
 
@@ -200,6 +221,7 @@ class ALNewtonSolver:
         ws = Workspace(
             self._oracle, start + opt.time_limit, opt.damping_init, time_limit=opt.time_limit, kind=self.kind
         )
+        ws.equality = self._equality()
         self._start(ws, x0)
         status, message, outer = self._outer(ws)
         solve_s = time.perf_counter() - start
@@ -239,6 +261,7 @@ class ALNewtonSolver:
         opt = self.options
         prev_violation, stall = math.inf, 0
         for outer in range(1, opt.max_outer + 1):
+            ws.equality_trusted = True
             inner = self._inner(ws)
             violation = ws.violation()
             # nu = max(0, lam_g + 2 mu g): grad L at the old multipliers is the Lagrangian gradient at nu
@@ -301,7 +324,7 @@ class ALNewtonSolver:
             step_length, evaluated = step.alpha, step.evaluated
             last_step = step.alpha * float(np.max(np.abs(step.dx)))
             if step.alpha == 1.0:
-                decrease_damping(ws, opt, step, merit)
+                decrease_damping(ws, opt, step, step.merit)
 
     def _inner_test(self, ws, merit: float, grad_norm: float, iterations: int, last_step: float):
         """The inner solve's end at the evaluated iterate, or None to take another step."""
@@ -312,7 +335,10 @@ class ALNewtonSolver:
         violation = ws.violation()
         if grad_norm <= opt.gradient_tolerance:
             return InnerOutcome.CONVERGED
-        if iterations and grad_norm <= opt.inner_tolerance_factor * violation:
+        # with the equality step the violation falls quadratically, far below its tolerance, and a
+        # test against it alone would polish the inner problem past the end's own guarantee
+        floor = opt.violation_tolerance if ws.equality is not None else 0.0
+        if iterations and grad_norm <= opt.inner_tolerance_factor * max(violation, floor):
             return InnerOutcome.CONVERGED
         if last_step <= opt.step_tolerance:
             ws.message = (

@@ -57,6 +57,12 @@ class ALNewtonOptions:
         backtracking_factor: step-length shrink factor of the line search.
         min_step: smallest step length tried before the line search fails.
         stall_outer: outer iterations without progress at mu_max before "infeasible".
+        equality_step: also move the equality multipliers by the Newton system, where the
+            equalities are the worst rows (:mod:`symmo.solvers.al_equality`), so that a goal
+            does not wait for the outer updates. Default False (KOMO's AuLa: the outer loop
+            alone updates them); al-hybrid sets it.
+        equality_step_rows: the equality step applies while the problem has at most this many
+            equality rows (each is one more right-hand side of the banded solve).
         evaluator: "compiled", "reference", or None (default: the NLP's own, which is
             "compiled" unless built with ``evaluator="reference"``).
     """
@@ -86,6 +92,8 @@ class ALNewtonOptions:
     backtracking_factor: float = 0.5
     min_step: float = 1e-10
     stall_outer: int = 3
+    equality_step: bool = False
+    equality_step_rows: int = 64
     evaluator: Literal["compiled", "reference"] | None = None
 
     def __post_init__(self):
@@ -95,9 +103,10 @@ class ALNewtonOptions:
                 f"ALNewtonOptions.evaluator must be 'compiled' or 'reference'; got {self.evaluator!r}"
             )
         checks.flag(self.constraint_curvature, "ALNewtonOptions.constraint_curvature", error=SolverError)
+        checks.flag(self.equality_step, "ALNewtonOptions.equality_step", error=SolverError)
         for name, allowed in RANGES.items():
             checks.number(getattr(self, name), f"ALNewtonOptions.{name}", **allowed, error=SolverError)
-        for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer"):
+        for name in ("max_outer", "max_inner", "max_total_iterations", "stall_outer", "equality_step_rows"):
             checks.integer(getattr(self, name), f"ALNewtonOptions.{name}", low=1, error=SolverError)
 
 

@@ -55,7 +55,7 @@ class Workspace:
     """
 
     PHASES = ("evaluation", "assembly", "factorisation", "line_search", "curvature_choice")
-    COUNTS = ("evaluations", "factorisations", "merit_evaluations")
+    COUNTS = ("evaluations", "factorisations", "merit_evaluations", "equality_steps", "equality_steps_kept")
 
     def __init__(
         self,
@@ -79,6 +79,8 @@ class Workspace:
         self.term_rates = None  # al-hybrid's rates per term, at its last choice
         self.choices = 0  # how many times al-hybrid has chosen its exact terms
         self.agreeing = frozenset()  # terms al-hybrid found with equal exact and GN Hessians
+        self.equality = None  # the EqualityJacobian of the equality step (symmo.solvers.al_equality), if on
+        self.equality_trusted = True  # False from a rejected equality step to the next outer iteration
 
     def _bind(self, oracle) -> None:
         self.oracle = oracle
@@ -150,16 +152,20 @@ class Workspace:
         saved = self.saved
         for name in ("x", "grad", "g", "h"):
             saved[name][:] = getattr(self, name)
-        L, f = self.L[0], self.f[0]
+        self._saved_scalars = self.L[0], self.f[0]
         self.x[:] = self.x_trial
         self.evaluate()
         if self.L[0] <= threshold:  # False for NaN
             self.L_trial[0] = self.L[0]
             return True
-        for name in ("x", "grad", "g", "h"):
-            getattr(self, name)[:] = saved[name]
-        self.L[0], self.f[0] = L, f
+        self.restore()
         return False
+
+    def restore(self) -> None:
+        """Back to the point before the last :meth:`try_full_step` (x, f, g, h, L, the gradient)."""
+        for name in ("x", "grad", "g", "h"):
+            getattr(self, name)[:] = self.saved[name]
+        self.L[0], self.f[0] = self._saved_scalars
 
     def record_iterate(self, last_step: float, step_length: float) -> None:
         """One history row at the evaluated iterate."""

@@ -28,6 +28,7 @@ from symmo.maps.finite_difference import MAX_ORDER, clique_window, difference
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.problem import times as _times
 from symmo.problem.families import Registered
+from symmo.problem.fields import Field, nonnegative_number
 from symmo.problem.parameters import Parametric
 
 
@@ -48,7 +49,8 @@ class Term(Parametric, Registered):
     family = "term"
     #: family name -> class, every concrete term (:mod:`symmo.problem.families`).
     families: dict = {}
-    parameter_fields: tuple[str, ...] = ("weight",)
+    #: The weight, a runtime parameter (:mod:`symmo.problem.fields`); ``to_spec`` records it.
+    fields = {"weight": Field(nonnegative_number, parameter=True, record=None)}
 
     def __init__(
         self,
@@ -73,7 +75,7 @@ class Term(Parametric, Registered):
         self.orders = tuple(int(k) for k in orders)
         self.task_map = task_map
         self.label = checks.label(label, self.family, who)
-        self.weight = checks.number(weight, f"{self.label}: weight", low=0)
+        self.weight = self.checked("weight", weight, f"{self.label}: weight")
         self.times = _times.parse(times)
         self.integrate = checks.flag(integrate, f"{self.label}: integrate")
 
@@ -90,13 +92,8 @@ class Term(Parametric, Registered):
         return 0.5 * ca.sumsqr(r)
 
     def params(self) -> dict:
-        """Term-specific parameters for the spec (JSON-able)."""
-        return {}
-
-    def check_parameter(self, field, value):
-        """The weight is >= 0; every field keeps its size and is finite."""
-        value = super().check_parameter(field, value)
-        return checks.number(value, f"parameter '{self.label}.weight'", low=0) if field == "weight" else value
+        """Term-specific parameters for the spec (JSON-able): the declared fields' record."""
+        return self.record()
 
     # --- shared machinery --------------------------------------------------------------------
     @property

@@ -20,7 +20,8 @@ import numpy as np
 from symmo import checks
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.problem import times as _times
-from symmo.problem.parameters import as_casadi, check_nonnegative
+from symmo.problem.fields import Field, nonnegative
+from symmo.problem.parameters import as_casadi
 from symmo.terms.base import Term
 
 
@@ -40,7 +41,7 @@ class SquaredDerivative(Term):
     """
 
     family = "squared_derivative"
-    parameter_fields = ("weight", "order_weights", "target")
+    fields = {"order_weights": Field(nonnegative, parameter=True), "target": Field(parameter=True)}
 
     def __init__(
         self,
@@ -55,10 +56,11 @@ class SquaredDerivative(Term):
     ):
         super().__init__(task_map, orders, weight, times, integrate, label)
         n, m = len(self.orders), task_map.dim
+        what = f"{self.label}: order_weights"
         self.order_weights = (
             np.ones(n)
             if order_weights is None
-            else checks.vector(order_weights, n, f"{self.label}: order_weights", nonnegative=True)
+            else self.checked("order_weights", checks.vector(order_weights, n, what), what)
         )
         self.target = np.zeros(m) if target is None else checks.vector(target, m, f"{self.label}: target")
 
@@ -68,15 +70,6 @@ class SquaredDerivative(Term):
         weights, target = as_casadi(self.order_weights), as_casadi(self.target)
         parts = [ca.sqrt(weights[i]) * (y[i * m : (i + 1) * m] - target) for i in range(len(self.orders))]
         return ca.vertcat(*parts)
-
-    def check_parameter(self, field, value):
-        """Order weights are >= 0."""
-        value = super().check_parameter(field, value)
-        return check_nonnegative(value, f"{self.label}.{field}") if field == "order_weights" else value
-
-    def params(self) -> dict:
-        """Order weights and target."""
-        return {"order_weights": self.order_weights.tolist(), "target": self.target.tolist()}
 
 
 def velocity(

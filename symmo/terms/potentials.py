@@ -19,7 +19,8 @@ from symmo.errors import SpecError
 from symmo.maps.task_map import TaskMap, require_task_map
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
-from symmo.problem.parameters import as_casadi, check_nonnegative
+from symmo.problem.fields import Field, direction, nonnegative
+from symmo.problem.parameters import as_casadi
 from symmo.terms.base import Term
 
 
@@ -34,6 +35,7 @@ class JointLimitProximity(Term):
     """
 
     family = "joint_limit_proximity"
+    fields = {"margin": Field(), "lower": Field(), "upper": Field()}  # recorded, structural
 
     def __init__(self, robot, margin: float = 0.1, weight: float = 1.0, times=_times.ALL, label=None):
         require_robot(robot, "JointLimitProximity")
@@ -53,10 +55,6 @@ class JointLimitProximity(Term):
         """sqrt(2) (max(0, q - hi) + min(0, q - lo)): exactly one side is nonzero."""
         return np.sqrt(2.0) * (ca.fmax(0, y - self.upper) + ca.fmin(0, y - self.lower))
 
-    def params(self) -> dict:
-        """Margin and the inner band."""
-        return {"margin": self.margin, "lower": self.lower.tolist(), "upper": self.upper.tolist()}
-
 
 class QuadraticPotential(Term):
     """Half the weighted squared distance of z to a target at chosen steps.
@@ -71,7 +69,7 @@ class QuadraticPotential(Term):
     """
 
     family = "quadratic_potential"
-    parameter_fields = ("weight", "target", "component_weights")
+    fields = {"target": Field(parameter=True), "component_weights": Field(nonnegative, parameter=True)}
 
     def __init__(
         self,
@@ -87,26 +85,18 @@ class QuadraticPotential(Term):
         super().__init__(task_map, (0,), weight, times, integrate, label or f"potential({task_map.name})")
         m = task_map.dim
         self.target = checks.vector(target, m, f"{self.label}: target", broadcast=True)
+        what = f"{self.label}: component_weights"
         self.component_weights = (
             np.ones(m)
             if component_weights is None
-            else checks.vector(
-                component_weights, m, f"{self.label}: component_weights", broadcast=True, nonnegative=True
+            else self.checked(
+                "component_weights", checks.vector(component_weights, m, what, broadcast=True), what
             )
         )
 
     def residual(self, y: ca.SX) -> ca.SX:
         """sqrt(c) (z - target)."""
         return ca.sqrt(as_casadi(self.component_weights)) * (y - as_casadi(self.target))
-
-    def check_parameter(self, field, value):
-        """Component weights are >= 0."""
-        value = super().check_parameter(field, value)
-        return check_nonnegative(value, f"{self.label}.{field}") if field == "component_weights" else value
-
-    def params(self) -> dict:
-        """Target and component weights."""
-        return {"target": self.target.tolist(), "component_weights": self.component_weights.tolist()}
 
 
 def posture(
@@ -134,32 +124,18 @@ class UniformPotential(Term):
     """
 
     family = "uniform_potential"
-    parameter_fields = ("weight", "direction")
+    fields = {"direction": Field(direction, parameter=True)}
 
     def __init__(
         self, task_map: TaskMap, direction, weight: float = 1.0, times=_times.ALL, integrate=True, label=None
     ):
         require_task_map(task_map, "UniformPotential")
         super().__init__(task_map, (0,), weight, times, integrate, label or f"uniform({task_map.name})")
-        u = checks.vector(direction, task_map.dim, f"{self.label}: direction", broadcast=True)
-        if np.linalg.norm(u) == 0:
-            raise SpecError(f"{self.label}: direction must be nonzero; got {u.tolist()}.")
-        self.direction = u / np.linalg.norm(u)
+        what = f"{self.label}: direction"
+        self.direction = self.checked(
+            "direction", checks.vector(direction, task_map.dim, what, broadcast=True), what
+        )
 
     def cost(self, y: ca.SX) -> ca.SX:
         """-u^T z."""
         return -ca.dot(as_casadi(self.direction), y)
-
-    def check_parameter(self, field, value):
-        """The direction is nonzero; it is normalised."""
-        value = super().check_parameter(field, value)
-        if field != "direction":
-            return value
-        norm = float(np.linalg.norm(value))
-        if norm == 0:
-            raise SpecError(f"parameter '{self.label}.direction' must be nonzero.")
-        return value / norm
-
-    def params(self) -> dict:
-        """The unit direction."""
-        return {"direction": self.direction.tolist()}

@@ -22,7 +22,7 @@ from symmo import checks
 from symmo.model.dynamics import inverse_dynamics
 from symmo.model.robot import require_robot
 from symmo.problem import times as _times
-from symmo.problem.parameters import check_nonnegative
+from symmo.problem.fields import Field, nonnegative
 from symmo.terms.base import Term
 
 
@@ -43,8 +43,7 @@ class Torque(Term):
     """
 
     family = "torque"
-    #: Attributes that may be replaced by CasADi symbols of the same shape (parameters).
-    parameter_fields = ("weight", "weights_per_joint")
+    fields = {"weights_per_joint": Field(nonnegative, parameter=True), "joint_names": Field()}
 
     def __init__(self, robot, weight: float = 1.0, weights_per_joint=None, times=_times.ALL, label="torque"):
         require_robot(robot, "Torque")
@@ -54,7 +53,9 @@ class Torque(Term):
         self.weights_per_joint = (
             np.ones(nq)
             if weights_per_joint is None
-            else checks.vector(weights_per_joint, nq, what, nonnegative=True, fix=joints)
+            else self.checked(
+                "weights_per_joint", checks.vector(weights_per_joint, nq, what, fix=joints), what
+            )
         )
         self.joint_names = list(robot.joint_names)
         self._nq = nq
@@ -69,15 +70,3 @@ class Torque(Term):
         n = self._nq
         tau = self._tau(y[:n], y[n : 2 * n], y[2 * n : 3 * n])
         return ca.times(self.weights_per_joint, tau)
-
-    def check_parameter(self, field, value):
-        """Per-joint weights are >= 0 (size and finiteness: the base class)."""
-        value = super().check_parameter(field, value)
-        return check_nonnegative(value, f"{self.label}.{field}") if field == "weights_per_joint" else value
-
-    def params(self) -> dict:
-        """Per-joint weights and the joints they belong to."""
-        return {
-            "weights_per_joint": np.asarray(self.weights_per_joint, dtype=float).tolist(),
-            "joint_names": self.joint_names,
-        }
