@@ -58,8 +58,10 @@ GOAL_ROUNDS = 3
 #: AL-Newton options of a motion attempt (the time limit is set per attempt). The Hessian is
 #: Gauss-Newton all through, KOMO's choice: the collision rows' curvature (second derivatives
 #: of the kinematics on every active step) costs more than the iterations it saves on scenes,
-#: and it is the largest kernel the compiler builds.
-MOTION_OPTIONS = {"max_total_iterations": 300, "constraint_curvature": False}
+#: and it is the largest kernel the compiler builds. The equality step
+#: (:mod:`symmo.solvers.al_equality`) reaches the pose goal without waiting for the outer
+#: rounds (the scene benchmarks measure it: ``docs/measurements/bench-scenes-*.md``).
+MOTION_OPTIONS = {"max_total_iterations": 300, "constraint_curvature": False, "equality_step": True}
 
 
 @dataclass(frozen=True)
