@@ -122,4 +122,7 @@ def test_bench_scenes_rows_per_problem_and_family(scenes, tmp_path, capsys, monk
     assert family["family"] == "block_panda" and family["problems"] == 2 == len(problems)
     assert family["successes"] == sum(r["success"] for r in problems) == 2
     assert family["warm_min_s"] <= family["warm_median_s"] <= family["warm_p98_s"]
+    cold = family["cold_plan"]  # where the cold plan's time went
+    assert 0 < cold["setup_s"] <= cold["plan_s"] <= family["cold_first_plan_s"]
+    assert cold["ik_s"] <= cold["plan_s"] and (cold["success"] or not family["cold_success"])
     assert "block_panda" in report.read_text() and "2/2 (100 %)" in report.read_text()

@@ -207,3 +207,10 @@ def test_a_motion_feasible_short_of_stationarity_is_returned_as_feasible(panda, 
     assert result.success and result.status == "success"
     assert [a.status for a in result.attempts] == ["feasible"] and result.winner == "straight"
     assert not result.result.converged and result.result.feasible
+
+
+def test_a_plan_whose_time_runs_out_before_its_ik_says_time_limit(panda, goal):
+    """No goal configuration for want of time is a time limit (a new family's setup can take it all)."""
+    result = plan(panda, _scene(), HOME, goal, time_limit=1e-6, settings=SETTINGS)
+    assert not result.success and result.status == "time_limit", result.summary()
+    assert 0 < result.setup_s <= result.plan_s

@@ -77,6 +77,9 @@ def family_rows(problems, time_limit: float, seed: int, settings=None, progress=
                 "warm_p98_s": _percentile(times, 98),
                 "cold_first_plan_s": cold_s,
                 "cold_success": cold.success,
+                # where the cold plan's time went: the family's setup (SX graphs, gcc started),
+                # the IK, and the attempts (on the VM while gcc builds)
+                "cold_plan": {**cold.plan.summary(), "judge_failures": cold.row()["judge_failures"]},
                 "compile_wait_s": compile_wait_s,
                 "warm_compiles": gcc.compiler_runs() - before,
                 "winners": dict(Counter(r.plan.winner or "none" for r in runs)),

@@ -103,10 +103,14 @@ class Plan:
         goal_configurations: (k, nq) the goal configurations the seeds headed for.
         plan_s: wall time of the whole plan, s (IK and every attempt).
         ik_s: of which the IK, s.
+        setup_s: of which the family's structure (built, or taken from the planner's table) and
+            the solver's setup, s: on a new family, building the SX graphs and starting gcc in
+            the background, which the time limit cannot cut short.
         time_limit: the plan's wall-time budget, s.
         status: "success" (a feasible motion), "no_goal_configuration" (no collision-free
-            IK solution was found), "infeasible" (every attempt ended without converging) or
-            "time_limit" (the time ran out first).
+            IK solution was found), "infeasible" (every attempt ended without
+            converging) or "time_limit" (the time ran out first, also before the IK could
+            find a goal configuration).
     """
 
     result: object
@@ -118,6 +122,7 @@ class Plan:
     status: str
     dt: float = 0.1
     time_limit: float = float("inf")
+    setup_s: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -141,6 +146,7 @@ class Plan:
             "success": self.success,
             "plan_s": self.plan_s,
             "ik_s": self.ik_s,
+            "setup_s": self.setup_s,
             "attempts": len(self.attempts),
             "winner": self.winner,
             "goal_configurations": int(len(self.goal_configurations)),
@@ -209,6 +215,7 @@ def plan(
     out = Plan(
         None, [], target, np.zeros((0, robot.nq)), 0.0, 0.0, "no_goal_configuration", settings.dt, time_limit
     )
+    out.setup_s = time.perf_counter() - began
     lift = _lift(structure, params, target, seed, left) if isinstance(target, PoseTarget) else None
     search = _Search(out, engine, structure, start, rng, seed, vias, left, kinds, lift)
     if isinstance(target, PoseTarget):
@@ -218,8 +225,7 @@ def plan(
         if len(first) and "straight" in kinds:
             out.status = search.optimize(first.configurations, ("straight",))
         if out.success or left() <= 0:
-            out.plan_s = time.perf_counter() - began
-            return out
+            return _finished(out, began, left)
         more = solve_ik(
             structure, params, ik_seeds, goal_configurations, seed + 1, known_goals, 0.3 * left(), 0.05
         )
@@ -248,8 +254,17 @@ def plan(
             fresh, goals = len(goals), np.vstack([goals, _nearest_first(np.array(new), start)])
             out.goal_configurations = goals
             out.status = search.optimize(goals, skip=fresh, fresh=fresh)
-        if out.status == "infeasible" and left() <= 0:
-            out.status = "time_limit"
+    return _finished(out, began, left)
+
+
+def _finished(out: Plan, began: float, left) -> Plan:
+    """``out`` with its time, and "time_limit" for a plan without a motion whose time ran out.
+
+    A plan whose time went to building a new family's structure before its IK could run has
+    no goal configuration for want of time, not for want of one.
+    """
+    if not out.success and out.status in ("infeasible", "no_goal_configuration") and left() <= 0:
+        out.status = "time_limit"
     out.plan_s = time.perf_counter() - began
     return out
 
