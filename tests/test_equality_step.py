@@ -10,8 +10,9 @@ import pytest
 
 from problems import build_problem
 from symmo.errors import SolverError
+from symmo.evaluators.trajectory import TrajectoryEvaluator
 from symmo.solvers import make_solver
-from symmo.solvers.al_equality import EqualityJacobian, EqualityShift, multiplier_change
+from symmo.solvers.al_equality import EqualityShift, multiplier_change
 from symmo.solvers.al_newton import ALNewtonOptions, ALNewtonSolver
 from symmo.solvers.al_workspace import Workspace
 
@@ -32,11 +33,11 @@ def orientation():
 @pytest.mark.parametrize("which", ["reach", "orientation"])
 def test_the_equality_jacobian_matches_finite_differences_of_h(which, request):
     nlp = request.getfixturevalue(which)
-    jac = EqualityJacobian(nlp.structure, "reference")
+    jac = TrajectoryEvaluator(nlp.structure, "reference")
     jac.set_instance(nlp.q0, nlp.P)
     rng = np.random.default_rng(3)
     x = nlp.x0 + 0.1 * rng.standard_normal(nlp.n)
-    At = jac.transposed(x)
+    At = jac.equality_jacobian_transposed(x)
     assert At.shape == (nlp.n, nlp.m_h) and nlp.m_h > 0
     eps = 1e-6
     fd = np.zeros_like(At)

@@ -79,7 +79,7 @@ def family_rows(problems, time_limit: float, seed: int, settings=None, progress=
                 "cold_success": cold.success,
                 # where the cold plan's time went: the family's setup (SX graphs, gcc started),
                 # the IK, and the attempts (on the VM while gcc builds)
-                "cold_plan": {**cold.plan.summary(), "judge_failures": cold.row()["judge_failures"]},
+                "cold_plan": cold.row(),
                 "compile_wait_s": compile_wait_s,
                 "warm_compiles": gcc.compiler_runs() - before,
                 "winners": dict(Counter(r.plan.winner or "none" for r in runs)),

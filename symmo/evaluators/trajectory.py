@@ -74,16 +74,24 @@ class TrajectoryEvaluator:
             calls.append((grp, arrays, call, buf))
         return calls
 
-    def first_order(self, x) -> dict:
-        """f, grad f, g, h and the per-step Jacobians at x (n,): a dict of arrays."""
+    def _first_order_at(self, x) -> list:
+        """The bound first-order calls (bound on first use), with ``x`` (n,) set as the point."""
         if self._first is None:
             self._first = self._bind_first_order()
         self._Q[self.d :] = x
+        return self._first
+
+    def _call(self, grp, arrays, call) -> None:
+        """Evaluate one group's first-order function at the set point."""
+        np.take(self._Q, grp.gather, out=arrays["clique"])
+        arrays["P"].reshape(len(grp.steps), -1)[:] = self._P
+        call()
+
+    def first_order(self, x) -> dict:
+        """f, grad f, g, h and the per-step Jacobians at x (n,): a dict of arrays."""
         f = 0.0
-        for grp, arrays, call, _ in self._first:
-            np.take(self._Q, grp.gather, out=arrays["clique"])
-            arrays["P"].reshape(len(grp.steps), -1)[:] = self._P
-            call()
+        for grp, arrays, call, _ in self._first_order_at(x):
+            self._call(grp, arrays, call)
             f += float(arrays["f"].sum())
         grad_all = np.concatenate([a["grad_f"] for _, a, _, _ in self._first])
         grad = np.bincount(self._grad_target, weights=grad_all, minlength=self.n + 1)[: self.n]
@@ -106,36 +114,51 @@ class TrajectoryEvaluator:
         total = np.concatenate(parts)
         return np.bincount(self._grad_target, weights=total, minlength=self.n + 1)[: self.n]
 
+    def _placed(self, grp, arrays, which: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, columns, values) of ``grp``'s ``which`` ("g" or "h") Jacobian on the free variables."""
+        m = getattr(grp, f"m_{which}")
+        S, wd = len(grp.steps), grp.width * self.d
+        jac = arrays[f"jac_{which}"].reshape(S, wd, m)  # column-major (m, wd) per step
+        pos, free = decision_positions(grp, self.d)
+        index = getattr(grp, f"{which}_index").reshape(S, m)
+        r = np.broadcast_to(index[:, None, :], (S, wd, m))
+        c = np.broadcast_to(pos[:, :, None], (S, wd, m))
+        keep = np.broadcast_to(free[:, :, None], (S, wd, m))
+        return r[keep], c[keep], jac[keep]
+
     def jacobians(self, x) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """(J_g, J_h) at x, sparse (m_g, n) and (m_h, n)."""
         self.first_order(x)
         out = []
         for which, m_all in (("g", self.m_g), ("h", self.m_h)):
-            rows, cols, vals = [], [], []
-            for grp, arrays, _, _ in self._first:
-                m = getattr(grp, f"m_{which}")
-                if not m:
-                    continue
-                S, wd = len(grp.steps), grp.width * self.d
-                jac = arrays[f"jac_{which}"].reshape(S, wd, m)
-                pos, free = decision_positions(grp, self.d)
-                index = getattr(grp, f"{which}_index").reshape(S, m)
-                r = np.broadcast_to(index[:, None, :], (S, wd, m))
-                c = np.broadcast_to(pos[:, :, None], (S, wd, m))
-                keep = np.broadcast_to(free[:, :, None], (S, wd, m))
-                rows.append(r[keep])
-                cols.append(c[keep])
-                vals.append(jac[keep])
-            if rows:
-                mat = sp.csr_matrix(
-                    (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                    shape=(m_all, self.n),
-                )
+            placed = [
+                self._placed(grp, arrays, which)
+                for grp, arrays, _, _ in self._first
+                if getattr(grp, f"m_{which}")
+            ]
+            if placed:
+                rows, cols, vals = (np.concatenate(parts) for parts in zip(*placed, strict=True))
+                mat = sp.csr_matrix((vals, (rows, cols)), shape=(m_all, self.n))
             else:
                 mat = sp.csr_matrix((m_all, self.n))
             mat.eliminate_zeros()  # the per-step blocks are dense; keep the entries that are not zero
             out.append(mat)
         return out[0], out[1]
+
+    def equality_jacobian_transposed(self, x) -> np.ndarray:
+        r""":math:`J_h^T` at x, dense (n, m_h) in Fortran order (LAPACK's right-hand sides).
+
+        Only the groups that hold equality rows are evaluated (AL-Newton's equality step,
+        :mod:`symmo.solvers.al_equality`, asks for it every Newton iteration it tries).
+        """
+        out = np.zeros((self.n, self.m_h), order="F")
+        for grp, arrays, call, _ in self._first_order_at(x):
+            if not grp.m_h:
+                continue
+            self._call(grp, arrays, call)
+            rows, cols, vals = self._placed(grp, arrays, "h")
+            np.add.at(out, (cols, rows), vals)
+        return out
 
     # --- second order ------------------------------------------------------------------------
     def _tril_pieces(self, role: str, extra) -> list[np.ndarray]:

@@ -181,16 +181,8 @@ class BandedMatrix:
             if info:
                 raise NotPositiveDefiniteError(info if info <= self.n else 0, damping, "trailing")
             return solver.x.copy()
-        work = self._work
-        work[...] = self.ab
-        work[0] += damping
         self._rhs[:, 0] = rhs
-        _, x, info = self._pbsv(work, self._rhs, lower=1, overwrite_ab=1, overwrite_b=1)
-        if info > 0 or not np.isfinite(x).all():
-            raise NotPositiveDefiniteError(int(info), damping)
-        if info < 0:
-            raise ValueError(f"LAPACK dpbsv rejected argument {-info}")
-        return x[:, 0].copy()
+        return self._lapack_solve(self._rhs, damping)[:, 0].copy()
 
     def solve_columns(self, rhs: np.ndarray, damping: float = 0.0) -> np.ndarray:
         r"""Solve :math:`(H + \lambda I)\,X = R` for several right-hand sides by one factorisation.
@@ -207,12 +199,14 @@ class BandedMatrix:
         Raises:
             NotPositiveDefiniteError: as :meth:`solve`.
         """
+        return self._lapack_solve(np.asfortranarray(rhs, dtype=float), damping)
+
+    def _lapack_solve(self, rhs: np.ndarray, damping: float) -> np.ndarray:
+        """LAPACK's ``dpbsv`` on ``ab`` + damping I for the Fortran-ordered columns ``rhs`` (n, k)."""
         work = self._work
         work[...] = self.ab
         work[0] += damping
-        _, x, info = self._pbsv(
-            work, np.asfortranarray(rhs, dtype=float), lower=1, overwrite_ab=1, overwrite_b=1
-        )
+        _, x, info = self._pbsv(work, rhs, lower=1, overwrite_ab=1, overwrite_b=1)
         if info > 0 or not np.isfinite(x).all():
             raise NotPositiveDefiniteError(int(info), damping)
         if info < 0:

@@ -116,6 +116,7 @@ class ProblemRun:
             "status": self.plan.status,
             "plan_s": self.plan.plan_s,
             "ik_s": self.plan.ik_s,
+            "setup_s": self.plan.setup_s,
             "attempts": len(self.plan.attempts),
             "winner": self.plan.winner,
             "seeds": [a.kind for a in self.plan.attempts],

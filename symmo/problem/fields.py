@@ -85,11 +85,6 @@ def nonnegative_number(owner, value, what: str) -> float:
     return checks.number(value, what, low=0)
 
 
-def positive_number(owner, value, what: str) -> float:
-    """A finite number > 0."""
-    return checks.number(value, what, low=0, low_open=True)
-
-
 def direction(owner, value, what: str) -> np.ndarray:
     """A nonzero vector, normalised."""
     arr = np.asarray(value, dtype=float)

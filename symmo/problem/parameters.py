@@ -203,13 +203,6 @@ def _same_shape(current, value, what: str):
     return float(arr.reshape(-1)[0]) if cur.ndim == 0 else arr.reshape(cur.shape).copy()
 
 
-def check_nonnegative(value, what: str):
-    """Raise SpecError unless every entry of ``value`` is >= 0."""
-    if np.any(np.asarray(value) < 0):
-        raise SpecError(f"parameter {what!r} must be >= 0; got {np.asarray(value).reshape(-1).tolist()}.")
-    return value
-
-
 class ParameterLayout:
     """Where each labelled parameter sits in the flat parameter vector P of the per-step functions.
 

@@ -40,7 +40,8 @@ iterations (each shift re-bases it), so far from a solution full KKT steps can c
 It applies while the problem has at most ``equality_step_rows`` equality rows (goals at a
 few steps): the Schur system is dense, and each row is one more banded solve. The rows'
 Jacobian comes from the structure's ``first_order`` per-step functions of the groups that
-hold equality rows (the same functions the Result's residuals use).
+hold equality rows, assembled by the Result's own evaluator
+(:meth:`~symmo.evaluators.trajectory.TrajectoryEvaluator.equality_jacobian_transposed`).
 
 It is off in al-gn and al-exact (their iterations stay KOMO's AuLa's) and on in al-hybrid:
 measured over the 12 bench problems (``docs/measurements/bench-hybrid.md``), it takes the
@@ -52,70 +53,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from symmo.codegen.compiled import bind_buffer
-from symmo.evaluators.placement import decision_positions
-
 #: The worst violation after an equality step is at most this fraction of the one before (or
 #: within its tolerance), else the step is taken without the multiplier shift.
 EQUALITY_STEP_DECREASE = 0.5
 #: Relative size of the Schur system's smallest kept singular value (rank-deficient rows,
 #: e.g. two goals on the same quantity, get the least-norm multiplier change).
 SCHUR_RCOND = 1e-10
-
-
-class EqualityJacobian:
-    r"""The equality rows' Jacobian :math:`A = \partial h/\partial x` (m_h, n), dense.
-
-    Args:
-        structure: the NLP's :class:`~symmo.evaluators.structure.Structure`.
-        evaluator: "compiled" or "reference" (the oracle's).
-    """
-
-    def __init__(self, structure, evaluator: str):
-        s = structure
-        self.d, self.n, self.m_h = s.d, s.n, s.m_h
-        self._Q = np.zeros(s.n + s.d)
-        self._n_p = s.layout.size
-        self._groups = []
-        fns = s.mapped("first_order", evaluator)
-        for fn, grp in zip(fns, s.groups, strict=True):
-            if not grp.m_h:
-                continue
-            S, wd = len(grp.steps), grp.width * s.d
-            arrays = [
-                np.zeros(grp.gather.size),  # clique
-                np.zeros(S * self._n_p),  # P per step
-                np.zeros(S),  # f
-                np.zeros(S * wd),  # grad f
-                np.zeros(S * grp.m_g),  # g
-                np.zeros(S * grp.m_g * wd),  # J_g
-                np.zeros(S * grp.m_h),  # h
-                np.zeros(S * grp.m_h * wd),  # J_h, column-major (m_h, wd) per step
-            ]
-            buf, call = bind_buffer(fn, arrays[:2], arrays[2:])
-            pos, free = decision_positions(grp, s.d)
-            rows = np.broadcast_to(grp.h_index.reshape(S, 1, grp.m_h), (S, wd, grp.m_h))
-            cols = np.broadcast_to(pos[:, :, None], (S, wd, grp.m_h))
-            keep = np.broadcast_to(free[:, :, None], (S, wd, grp.m_h)).reshape(-1)
-            self._groups.append(
-                (grp, arrays, call, buf, rows.reshape(-1)[keep], cols.reshape(-1)[keep], keep)
-            )
-
-    def set_instance(self, q0, P) -> None:
-        """The fixed start (d,) and the parameter vector (n_p,) of the instance."""
-        self._Q[: self.d] = q0
-        for grp, arrays, *_ in self._groups:
-            arrays[1].reshape(len(grp.steps), -1)[:] = P
-
-    def transposed(self, x) -> np.ndarray:
-        """:math:`A^T` at ``x`` (n,), shape (n, m_h), Fortran order (LAPACK's right-hand sides)."""
-        self._Q[self.d :] = x
-        out = np.zeros((self.n, self.m_h), order="F")
-        for grp, arrays, call, _, rows, cols, keep in self._groups:
-            np.take(self._Q, grp.gather, out=arrays[0])
-            call()
-            np.add.at(out, (cols, rows), arrays[7][keep])
-        return out
 
 
 def multiplier_change(dx0: np.ndarray, Y: np.ndarray, At: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -138,7 +81,7 @@ class EqualityShift:
 
     def __init__(self, ws, opt):
         self.ws, self.tolerance = ws, opt.violation_tolerance
-        self.At = ws.equality.transposed(ws.x)
+        self.At = ws.equality.equality_jacobian_transposed(ws.x)
         self.lam_h, self.L, self.grad = ws.lam_h.copy(), float(ws.L[0]), ws.grad.copy()
         self.violation = ws.violation()
 

@@ -138,28 +138,34 @@ def choose_exact_terms(nlp, x, model=None, skip=()) -> tuple[list[int], dict, se
     bases = [b for b in (model, gn) if b is not None]
     rates = {}
     if len(candidates) > 1:
-        together = _rate(bases, vm.hessian(x, hybrid_kind(candidates)) - gn, scale)
-        rates[TOGETHER] = together
+        delta = vm.hessian(x, hybrid_kind(candidates)) - gn
+        together = rates[TOGETHER] = 0.0 if _negligible(delta, scale) else _rate(bases, delta)
         if together is not None and together <= HYBRID_RATE:
             return [], rates, agree
     chosen = []
     for k in candidates:
         delta = vm.hessian(x, hybrid_kind([k])) - gn
-        if sparse_norm(delta) <= NEGLIGIBLE * scale:
+        if _negligible(delta, scale):
             agree.add(k)
             continue
-        rate = rates[labels[("term", k)]] = _rate(bases, delta, scale)
+        rate = rates[labels[("term", k)]] = _rate(bases, delta)
         if rate is not None and rate > HYBRID_RATE:
             chosen.append(k)
     return chosen, rates, agree
 
 
-def _rate(bases: list, delta, scale: float) -> float | None:
-    """max|1 - lambda| of (B + delta, B) for the first positive definite B of ``bases`` (None: none is)."""
+def _negligible(delta, scale: float) -> bool:
+    """Missing curvature below :data:`NEGLIGIBLE` relative to the GN Hessian's norm ``scale``."""
+    return float(sparse_norm(delta)) <= NEGLIGIBLE * scale
+
+
+def _rate(bases: list, delta) -> float | None:
+    """max|1 - lambda| of (B + delta, B) for the first positive definite B of ``bases`` (None: none is).
+
+    A B found not positive definite is dropped from ``bases`` for the later calls too.
+    """
     from symmo.linalg.pencils import relative_spread
 
-    if sparse_norm(delta) <= NEGLIGIBLE * scale:
-        return 0.0
     while bases:
         try:
             return relative_spread(bases[0], delta)

@@ -75,11 +75,11 @@ from symmo.errors import SolverError
 from symmo.evaluators.augmented_lagrangian import shifted_multipliers
 from symmo.evaluators.cliques import exact_terms, hybrid_kind
 from symmo.evaluators.oracle import CliqueOracle, oracle_roles
+from symmo.evaluators.trajectory import TrajectoryEvaluator
 from symmo.nlp.nlp import TrajectoryNLP, require_nlp
 from symmo.nlp.result import Result
 from symmo.nlp.warm_start import start_of
 from symmo.solvers import al_hybrid
-from symmo.solvers.al_equality import EqualityJacobian
 from symmo.solvers.al_options import ALNewtonOptions
 from symmo.solvers.al_steps import damped_step, decrease_damping
 from symmo.solvers.al_workspace import InnerOutcome, Workspace
@@ -161,17 +161,17 @@ class ALNewtonSolver:
         oracle.set_instance(nlp.q0, nlp.P)
         return oracle
 
-    def _equality(self) -> EqualityJacobian | None:
-        """This thread's equality Jacobian of the structure, set to the instance (None: no equality step)."""
+    def _equality(self) -> TrajectoryEvaluator | None:
+        """This thread's evaluator of J_h, set to the instance (None: no equality step)."""
         nlp, opt = self.nlp, self.options
         if not (opt.equality_step and 0 < nlp.m_h <= opt.equality_step_rows):
             return None
         local = nlp.structure.cache["oracles"]  # made by _oracle_for, before any run
-        jacobians = local.__dict__.setdefault("equality", {})
+        evaluators = local.__dict__.setdefault("equality", {})
         evaluator = self._oracle.evaluator
-        jacobian = jacobians.get(evaluator)
+        jacobian = evaluators.get(evaluator)
         if jacobian is None:
-            jacobian = jacobians[evaluator] = EqualityJacobian(nlp.structure, evaluator)
+            jacobian = evaluators[evaluator] = TrajectoryEvaluator(nlp.structure, evaluator)
         jacobian.set_instance(nlp.q0, nlp.P)
         return jacobian
 

@@ -79,7 +79,7 @@ class Workspace:
         self.term_rates = None  # al-hybrid's rates per term, at its last choice
         self.choices = 0  # how many times al-hybrid has chosen its exact terms
         self.agreeing = frozenset()  # terms al-hybrid found with equal exact and GN Hessians
-        self.equality = None  # the EqualityJacobian of the equality step (symmo.solvers.al_equality), if on
+        self.equality = None  # the equality step's Jacobian evaluator (symmo.solvers.al_equality), if on
         self.equality_trusted = True  # False from a rejected equality step to the next outer iteration
 
     def _bind(self, oracle) -> None:
